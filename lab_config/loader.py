@@ -1,0 +1,80 @@
+"""Read and validate a lab session file; a broken file raises LabConfigError naming file, field, problem."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from lab_config.schema import BusSection, LabConfig, LabSection
+from services.launcher.config import LauncherConfig
+from services.registry import config_model_for, module_for
+from services.service_config import ServiceConfig
+
+T = TypeVar("T", bound=BaseModel)
+
+DEFAULT_CONFIG = Path(__file__).with_name("default.toml")
+_SECTIONS = {"lab", "bus", "launcher", "services"}
+
+
+class LabConfigError(ValueError):
+    """A lab_config file that cannot be used. The message is meant for the user, without a traceback."""
+
+
+def load_lab_config(path: str | Path = DEFAULT_CONFIG) -> LabConfig:
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise LabConfigError(f"{path}: no such lab_config file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise LabConfigError(f"{path}: not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LabConfigError(f"{path}: cannot read: {exc}") from None
+    return parse_lab_config(raw, source=str(path))
+
+
+def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
+    unknown = sorted(set(raw) - _SECTIONS)
+    if unknown:
+        raise LabConfigError(
+            f"{source}: unknown section [{unknown[0]}] (sections: {', '.join(sorted(_SECTIONS))})"
+        )
+    if "lab" not in raw:
+        raise LabConfigError(f"{source}: missing section [lab] (it needs at least lab_id)")
+    lab = _validate(LabSection, raw["lab"], source, "lab")
+    bus = _validate(BusSection, raw.get("bus", {}), source, "bus")
+    launcher = _validate(LauncherConfig, raw.get("launcher", {}), source, "launcher")
+    blocks = raw.get("services", {})
+    if not isinstance(blocks, dict):
+        raise LabConfigError(f"{source}: services: must be a table of [services.<name>] blocks")
+    services: dict[str, ServiceConfig] = {}
+    modules: dict[str, str] = {}
+    for name, block in blocks.items():
+        where = f"services.{name}"
+        if not isinstance(block, dict):
+            raise LabConfigError(f"{source}: {where}: must be a table")
+        try:
+            module = module_for(name, block.get("module"))
+            model = config_model_for(module)
+        except (LookupError, ImportError) as exc:
+            raise LabConfigError(f"{source}: {where}: {exc}") from None
+        services[name] = _validate(model, block, source, where)
+        modules[name] = module
+    return LabConfig(
+        source=source, lab=lab, bus=bus, launcher=launcher, services=services, service_modules=modules
+    )
+
+
+def _validate(model: type[T], data: Any, source: str, where: str) -> T:
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join([where, *(str(p) for p in err["loc"])])
+        got = f" (got {err['input']!r})" if err["type"] not in ("missing", "extra_forbidden") else ""
+        problem = "unknown field" if err["type"] == "extra_forbidden" else err["msg"]
+        more = f"; and {exc.error_count() - 1} more problem(s)" if exc.error_count() > 1 else ""
+        raise LabConfigError(f"{source}: {field}: {problem}{got}{more}") from None

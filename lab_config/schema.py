@@ -1,0 +1,45 @@
+"""The shape of a lab session file: `[lab]`, `[bus]`, `[launcher]` and one `[services.<name>]` each."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from protocols.keys import _NAME
+from services.launcher.config import LauncherConfig
+from services.service_config import ServiceConfig
+
+
+class LabSection(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    lab_id: str = Field(pattern=_NAME.pattern, description="second chunk of every key: pushlab/<lab_id>/...")
+    runs_dir: str = Field(default="runs", description="session folders (logs, MCAP), relative to the cwd")
+
+
+class BusSection(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    hub_endpoint: str = Field(
+        default="tcp/127.0.0.1:7447",
+        pattern=r"^(tcp|udp|tls|quic)/.+:\d+$",
+        description="the launcher listens here; services and monitors connect here",
+    )
+    remote_listen_endpoint: str | None = Field(
+        default=None, description="extra endpoint for remote monitors (e.g. tls/0.0.0.0:7448); off by default"
+    )
+
+
+class LabConfig(BaseModel):
+    """A validated lab session file. `services` keeps file order: that is the start order."""
+
+    model_config = ConfigDict(frozen=True)
+
+    source: str = Field(description="path the file was read from")
+    lab: LabSection
+    bus: BusSection = BusSection()
+    launcher: LauncherConfig = LauncherConfig()
+    services: dict[str, ServiceConfig]
+    service_modules: dict[str, str]
+
+    def enabled_services(self) -> list[str]:
+        return [name for name, block in self.services.items() if block.enabled]

@@ -1,0 +1,317 @@
+"""The typed bus: Zenoh sessions that publish, subscribe, query and serve pydantic messages.
+
+Everything crossing the bus goes through `protocols.codec`; a payload that does not decode is dropped,
+logged with its key and the reason, and counted in `Bus.rejected`; the callback never sees it and the
+service keeps running.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+import zenoh
+
+from protocols import codec
+from protocols.messages.base import Message
+from protocols.messages.camera import CameraFrameHeader
+from protocols.topics import QueryTopic, StreamTopic
+
+log = logging.getLogger("pushlab.bus")
+
+M = TypeVar("M", bound=Message)
+Req = TypeVar("Req", bound=Message)
+Rep = TypeVar("Rep", bound=Message)
+
+_zenoh_log_started = False
+
+
+class BusError(RuntimeError):
+    """A bus operation failed: the text names the key and why."""
+
+
+class QueryTimeout(BusError):
+    """No reply came back before the deadline (no queryable, or it did not answer in time)."""
+
+
+class RemoteError(BusError):
+    """The queryable answered with an error instead of a reply."""
+
+
+@dataclass(frozen=True)
+class BusEndpoints:
+    """Where a session listens and what it connects to. Peer mode, loopback, multicast scouting off."""
+
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
+    mode: str = "peer"
+    multicast_scouting: bool = False
+
+    def zenoh_config(self) -> zenoh.Config:
+        conf = zenoh.Config()
+        conf.insert_json5("mode", json.dumps(self.mode))
+        conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
+        if self.mode != "client":
+            conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        return conf
+
+
+@dataclass
+class Subscription:
+    """Handle of a subscription; `close()` undeclares it."""
+
+    _inner: Any
+    key_expr: str
+    received: int = 0
+    rejected: int = 0
+
+    def close(self) -> None:
+        self._inner.undeclare()
+
+
+@dataclass
+class TypedPublisher:
+    """A declared publisher for one key: cheaper than `Bus.publish` for streams at rate."""
+
+    _inner: Any
+    key: str
+    topic: StreamTopic
+    sent: int = 0
+
+    def put(self, message: Message) -> None:
+        if not isinstance(message, self.topic.model):
+            raise TypeError(f"{self.key} carries {self.topic.model.__name__}, not {type(message).__name__}")
+        self._inner.put(codec.encode(message))
+        self.sent += 1
+
+    def wait_for_subscribers(self, timeout_s: float) -> bool:
+        """Block until at least one subscriber matches this key (or the timeout); True if one does."""
+        deadline = time.monotonic() + timeout_s
+        while not self._inner.matching_status.matching:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
+    def put_frame(self, header: CameraFrameHeader, data: bytes) -> None:
+        self._inner.put(codec.encode_frame(header, data))
+        self.sent += 1
+
+    def close(self) -> None:
+        self._inner.undeclare()
+
+
+@dataclass
+class Bus:
+    """One Zenoh session of one service of one lab."""
+
+    lab_id: str
+    service: str
+    endpoints: BusEndpoints = field(default_factory=BusEndpoints)
+    rejected: Counter[str] = field(default_factory=Counter)
+    _session: Any = None
+    _keep: list[Any] = field(default_factory=list)
+    _workers: list[ThreadPoolExecutor] = field(default_factory=list)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    # --- lifecycle ------------------------------------------------------------------------------
+    def open(self, *, retry_for_s: float = 0.0) -> Bus:
+        """Open the session. A client needs its endpoint up at once: `retry_for_s` keeps trying that long."""
+        global _zenoh_log_started
+        if not _zenoh_log_started:
+            zenoh.init_log_from_env_or("error")
+            _zenoh_log_started = True
+        deadline = time.monotonic() + retry_for_s
+        while True:
+            try:
+                self._session = zenoh.open(self.endpoints.zenoh_config())
+                return self
+            except zenoh.ZError as exc:
+                if time.monotonic() >= deadline:
+                    where = (
+                        self.endpoints.connect if self.endpoints.mode == "client" else self.endpoints.listen
+                    )
+                    raise BusError(
+                        f"cannot open a {self.endpoints.mode} bus session on {list(where)}: {exc}"
+                    ) from None
+                time.sleep(0.1)
+
+    def close(self) -> None:
+        for pool in self._workers:
+            pool.shutdown(wait=True, cancel_futures=True)
+        if self._session is not None and not self._session.is_closed():
+            self._session.close()
+
+    def __enter__(self) -> Bus:
+        return self.open() if self._session is None else self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def wait_connected(self, timeout_s: float) -> bool:
+        """Block until this session has a link to another peer or router (the hub); True if it has."""
+        deadline = time.monotonic() + timeout_s
+        info = self.session.info
+        while not (list(info.peers_zid()) or list(info.routers_zid())):
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
+    @property
+    def session(self) -> zenoh.Session:
+        if self._session is None:
+            raise BusError("bus is not open")
+        return self._session
+
+    # --- streams ----------------------------------------------------------------------------------
+    def publish(self, topic: StreamTopic[M], message: M, *, service: str | None = None) -> None:
+        if not isinstance(message, topic.model):
+            raise TypeError(f"{topic.name} carries {topic.model.__name__}, not {type(message).__name__}")
+        self.session.put(
+            self._own_key(topic, service), codec.encode(message), congestion_control=_congestion(topic)
+        )
+
+    def publish_frame(
+        self, topic: StreamTopic[CameraFrameHeader], header: CameraFrameHeader, data: bytes
+    ) -> None:
+        self.session.put(
+            self._own_key(topic, None),
+            codec.encode_frame(header, data),
+            congestion_control=_congestion(topic),
+        )
+
+    def publisher(self, topic: StreamTopic[M], *, service: str | None = None) -> TypedPublisher:
+        key = self._own_key(topic, service)
+        inner = self.session.declare_publisher(key, congestion_control=_congestion(topic))
+        return TypedPublisher(inner, key, topic)
+
+    def subscribe(
+        self, topic: StreamTopic[M], callback: Callable[[M, str], None], *, service: str | None = None
+    ) -> Subscription:
+        """Call `callback(message, key)` for every valid message; invalid ones are dropped and logged."""
+        key_expr = topic.key(self.lab_id, service) if service else topic.pattern(self.lab_id)
+
+        def on_payload(key: str, payload: bytes, sub: Subscription) -> None:
+            message = codec.decode(topic.model, payload)
+            callback(message, key)
+
+        return self._subscribe(key_expr, on_payload)
+
+    def subscribe_frames(
+        self, topic: StreamTopic[CameraFrameHeader], callback: Callable[[CameraFrameHeader, bytes, str], None]
+    ) -> Subscription:
+        def on_payload(key: str, payload: bytes, sub: Subscription) -> None:
+            header, data = codec.decode_frame(payload)
+            callback(header, data, key)
+
+        return self._subscribe(topic.pattern(self.lab_id), on_payload)
+
+    def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes], None]) -> Subscription:
+        """Undecoded payloads (recorder, monitor); `callback(key, payload)`."""
+        return self._subscribe(key_expr, lambda key, payload, sub: callback(key, payload))
+
+    def put_raw(self, key: str, payload: bytes) -> None:
+        """Publish bytes as they are (log replay): the key must be a concrete pushlab key."""
+        self.session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def _subscribe(
+        self, key_expr: str, on_payload: Callable[[str, bytes, Subscription], None]
+    ) -> Subscription:
+        sub = Subscription(None, key_expr)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            key = str(sample.key_expr)
+            sub.received += 1
+            try:
+                on_payload(key, sample.payload.to_bytes(), sub)
+            except codec.CodecError as exc:
+                sub.rejected += 1
+                with self._lock:
+                    self.rejected[key] += 1
+                log.error("dropped message on %s: %s", key, exc)
+            except Exception:
+                log.exception("subscriber callback on %s failed", key)
+
+        sub._inner = self.session.declare_subscriber(key_expr, on_sample)
+        return sub
+
+    # --- queries ----------------------------------------------------------------------------------
+    def query(self, topic: QueryTopic[Req, Rep], request: Req, *, timeout_s: float) -> Rep:
+        """Send `request` and wait at most `timeout_s` for the one reply."""
+        if not isinstance(request, topic.request_model):
+            raise TypeError(
+                f"{topic.name} takes {topic.request_model.__name__}, not {type(request).__name__}"
+            )
+        key = topic.key(self.lab_id)
+        started = time.monotonic()
+        replies = self.session.get(key, payload=codec.encode(request), timeout=timeout_s)
+        for reply in replies:
+            if reply.ok is not None:
+                try:
+                    return codec.decode(topic.reply_model, reply.ok.payload.to_bytes())
+                except codec.CodecError as exc:
+                    raise BusError(f"reply on {key}: {exc}") from None
+            text = reply.err.payload.to_string() if reply.err is not None else "empty reply"
+            if text == "Timeout" and time.monotonic() - started >= 0.9 * timeout_s:
+                break  # zenoh's own error reply when the deadline passes
+            raise RemoteError(f"{key}: {text}")
+        raise QueryTimeout(f"no reply on {key} within {timeout_s:g} s (no queryable, or it did not answer)")
+
+    def serve(self, topic: QueryTopic[Req, Rep], handler: Callable[[Req], Rep], *, workers: int = 1) -> None:
+        """Answer queries on `topic` with `handler`, on worker threads so Zenoh's threads never block.
+
+        A request that does not decode, or a handler that raises, gets an error reply naming the reason.
+        Each answered pair is also published on the topic's request/reply log streams.
+        """
+        key = topic.key(self.lab_id)
+        pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=f"serve-{topic.name}")
+        self._workers.append(pool)
+        request_log = topic.request_log.key(self.lab_id)
+        reply_log = topic.reply_log.key(self.lab_id)
+
+        def answer(query: zenoh.Query) -> None:
+            try:
+                payload = query.payload.to_bytes() if query.payload is not None else b""
+                try:
+                    request = codec.decode(topic.request_model, payload)
+                except codec.CodecError as exc:
+                    log.error("refused query on %s: %s", key, exc)
+                    query.reply_err(f"bad request: {exc}".encode())
+                    return
+                try:
+                    reply = handler(request)
+                except Exception as exc:
+                    log.exception("handler for %s failed", key)
+                    query.reply_err(f"{type(exc).__name__}: {exc}".encode())
+                    return
+                encoded = codec.encode(reply)
+                query.reply(key, encoded)
+                block = zenoh.CongestionControl.BLOCK
+                self.session.put(request_log, payload, congestion_control=block)
+                self.session.put(reply_log, encoded, congestion_control=block)
+            except Exception:
+                log.exception("answering a query on %s failed", key)
+            finally:
+                query.drop()
+
+        def on_query(query: zenoh.Query) -> None:
+            pool.submit(answer, query)
+
+        self._keep.append(self.session.declare_queryable(key, on_query))
+
+    # --- helpers ----------------------------------------------------------------------------------
+    def _own_key(self, topic: StreamTopic, service: str | None) -> str:
+        return topic.key(self.lab_id, service or self.service)
+
+
+def _congestion(topic: StreamTopic) -> zenoh.CongestionControl:
+    return zenoh.CongestionControl.DROP if topic.drop_when_congested else zenoh.CongestionControl.BLOCK

@@ -1,0 +1,35 @@
+"""Every message type of the bus, importable from one place."""
+
+from protocols.messages.arm import ArmState
+from protocols.messages.base import Message, now_ns
+from protocols.messages.bench import BusProbe
+from protocols.messages.camera import CameraFrameHeader, CameraIntrinsics
+from protocols.messages.event import LogEvent
+from protocols.messages.geometry import Pose3D, SE2Pose
+from protocols.messages.model import ModelAnnouncement
+from protocols.messages.plan import Plan
+from protocols.messages.pose import LocalizeRequest, ObjectPose
+from protocols.messages.push import PushRequest, PushResult, PushSample, PushSpec
+from protocols.messages.status import Heartbeat, ServiceStatus
+
+__all__ = [
+    "ArmState",
+    "BusProbe",
+    "CameraFrameHeader",
+    "CameraIntrinsics",
+    "Heartbeat",
+    "LocalizeRequest",
+    "LogEvent",
+    "Message",
+    "ModelAnnouncement",
+    "ObjectPose",
+    "Plan",
+    "Pose3D",
+    "PushRequest",
+    "PushResult",
+    "PushSample",
+    "PushSpec",
+    "SE2Pose",
+    "ServiceStatus",
+    "now_ns",
+]

@@ -1,0 +1,22 @@
+"""The base every bus message derives from: frozen, strict about unknown fields, stamped."""
+
+from __future__ import annotations
+
+import time
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+def now_ns() -> int:
+    """Wall-clock time in nanoseconds since the Unix epoch (the stamp every message carries)."""
+    return time.time_ns()
+
+
+class Message(BaseModel):
+    """A typed bus message. Field names carry units (`x_m`, `yaw_rad`, `stamp_ns`)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    stamp_ns: int = Field(
+        default_factory=now_ns, ge=0, description="wall-clock stamp, ns since the Unix epoch"
+    )

@@ -1,0 +1,35 @@
+"""Service liveness: what each service says of itself, and what the launcher says of each service."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from protocols.messages.base import Message
+
+HealthState = Literal["starting", "ok", "degraded", "stopping"]
+SupervisionState = Literal["pending", "starting", "running", "restarting", "failed", "stopped"]
+
+
+class Heartbeat(Message):
+    """Published by every service at a fixed period; a gap of a few periods means it is gone or hung."""
+
+    service: str = Field(min_length=1)
+    pid: int = Field(ge=0)
+    seq: int = Field(ge=0, description="increments by one per heartbeat of this process")
+    period_s: float = Field(gt=0)
+    state: HealthState = "ok"
+    detail: str = ""
+
+
+class ServiceStatus(Message):
+    """The launcher's view of one supervised service."""
+
+    service: str = Field(min_length=1)
+    state: SupervisionState
+    pid: int | None = None
+    restarts: int = Field(ge=0)
+    last_heartbeat_age_s: float | None = Field(default=None, ge=0)
+    exit_code: int | None = None
+    detail: str = ""

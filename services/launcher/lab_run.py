@@ -1,0 +1,108 @@
+"""Run one lab session: hub bus, supervised services, status view, clean stop on Ctrl-C or SIGTERM."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from pathlib import Path
+
+from rich.console import Console
+from rich.live import Live
+from rich.markup import escape
+
+from lab_config import LabConfig
+from services.lab_session import LabSession, new_session
+from services.launcher.node import LauncherNode
+from services.launcher.status_view import status_table
+from services.launcher.supervisor import Supervised, Supervisor
+
+TICK_S = 0.05
+
+
+class CombinedLog:
+    """Every service's output in one file, one prefixed line each, and optionally on the console."""
+
+    def __init__(self, path: Path, console: Console, echo: bool) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = path.open("a", buffering=1)
+        self._lock = threading.Lock()
+        self._console = console
+        self._echo = echo
+
+    def line(self, service: str, text: str) -> None:
+        with self._lock:
+            self._file.write(f"{service:>12} | {text}\n")
+        if self._echo:
+            self._console.print(f"[cyan]{service:>12}[/] | {escape(text)}", highlight=False, soft_wrap=True)
+
+    def state_change(self, svc: Supervised, old: str) -> None:
+        self.line("launcher", f"{svc.name}: {old} -> {svc.state} ({svc.detail})")
+
+    def __enter__(self) -> CombinedLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._file.close()
+
+
+def run_lab(
+    lab: LabConfig, *, duration_s: float | None = None, console: Console | None = None, echo_logs: bool = True
+) -> tuple[LabSession, int]:
+    """Run until Ctrl-C / SIGTERM (or `duration_s`); return the session and an exit code
+    (0 clean, 1 if a service failed for good)."""
+    console = console or Console()
+    session = new_session(lab)
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = LauncherNode(lab)
+    try:
+        with CombinedLog(session.logs_dir / "combined.log", console, echo_logs) as combined:
+            node.open()
+            combined.line(
+                "launcher", f"session {session.session_id} in {session.directory}; hub {lab.bus.hub_endpoint}"
+            )
+            supervisor = Supervisor(lab, session, node.heartbeats, combined.line, combined.state_change)
+            live = Live(console=console, auto_refresh=False) if console.is_terminal else None
+            if live:
+                live.start()
+            try:
+                _supervise(lab, session, supervisor, node, live, stop, duration_s)
+            finally:
+                combined.line("launcher", "stopping all services")
+                supervisor.stop_all()
+                statuses = supervisor.statuses()
+                node.publish(statuses)
+                if live:
+                    live.update(status_table(session.session_id, statuses, 0.0), refresh=True)
+                    live.stop()
+    finally:
+        node.close()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return session, 1 if any(st.state == "failed" for st in statuses) else 0
+
+
+def _supervise(
+    lab: LabConfig,
+    session: LabSession,
+    supervisor: Supervisor,
+    node: LauncherNode,
+    live: Live | None,
+    stop: threading.Event,
+    duration_s: float | None,
+) -> None:
+    started = time.monotonic()
+    next_status = started
+    while not stop.is_set():
+        now = time.monotonic()
+        if duration_s is not None and now - started >= duration_s:
+            return
+        supervisor.tick(now)
+        if now >= next_status:
+            statuses = supervisor.statuses(now)
+            node.publish(statuses)
+            if live:
+                live.update(status_table(session.session_id, statuses, now - started), refresh=True)
+            next_status = now + lab.launcher.status_period_s
+        stop.wait(TICK_S)

@@ -1,0 +1,189 @@
+"""The launcher's supervision loop: start in order, wait for heartbeats, restart what dies, stop cleanly.
+
+No bus code here: heartbeats arrive through a HeartbeatBook the bus wiring fills, statuses leave as
+ServiceStatus values the bus wiring publishes.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lab_config import LabConfig
+from protocols.messages import ServiceStatus
+from protocols.messages.status import SupervisionState
+from services.lab_session import LabSession
+from services.launcher.child_process import ChildProcess
+from services.launcher.restart_policy import RestartPolicy
+
+
+class HeartbeatBook:
+    """Last heartbeat seen per (service, pid), on the monotonic clock, and whether that process has said
+    it is ready (a heartbeat in state ok/degraded); filled from bus threads."""
+
+    def __init__(self) -> None:
+        self._seen: dict[tuple[str, int], float] = {}
+        self._ready: set[tuple[str, int]] = set()
+        self._lock = threading.Lock()
+
+    def record(self, service: str, pid: int, state: str, now_s: float | None = None) -> None:
+        with self._lock:
+            self._seen[(service, pid)] = time.monotonic() if now_s is None else now_s
+            if state in ("ok", "degraded"):
+                self._ready.add((service, pid))
+
+    def last(self, service: str, pid: int | None) -> float | None:
+        if pid is None:
+            return None
+        with self._lock:
+            return self._seen.get((service, pid))
+
+    def is_ready(self, service: str, pid: int | None) -> bool:
+        with self._lock:
+            return (service, pid) in self._ready
+
+
+@dataclass
+class Supervised:
+    name: str
+    child: ChildProcess
+    policy: RestartPolicy
+    state: SupervisionState = "pending"
+    restarts: int = 0
+    restart_at_s: float = 0.0
+    exit_code: int | None = None
+    detail: str = ""
+    last_beat_s: float | None = field(default=None)
+
+
+def service_command(lab: LabConfig, name: str) -> list[str]:
+    source = str(Path(lab.source).resolve())
+    return [sys.executable, "-m", lab.service_modules[name], "--config", source, "--service", name]
+
+
+class Supervisor:
+    def __init__(
+        self,
+        lab: LabConfig,
+        session: LabSession,
+        heartbeats: HeartbeatBook,
+        on_line: Callable[[str, str], None],
+        on_change: Callable[[Supervised, str], None],
+    ) -> None:
+        self.lab = lab
+        self.config = lab.launcher
+        self.heartbeats = heartbeats
+        self.on_change = on_change
+        self.services = [
+            Supervised(
+                name,
+                ChildProcess(
+                    name, service_command(lab, name), session.env(), session.logs_dir / f"{name}.log", on_line
+                ),
+                RestartPolicy(self.config),
+            )
+            for name in lab.enabled_services()
+        ]
+
+    # --- one step of the loop -----------------------------------------------------------------------
+    def tick(self, now_s: float | None = None) -> None:
+        now = time.monotonic() if now_s is None else now_s
+        earlier_up = True
+        for svc in self.services:
+            self._step(svc, now, earlier_up)
+            earlier_up = earlier_up and svc.state in ("running", "failed")
+
+    def _step(self, svc: Supervised, now: float, earlier_up: bool) -> None:
+        code = svc.child.exit_code()
+        if svc.state == "pending" and earlier_up:
+            self._start(svc, now)
+        elif svc.state in ("starting", "running") and code is not None:
+            svc.child.join_output()
+            self._exited(svc, now, code)
+        elif svc.state == "starting":
+            svc.last_beat_s = self.heartbeats.last(svc.name, svc.child.pid)
+            if self.heartbeats.is_ready(svc.name, svc.child.pid):
+                self._set(svc, "running", f"pid {svc.child.pid}")
+            elif now - svc.child.started_at_s > self.config.startup_timeout_s:
+                svc.child.signal(signal.SIGKILL)
+                svc.detail = f"no heartbeat within {self.config.startup_timeout_s:g} s: killed"
+        elif svc.state == "running":
+            svc.last_beat_s = self.heartbeats.last(svc.name, svc.child.pid)
+            if svc.last_beat_s is not None and now - svc.last_beat_s > self.config.heartbeat_timeout_s:
+                svc.child.signal(signal.SIGKILL)
+                svc.detail = f"silent for {now - svc.last_beat_s:.1f} s: killed as hung"
+        elif svc.state == "restarting" and now >= svc.restart_at_s:
+            self._start(svc, now)
+
+    def _start(self, svc: Supervised, now: float) -> None:
+        svc.child.start()
+        svc.exit_code = None
+        self._set(svc, "starting", f"pid {svc.child.pid}")
+
+    def _exited(self, svc: Supervised, now: float, code: int) -> None:
+        svc.exit_code = code
+        why = svc.detail if "killed" in svc.detail else f"exited with {_describe_exit(code)}"
+        delay = svc.policy.on_exit(now, now - svc.child.started_at_s)
+        if delay is None:
+            self._set(svc, "failed", f"{why}; restart limit {self.config.restart_limit_count} reached")
+            return
+        svc.restarts += 1
+        svc.restart_at_s = now + delay
+        self._set(svc, "restarting", f"{why}; restart in {delay:.2f} s")
+
+    def _set(self, svc: Supervised, state: SupervisionState, detail: str) -> None:
+        old, svc.state, svc.detail = svc.state, state, detail
+        self.on_change(svc, old)
+
+    # --- views and shutdown -------------------------------------------------------------------------
+    def statuses(self, now_s: float | None = None) -> list[ServiceStatus]:
+        now = time.monotonic() if now_s is None else now_s
+        out = []
+        for svc in self.services:
+            age = (
+                None if svc.last_beat_s is None or svc.state != "running" else max(0.0, now - svc.last_beat_s)
+            )
+            out.append(
+                ServiceStatus(
+                    service=svc.name,
+                    state=svc.state,
+                    pid=svc.child.pid if svc.state in ("starting", "running") else None,
+                    restarts=svc.restarts,
+                    last_heartbeat_age_s=age,
+                    exit_code=svc.exit_code,
+                    detail=svc.detail,
+                )
+            )
+        return out
+
+    def all_up(self) -> bool:
+        return all(svc.state in ("running", "failed") for svc in self.services)
+
+    def stop_all(self) -> None:
+        """Stop in reverse start order, so the recorder (first) hears everyone else's last words."""
+        for svc in reversed(self.services):
+            if svc.child.proc is not None and svc.child.exit_code() is None:
+                code = svc.child.stop(self.config.stop_timeout_s)
+                svc.exit_code = code
+            if svc.state != "failed":
+                self._set(
+                    svc,
+                    "stopped",
+                    f"exit {_describe_exit(svc.exit_code)}" if svc.exit_code is not None else "",
+                )
+
+
+def _describe_exit(code: int | None) -> str:
+    if code is None:
+        return "unknown"
+    if code < 0:
+        try:
+            return signal.Signals(-code).name
+        except ValueError:
+            return f"signal {-code}"
+    return f"code {code}"

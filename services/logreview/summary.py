@@ -1,0 +1,106 @@
+"""What a session log holds: per key counts, rates and time span (pure logic over LoggedMessage)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from protocols.mcap_log import LoggedMessage, ReadReport, read_bus_messages
+from protocols.topics import stream_for_key
+
+
+@dataclass
+class KeyStats:
+    key: str
+    role: str
+    count: int = 0
+    bytes_total: int = 0
+    first_ns: int = 0
+    last_ns: int = 0
+
+    @property
+    def rate_hz(self) -> float:
+        span = (self.last_ns - self.first_ns) / 1e9
+        return (self.count - 1) / span if self.count > 1 and span > 0 else 0.0
+
+
+@dataclass
+class LogSummary:
+    keys: dict[str, KeyStats] = field(default_factory=dict)
+    first_ns: int | None = None
+    last_ns: int | None = None
+
+    @property
+    def message_count(self) -> int:
+        return sum(k.count for k in self.keys.values())
+
+    @property
+    def duration_s(self) -> float:
+        return 0.0 if self.first_ns is None or self.last_ns is None else (self.last_ns - self.first_ns) / 1e9
+
+    def add(self, msg: LoggedMessage) -> None:
+        ident = msg.key if msg.role != "rejected" else f"{msg.key} (rejected)"
+        stats = self.keys.get(ident)
+        if stats is None:
+            stats = self.keys[ident] = KeyStats(ident, msg.role, first_ns=msg.log_time_ns)
+        stats.count += 1
+        stats.bytes_total += len(msg.payload)
+        stats.last_ns = msg.log_time_ns
+        self.first_ns = msg.log_time_ns if self.first_ns is None else min(self.first_ns, msg.log_time_ns)
+        self.last_ns = msg.log_time_ns if self.last_ns is None else max(self.last_ns, msg.log_time_ns)
+
+
+def summarise(messages: Iterable[LoggedMessage]) -> LogSummary:
+    summary = LogSummary()
+    for msg in messages:
+        summary.add(msg)
+    return summary
+
+
+def summarise_file(path: str | Path) -> tuple[LogSummary, ReadReport]:
+    report = ReadReport()
+    return summarise(read_bus_messages(path, report)), report
+
+
+def summary_table(title: str, summary: LogSummary) -> Table:
+    table = Table(title=title)
+    for col, justify in (
+        ("key", "left"),
+        ("type", "left"),
+        ("count", "right"),
+        ("rate Hz", "right"),
+        ("bytes", "right"),
+    ):
+        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+    for stats in sorted(summary.keys.values(), key=lambda s: s.key):
+        topic = stream_for_key(stats.key.split(" ")[0])
+        kind = stats.role if topic is None or stats.role == "rejected" else topic.model.__name__
+        table.add_row(stats.key, kind, str(stats.count), f"{stats.rate_hz:.1f}", f"{stats.bytes_total:,}")
+    return table
+
+
+def print_file_summary(path: Path, console: Console) -> LogSummary:
+    summary, report = summarise_file(path)
+    console.print(
+        summary_table(
+            f"{path.name}: {summary.message_count} messages over {summary.duration_s:.1f} s", summary
+        )
+    )
+    if report.truncated:
+        console.print(
+            f"[yellow]note:[/] {path.name} ends early ({report.problem}): read up to its last complete "
+            "chunk (a recorder killed mid-write leaves this)"
+        )
+    return summary
+
+
+def print_session_summary(directory: Path, console: Console) -> None:
+    files = sorted(directory.glob("*.mcap"))
+    if not files:
+        console.print(f"[yellow]no MCAP files in {directory}[/]")
+    for path in files:
+        print_file_summary(path, console)

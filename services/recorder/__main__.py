@@ -1,0 +1,9 @@
+"""`python -m services.recorder --config FILE`: record the lab's bus into the session MCAP."""
+
+import sys
+
+from services.recorder.node import run
+from services.service_node import service_main
+
+if __name__ == "__main__":
+    sys.exit(service_main("recorder", run, description=__doc__ or ""))

@@ -1,0 +1,53 @@
+"""Recorder bus wiring: everything under pushlab/<lab_id>/** into one MCAP file per recorder start."""
+
+from __future__ import annotations
+
+import logging
+import queue
+import time
+
+from protocols import keys
+from protocols.mcap_log import SessionLogWriter
+from services.recorder.config import RecorderConfig
+from services.recorder.log_files import next_log_path
+from services.service_node import ServiceNode
+
+log = logging.getLogger("pushlab.recorder")
+
+
+def run(node: ServiceNode) -> None:
+    config = node.config
+    assert isinstance(config, RecorderConfig)
+    path = next_log_path(node.session.directory, node.session.session_id)
+    inbox: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
+    node.bus.subscribe_raw(
+        keys.lab_pattern(node.lab.lab.lab_id), lambda key, payload: inbox.put((key, payload, time.time_ns()))
+    )
+    metadata = {"session_id": node.session.session_id, "lab_id": node.lab.lab.lab_id, "file": path.name}
+    with open(path, "wb") as stream:
+        writer = SessionLogWriter(stream, chunk_size_bytes=config.chunk_size_bytes, metadata=metadata)
+        log.info("recording %s into %s", keys.lab_pattern(node.lab.lab.lab_id), path)
+        node.ready(path.name)
+        next_flush = time.monotonic() + config.flush_period_s
+        while not node.stop.is_set():
+            try:
+                key, payload, stamp = inbox.get(timeout=min(0.1, config.flush_period_s))
+                writer.write(key, payload, stamp)
+            except queue.Empty:
+                pass
+            if time.monotonic() >= next_flush:
+                writer.flush()
+                next_flush = time.monotonic() + config.flush_period_s
+                node.set_health("ok", f"{path.name}: {sum(writer.counts.values())} messages")
+        while True:
+            try:
+                writer.write(*inbox.get_nowait())
+            except queue.Empty:
+                break
+        writer.finish()
+    log.info(
+        "closed %s: %d messages, %d rejected",
+        path,
+        sum(writer.counts.values()),
+        sum(writer.rejected.values()),
+    )

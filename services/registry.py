@@ -1,0 +1,41 @@
+"""Which module runs each service, and where its config model lives. Imports stay lazy: resolving a
+config model imports only that service's `config` module, never its simulator or SDK."""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from services.service_config import ServiceConfig
+
+#: service name -> module run with `python -m`
+SERVICE_MODULES: dict[str, str] = {
+    "recorder": "services.recorder",
+}
+
+
+def module_for(name: str, override: str | None) -> str:
+    if override:
+        return override
+    try:
+        return SERVICE_MODULES[name]
+    except KeyError:
+        known = ", ".join(sorted(SERVICE_MODULES))
+        raise LookupError(
+            f"unknown service {name!r} (known: {known}); give its `module` to run another"
+        ) from None
+
+
+def config_model_for(module: str) -> type[ServiceConfig]:
+    """`CONFIG_MODEL` from `<module>.config` (a service package) or from `<module>` itself."""
+    target: ModuleType
+    try:
+        target = importlib.import_module(f"{module}.config")
+    except ModuleNotFoundError as exc:
+        if exc.name not in (f"{module}.config", module):
+            raise
+        target = importlib.import_module(module)
+    model = getattr(target, "CONFIG_MODEL", None)
+    if not (isinstance(model, type) and issubclass(model, ServiceConfig)):
+        raise LookupError(f"module {target.__name__!r} has no CONFIG_MODEL (a ServiceConfig subclass)")
+    return model

@@ -1,0 +1,147 @@
+"""What every service process shares: CLI arguments, its bus session, its heartbeat, a stop signal."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from lab_config import DEFAULT_CONFIG, LabConfig, LabConfigError, load_lab_config
+from protocols import topics
+from protocols.bus import Bus, BusEndpoints, BusError
+from protocols.messages import Heartbeat, LogEvent
+from protocols.messages.event import EventLevel
+from protocols.messages.status import HealthState
+from services.lab_session import LabSession, current_session
+from services.service_config import ServiceConfig
+
+log = logging.getLogger("pushlab.service")
+
+#: how long a starting service waits for its link to the hub before it goes on alone
+HUB_WAIT_S = 5.0
+
+
+def service_endpoints(lab: LabConfig) -> BusEndpoints:
+    """A service is a loopback peer that connects to the lab's hub (the launcher)."""
+    return BusEndpoints(connect=(lab.bus.hub_endpoint,))
+
+
+class ServiceNode:
+    """A running service: bus session, heartbeat thread and the stop event its main loop waits on."""
+
+    def __init__(self, name: str, lab: LabConfig, config: ServiceConfig, session: LabSession) -> None:
+        self.name = name
+        self.lab = lab
+        self.config = config
+        self.session = session
+        self.stop = threading.Event()
+        self.bus = Bus(lab.lab.lab_id, name, service_endpoints(lab))
+        self._health: HealthState = "starting"
+        self._detail = ""
+        self._seq = 0
+        self._beat = threading.Thread(target=self._heartbeat_loop, name="heartbeat", daemon=True)
+
+    def __enter__(self) -> ServiceNode:
+        self.bus.open()
+        if not self.bus.wait_connected(HUB_WAIT_S):
+            log.warning(
+                "%s: no link to the hub %s after %.0f s; running alone until it appears",
+                self.name,
+                self.lab.bus.hub_endpoint,
+                HUB_WAIT_S,
+            )
+        self._beat.start()
+        return self
+
+    def ready(self, detail: str = "") -> None:
+        """Say the service is set up (subscribed, serving): the launcher starts the next one after this."""
+        self.set_health("ok", detail)
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop.set()
+        self._beat.join(timeout=2.0)
+        self._publish_heartbeat("stopping")
+        self.bus.close()
+
+    def set_health(self, state: HealthState, detail: str = "") -> None:
+        self._health, self._detail = state, detail
+
+    def event(self, level: EventLevel, event: str, message: str = "", **fields: Any) -> None:
+        self.bus.publish(
+            topics.EVENT,
+            LogEvent(
+                service=self.name,
+                level=level,
+                event=event,
+                message=message,
+                fields={k: str(v) for k, v in fields.items()},
+            ),
+        )
+
+    def _heartbeat_loop(self) -> None:
+        period = self.config.heartbeat_period_s
+        while True:
+            self._publish_heartbeat(self._health)
+            if self.stop.wait(period):
+                return
+
+    def _publish_heartbeat(self, state: HealthState) -> None:
+        beat = Heartbeat(
+            service=self.name,
+            pid=os.getpid(),
+            seq=self._seq,
+            period_s=self.config.heartbeat_period_s,
+            state=state,
+            detail=self._detail,
+        )
+        self._seq += 1
+        try:
+            self.bus.publish(topics.HEARTBEAT, beat)
+        except Exception as exc:  # the session may be closing under us
+            log.debug("heartbeat not sent: %s", exc)
+
+
+def service_main(
+    default_name: str,
+    body: Callable[[ServiceNode], None],
+    argv: Sequence[str] | None = None,
+    description: str = "",
+) -> int:
+    """Parse the common CLI, load the lab_config, run `body(node)` until SIGTERM/SIGINT; return exit code."""
+    parser = argparse.ArgumentParser(prog=f"python -m services.{default_name}", description=description)
+    parser.add_argument(
+        "--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: %(default)s)"
+    )
+    parser.add_argument("--service", default=default_name, help="name of this service in the lab_config")
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
+    try:
+        lab = load_lab_config(args.config)
+    except LabConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.service not in lab.services:
+        print(f"error: {args.config}: no [services.{args.service}] block", file=sys.stderr)
+        return 2
+    node = ServiceNode(args.service, lab, lab.services[args.service], current_session(lab))
+
+    def on_signal(signum: int, frame: object) -> None:
+        log.info("%s: got %s, stopping", args.service, signal.Signals(signum).name)
+        node.stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        with node:
+            body(node)
+    except BusError as exc:
+        print(f"error: {args.service}: {exc}", file=sys.stderr)
+        return 1
+    return 0

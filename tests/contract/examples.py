@@ -1,0 +1,120 @@
+"""One valid example of every bus message type; the contract tests fail when a type has none."""
+
+from __future__ import annotations
+
+from protocols.messages import (
+    ArmState,
+    BusProbe,
+    CameraFrameHeader,
+    CameraIntrinsics,
+    Heartbeat,
+    LocalizeRequest,
+    LogEvent,
+    Message,
+    ModelAnnouncement,
+    ObjectPose,
+    Plan,
+    Pose3D,
+    PushRequest,
+    PushResult,
+    PushSample,
+    PushSpec,
+    SE2Pose,
+    ServiceStatus,
+)
+
+POSE = SE2Pose(x_m=0.12, y_m=-0.05, yaw_rad=1.2)
+SPEC = PushSpec(
+    border_param=0.37,
+    approach_x_m=0.115,
+    approach_y_m=0.02,
+    approach_normal_rad=3.14159,
+    push_angle_rad=-0.4,
+    distance_m=0.03,
+)
+
+EXAMPLES: dict[type[Message], Message] = {
+    Heartbeat: Heartbeat(
+        service="sim", pid=4242, seq=7, period_s=0.5, state="degraded", detail="render slow"
+    ),
+    ServiceStatus: ServiceStatus(
+        service="robot",
+        state="restarting",
+        pid=None,
+        restarts=2,
+        last_heartbeat_age_s=None,
+        exit_code=-9,
+        detail="exited with SIGKILL",
+    ),
+    ArmState: ArmState(
+        joint_positions_rad=(0.0, -1.57, 1.2, -1.2, -1.57, 0.0),
+        joint_velocities_rad_s=(0.0, 0.01, 0.0, 0.0, 0.0, 0.0),
+        tcp_pose=Pose3D(x_m=0.4, y_m=-0.1, z_m=0.2, rx_rad=3.14, ry_rad=0.0, rz_rad=0.0),
+        robot_mode=7,
+        safety_mode=1,
+        protective_stop=False,
+        program_running=True,
+        steady=False,
+    ),
+    CameraFrameHeader: CameraFrameHeader(
+        camera="front",
+        seq=12,
+        width_px=4,
+        height_px=3,
+        encoding="rgb8",
+        intrinsics=CameraIntrinsics(
+            fx_px=600.0, fy_px=601.0, cx_px=2.0, cy_px=1.5, distortion=(0.1, -0.2, 0, 0, 0.01)
+        ),
+    ),
+    ObjectPose: ObjectPose(object_id="box", pose=POSE, quality=0.93, settled=True, source="camera"),
+    LocalizeRequest: LocalizeRequest(object_id="box", settle_timeout_s=3.0),
+    PushRequest: PushRequest(request_id="r-1", object_pose=POSE, push=SPEC),
+    PushResult: PushResult(request_id="r-1", ok=True, started_ns=10, contact_ns=20, finished_ns=30),
+    PushSample: PushSample(
+        sample_id="p1-000001",
+        dataset="protocol1",
+        protocol=1,
+        object_variant="A",
+        zone="safety",
+        push=SPEC,
+        start_pose=POSE,
+        result_pose=SE2Pose(x_m=0.15, y_m=-0.05, yaw_rad=1.25),
+        snapshot_files=("000001_before.png", "000001_contact.png", "000001_after.png"),
+    ),
+    PushSpec: SPEC,
+    Plan: Plan(
+        plan_id="plan-1",
+        strategy="chained",
+        start=POSE,
+        goal=SE2Pose(x_m=0.3, y_m=0.1, yaw_rad=0.0),
+        pushes=(SPEC, SPEC),
+        predicted_poses=(POSE, POSE),
+        exact=True,
+        planning_time_s=0.12,
+    ),
+    ModelAnnouncement: ModelAnnouncement(
+        model_id="n2-abc",
+        architecture="N2",
+        artifact_path="models/n2-abc.pt",
+        datasets=("protocol1", "protocol2"),
+        validation_loss_se2=0.0123,
+    ),
+    LogEvent: LogEvent(
+        service="explorer",
+        level="warning",
+        event="safety_zone",
+        message="object near edge",
+        fields={"zone": "safety"},
+    ),
+    BusProbe: BusProbe(seq=3, body="xyz"),
+}
+
+
+def all_message_types() -> list[type[Message]]:
+    found: list[type[Message]] = []
+    stack = list(Message.__subclasses__())
+    while stack:
+        cls = stack.pop()
+        found.append(cls)
+        stack.extend(cls.__subclasses__())
+    return sorted(set(found), key=lambda c: c.__name__)

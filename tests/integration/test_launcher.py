@@ -1,0 +1,175 @@
+"""The launcher with real service processes on loopback: start in order, restart after SIGKILL, stop cleanly,
+and a session MCAP that holds every message that was published."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import psutil
+
+from lab_config import load_lab_config
+from protocols import topics
+from protocols.bus import Bus, BusEndpoints
+from protocols.mcap_log import read_bus_messages
+from tests.conftest import PYTHON, REPO, wait_for, write_lab_config
+
+
+class BeatLog:
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.beats = []  # (monotonic, service, pid, state)
+        self.statuses = {}
+
+    def on_beat(self, beat, key):
+        with self.lock:
+            self.beats.append((time.monotonic(), beat.service, beat.pid, beat.state))
+
+    def on_status(self, status, key):
+        with self.lock:
+            self.statuses[status.service] = status
+
+    def pids(self, service, state="ok"):
+        with self.lock:
+            return [p for _, s, p, st in self.beats if s == service and st == state]
+
+    def first_beat_after(self, service, t0, not_pid):
+        with self.lock:
+            return next((t for t, s, p, _ in self.beats if s == service and t >= t0 and p != not_pid), None)
+
+
+def _client(lab) -> Bus:
+    """A read-only test client of the lab's hub, waiting for the launcher to open it."""
+    bus = Bus(lab.lab.lab_id, "testclient", BusEndpoints(connect=(lab.bus.hub_endpoint,), mode="client"))
+    return bus.open(retry_for_s=30.0)
+
+
+def _start_launcher(cfg: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [PYTHON, "-m", "services.cli", "up", str(cfg), "--quiet"],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def _session_processes(session_marker: str) -> list[int]:
+    found = []
+    for proc in psutil.process_iter(["pid", "cmdline"]):
+        try:
+            if session_marker in (proc.environ().get("PUSHLAB_SESSION_DIR") or ""):
+                found.append(proc.pid)
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            continue
+    return found
+
+
+def test_sigkilled_service_is_back_within_3_s_ctrl_c_leaves_no_child_and_the_mcap_holds_everything(lab_dir):
+    cfg = write_lab_config(
+        lab_dir,
+        """
+[services.recorder]
+flush_period_s = 0.2
+
+[services.ticker]
+module = "tests.fixtures.ticker_service"
+burst_count = 40
+""",
+    )
+    lab = load_lab_config(cfg)
+    log = BeatLog()
+    launcher = _start_launcher(cfg)
+    try:
+        with _client(lab) as bus:
+            bus.subscribe(topics.HEARTBEAT, log.on_beat)
+            bus.subscribe(topics.SERVICE_STATUS, log.on_status)
+            wait_for(lambda: log.pids("ticker"), 60, "the ticker to be ready")
+            recorder_pid = log.pids("recorder")[0]
+            first_pid = log.pids("ticker")[0]
+            # started in order: the recorder said it was ready before the ticker existed
+            assert min(t for t, s, p, st in log.beats if s == "recorder" and st == "ok") < min(
+                t for t, s, _, _ in log.beats if s == "ticker"
+            )
+
+            killed_at = time.monotonic()
+            os.kill(first_pid, signal.SIGKILL)
+            back_at = wait_for(
+                lambda: log.first_beat_after("ticker", killed_at, first_pid),
+                10,
+                "a heartbeat from the restarted ticker",
+            )
+            assert back_at - killed_at <= 3.0, f"ticker back after {back_at - killed_at:.2f} s"
+            second_pid = wait_for(
+                lambda: [p for p in log.pids("ticker") if p != first_pid], 10, "ticker ready"
+            )[0]
+            wait_for(
+                lambda: (
+                    log.statuses.get("ticker")
+                    and log.statuses["ticker"].restarts == 1
+                    and log.statuses["ticker"].state == "running"
+                ),
+                5,
+                "service_status to show the restart",
+            )
+    finally:
+        launcher.send_signal(signal.SIGINT)  # what Ctrl-C in the launcher's terminal sends
+        out, _ = launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, out
+    sessions = list((lab_dir / "runs").iterdir())
+    assert len(sessions) == 1
+    session = sessions[0]
+    for pid in (recorder_pid, first_pid, second_pid):
+        assert not psutil.pid_exists(pid), f"pid {pid} still exists after Ctrl-C"
+    assert _session_processes(str(session)) == []
+
+    sent = sum(int(p.read_text()) for p in session.glob("ticker-sent-*.txt"))
+    assert sent == 80  # two ticker lives, 40 events each
+    logs = sorted(session.glob("*.mcap"))
+    assert len(logs) == 1
+    messages = list(read_bus_messages(logs[0]))
+    events = [m for m in messages if m.key == topics.EVENT.key(lab.lab.lab_id, "ticker")]
+    assert len(events) == sent
+    assert all(m.role == "message" for m in messages)
+    statuses = [m for m in messages if m.key == topics.SERVICE_STATUS.key(lab.lab.lab_id)]
+    assert statuses, "the launcher's service_status stream is in the session log"
+    assert (session / "logs" / "ticker.log").read_text().count("ticker: got SIGTERM") == 1
+    combined = (session / "logs" / "combined.log").read_text()
+    assert "-> restarting (exited with SIGKILL; restart in" in combined and "recorder" in combined
+
+
+def test_a_service_that_keeps_dying_is_given_up_on_and_the_lab_keeps_running(lab_dir):
+    cfg = write_lab_config(
+        lab_dir,
+        """
+[services.recorder]
+
+[services.crasher]
+module = "tests.fixtures.crashing_service"
+""",
+        launcher="restart_limit_count = 2",
+    )
+    lab = load_lab_config(cfg)
+    log = BeatLog()
+    launcher = _start_launcher(cfg)
+    try:
+        with _client(lab) as bus:
+            bus.subscribe(topics.SERVICE_STATUS, log.on_status)
+            bus.subscribe(topics.HEARTBEAT, log.on_beat)
+            wait_for(
+                lambda: log.statuses.get("crasher") and log.statuses["crasher"].state == "failed",
+                60,
+                "the crasher to be given up on",
+            )
+            status = log.statuses["crasher"]
+            assert status.restarts == 2 and "restart limit 2 reached" in status.detail
+            assert "code 3" in status.detail
+            assert log.statuses["recorder"].state == "running"
+    finally:
+        launcher.send_signal(signal.SIGTERM)
+        out, _ = launcher.communicate(timeout=30)
+    assert launcher.returncode == 1, out  # a service failed for good

@@ -1,0 +1,95 @@
+"""`pushlab logs info|cat|replay` on a session log, replay onto a real bus."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import threading
+
+from protocols import codec, topics
+from protocols.bus import Bus, BusEndpoints
+from protocols.mcap_log import SessionLogWriter
+from tests.conftest import PYTHON, REPO, free_port, wait_for
+from tests.contract.examples import EXAMPLES
+
+LAB = "review"
+
+
+def _pushlab(*args, timeout=60):
+    return subprocess.run(
+        [PYTHON, "-m", "services.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout
+    )
+
+
+def _session_log(path, n=20):
+    beat = EXAMPLES[topics.HEARTBEAT.model]
+    arm = EXAMPLES[topics.ARM_STATE.model]
+    header = EXAMPLES[topics.CAMERA_FRAME.model]
+    with open(path, "wb") as stream:
+        writer = SessionLogWriter(stream)
+        for i in range(n):
+            t = 1_000_000_000 + i * 10_000_000  # 100 Hz over 0.2 s
+            writer.write(topics.HEARTBEAT.key(LAB, "sim"), codec.encode(beat), t)
+            writer.write(topics.ARM_STATE.key(LAB), codec.encode(arm), t)
+        writer.write(topics.CAMERA_FRAME.key(LAB), codec.encode_frame(header, bytes(36)), t)
+        writer.write(topics.ARM_STATE.key(LAB), b"garbage", t)
+        writer.finish()
+
+
+def test_info_lists_channels_counts_and_rates(tmp_path):
+    path = tmp_path / "s.mcap"
+    _session_log(path)
+    out = _pushlab("logs", "info", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "42 messages" in out.stdout
+    assert "pushlab/review/robot/arm_state" in out.stdout and "ArmState" in out.stdout
+    assert "rejected" in out.stdout
+    row = next(line for line in out.stdout.splitlines() if "robot/arm_state " in line and "ArmState" in line)
+    assert "20" in row and "100.0" in row
+
+
+def test_cat_filters_by_key_expression_and_summarises_frames(tmp_path):
+    path = tmp_path / "s.mcap"
+    _session_log(path)
+    out = _pushlab("logs", "cat", str(path), "--key", "pushlab/*/sim/**")
+    lines = [json.loads(line) for line in out.stdout.splitlines()]
+    assert len(lines) == 21
+    frame = lines[-1]
+    assert frame["key"] == "pushlab/review/sim/camera_frame" and frame["image_bytes"] == 36
+    assert frame["frame"]["width_px"] == 4
+    assert lines[0]["type"] == "Heartbeat" and lines[0]["message"]["service"] == "sim"
+    limited = _pushlab("logs", "cat", str(path), "--limit", "3")
+    assert len(limited.stdout.splitlines()) == 3
+
+
+def test_replay_puts_every_valid_message_back_on_the_bus(tmp_path):
+    path = tmp_path / "s.mcap"
+    _session_log(path)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    got = []
+    lock = threading.Lock()
+
+    def on_raw(key, payload):
+        with lock:
+            got.append((key, payload))
+
+    with Bus("other", "hub", BusEndpoints(listen=(endpoint,))) as bus:
+        bus.subscribe_raw("pushlab/other/**", on_raw)
+        out = _pushlab("logs", "replay", str(path), "--rate", "0", "--connect", endpoint, "--lab-id", "other")
+        assert out.returncode == 0, out.stderr
+        assert "replayed 41 messages" in out.stdout
+        wait_for(lambda: len(got) == 41, 10, "41 replayed messages")
+    keys = {k for k, _ in got}
+    assert keys == {
+        "pushlab/other/sim/heartbeat",
+        "pushlab/other/robot/arm_state",
+        "pushlab/other/sim/camera_frame",
+    }
+    frame = next(p for k, p in got if k.endswith("camera_frame"))
+    header, data = codec.decode_frame(frame)
+    assert header == EXAMPLES[topics.CAMERA_FRAME.model] and data == bytes(36)
+
+
+def test_a_missing_file_is_a_clear_error(tmp_path):
+    out = _pushlab("logs", "info", str(tmp_path / "nope.mcap"))
+    assert out.returncode == 2 and "no such file" in out.stdout and "Traceback" not in out.stdout + out.stderr
