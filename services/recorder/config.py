@@ -15,5 +15,10 @@ class RecorderConfig(ServiceConfig):
         default=1.0, gt=0, le=60, description="longest a message waits in memory: what a SIGKILL can lose"
     )
 
+    stop_quiet_s: float = Field(
+        default=0.3, gt=0, description="on stop, keep recording until nothing arrived for this long"
+    )
+    stop_drain_max_s: float = Field(default=2.0, gt=0, description="but never longer than this")
+
 
 CONFIG_MODEL = RecorderConfig

@@ -39,11 +39,7 @@ def run(node: ServiceNode) -> None:
                 writer.flush()
                 next_flush = time.monotonic() + config.flush_period_s
                 node.set_health("ok", f"{path.name}: {sum(writer.counts.values())} messages")
-        while True:
-            try:
-                writer.write(*inbox.get_nowait())
-            except queue.Empty:
-                break
+        _drain(inbox, writer, config)
         writer.finish()
     log.info(
         "closed %s: %d messages, %d rejected",
@@ -51,3 +47,14 @@ def run(node: ServiceNode) -> None:
         sum(writer.counts.values()),
         sum(writer.rejected.values()),
     )
+
+
+def _drain(inbox: queue.SimpleQueue[tuple[str, bytes, int]], writer: SessionLogWriter, config: RecorderConfig) -> None:
+    """After the stop signal, keep writing what is still arriving until the bus is quiet for
+    `stop_quiet_s` (bounded by `stop_drain_max_s`): the last words of services stopped just before us."""
+    deadline = time.monotonic() + config.stop_drain_max_s
+    while time.monotonic() < deadline:
+        try:
+            writer.write(*inbox.get(timeout=config.stop_quiet_s))
+        except queue.Empty:
+            return
