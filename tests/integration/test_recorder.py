@@ -29,20 +29,24 @@ def _start_recorder(cfg, session_dir):
     )
 
 
+def _start_ready_recorder(bus, cfg, session_dir):
+    """Start a recorder process and wait until it says it is ready (subscribed)."""
+    ready = []
+    bus.subscribe(
+        topics.HEARTBEAT, lambda m, k: ready.append(m.pid) if m.state == "ok" else None, service="recorder"
+    )
+    recorder = _start_recorder(cfg, session_dir)
+    wait_for(lambda: recorder.pid in ready, 30, "the recorder to be ready")
+    return recorder
+
+
 def test_sigkill_leaves_a_readable_prefix_and_a_restart_writes_a_new_file(lab_dir):
     cfg = write_lab_config(lab_dir, "[services.recorder]\nflush_period_s = 0.2\nchunk_size_bytes = 4096\n")
     lab = load_lab_config(cfg)
     session_dir = lab_dir / "session"
     session_dir.mkdir()
-    ready = []
     with Bus(lab.lab.lab_id, "source", BusEndpoints(listen=(lab.bus.hub_endpoint,))) as bus:
-        bus.subscribe(
-            topics.HEARTBEAT,
-            lambda m, k: ready.append(m.pid) if m.state == "ok" else None,
-            service="recorder",
-        )
-        recorder = _start_recorder(cfg, session_dir)
-        wait_for(lambda: recorder.pid in ready, 30, "the recorder to be ready")
+        recorder = _start_ready_recorder(bus, cfg, session_dir)
         publisher = bus.publisher(topics.EVENT)
         stop = threading.Event()
         sent = []
@@ -84,14 +88,7 @@ def test_sigkill_leaves_a_readable_prefix_and_a_restart_writes_a_new_file(lab_di
     assert [(t, d) for t, d in plain if t.endswith("/source/event")] == [(m.key, m.payload) for m in events]
 
     with Bus(lab.lab.lab_id, "source", BusEndpoints(listen=(lab.bus.hub_endpoint,))) as bus:
-        ready.clear()
-        bus.subscribe(
-            topics.HEARTBEAT,
-            lambda m, k: ready.append(m.pid) if m.state == "ok" else None,
-            service="recorder",
-        )
-        recorder = _start_recorder(cfg, session_dir)
-        wait_for(lambda: recorder.pid in ready, 30, "the restarted recorder")
+        recorder = _start_ready_recorder(bus, cfg, session_dir)
         publisher = bus.publisher(topics.EVENT)
         publisher.wait_for_subscribers(5)
         for seq in range(30):
