@@ -75,7 +75,7 @@ def summary_table(title: str, summary: LogSummary) -> Table:
         ("rate Hz", "right"),
         ("bytes", "right"),
     ):
-        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+        table.add_column(col, justify=justify, overflow="fold")  # type: ignore[arg-type]
     for stats in sorted(summary.keys.values(), key=lambda s: s.key):
         topic = stream_for_key(stats.key.split(" ")[0])
         kind = stats.role if topic is None or stats.role == "rejected" else topic.model.__name__
