@@ -26,7 +26,7 @@ def _bench_bus(args: argparse.Namespace, console: Console) -> int:
     table = Table(title="bus round trip (ping -> echo process -> pong), microseconds")
     for col in ("mode", "body B", "payload B", "p50 us", "p99 us", "p50 typed/raw"):
         table.add_column(col, justify="right")
-    ok = True
+    verdicts: list[str] = []
     by_size: dict[int, float] = {}
     for res in latencies:
         ratio = ""
@@ -35,7 +35,7 @@ def _bench_bus(args: argparse.Namespace, console: Console) -> int:
         else:
             r = res.pct(0.5) / by_size[res.body_bytes]
             good = r <= P50_RATIO_GOAL and res.pct(0.5) <= P50_ABS_GOAL_US
-            ok = ok and good
+            verdicts.append(f"{res.body_bytes} B body: {'met' if good else 'NOT met'}")
             ratio = f"[{'green' if good else 'red'}]{r:.2f}x[/]"
         table.add_row(
             res.mode,

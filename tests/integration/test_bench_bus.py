@@ -16,3 +16,4 @@ def test_bench_bus_prints_both_modes_and_the_ratio():
     assert out.returncode == 0, out.stdout + out.stderr
     assert "raw zenoh" in out.stdout and "typed bus" in out.stdout
     assert "p50 typed/raw" in out.stdout and "typed/raw throughput" in out.stdout
+    assert "1000 B body:" in out.stdout
