@@ -53,8 +53,7 @@ def _bench_bus(args: argparse.Namespace, console: Console) -> int:
         tput.add_row(t.mode, str(t.messages), f"{t.seconds:.2f}", f"{t.per_s:,.0f}")
     console.print(tput)
     raw_t, typed_t = throughputs
-    console.print(
-        f"typed/raw throughput: {typed_t.per_s / raw_t.per_s:.2f}x; goal for p50: <= {P50_RATIO_GOAL}x raw "
-        f"and <= {P50_ABS_GOAL_US:.0f} us: {'met' if ok else 'NOT met'}"
-    )
+    console.print(f"typed/raw throughput: {typed_t.per_s / raw_t.per_s:.2f}x")
+    goal = f"goal p50 <= {P50_RATIO_GOAL}x raw and <= {P50_ABS_GOAL_US:.0f} us: "
+    console.print(goal + "; ".join(verdicts))
     return 0
