@@ -13,6 +13,8 @@ from protocols.messages import (
     ArmState,
     BusProbe,
     CameraFrameHeader,
+    FrameReply,
+    FrameRequest,
     Heartbeat,
     LocalizeRequest,
     LogEvent,
@@ -23,6 +25,8 @@ from protocols.messages import (
     PushRequest,
     PushResult,
     PushSample,
+    ResetObjectReply,
+    ResetObjectRequest,
     ServiceStatus,
 )
 
@@ -126,7 +130,12 @@ STREAMS: tuple[StreamTopic, ...] = (
     BENCH_PING,
     BENCH_PONG,
 )
-QUERIES: tuple[QueryTopic, ...] = (EXECUTE_PUSH, LOCALIZE)
+RESET_OBJECT = QueryTopic(
+    "sim", "reset_object", ResetObjectRequest, ResetObjectReply, description="put the box back (counted)"
+)
+RENDER_FRAME = QueryTopic("sim", "render_frame", FrameRequest, FrameReply, description="publish a frame now")
+
+QUERIES: tuple[QueryTopic, ...] = (EXECUTE_PUSH, LOCALIZE, RESET_OBJECT, RENDER_FRAME)
 
 
 def _all_streams() -> tuple[StreamTopic, ...]:

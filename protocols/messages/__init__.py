@@ -10,6 +10,7 @@ from protocols.messages.model import ModelAnnouncement
 from protocols.messages.plan import Plan
 from protocols.messages.pose import LocalizeRequest, ObjectPose
 from protocols.messages.push import PushRequest, PushResult, PushSample, PushSpec
+from protocols.messages.sim import FrameReply, FrameRequest, ResetObjectReply, ResetObjectRequest
 from protocols.messages.status import Heartbeat, ServiceStatus
 
 __all__ = [
@@ -17,6 +18,8 @@ __all__ = [
     "BusProbe",
     "CameraFrameHeader",
     "CameraIntrinsics",
+    "FrameReply",
+    "FrameRequest",
     "Heartbeat",
     "LocalizeRequest",
     "LogEvent",
@@ -29,6 +32,8 @@ __all__ = [
     "PushResult",
     "PushSample",
     "PushSpec",
+    "ResetObjectReply",
+    "ResetObjectRequest",
     "SE2Pose",
     "ServiceStatus",
     "now_ns",

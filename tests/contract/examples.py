@@ -7,6 +7,8 @@ from protocols.messages import (
     BusProbe,
     CameraFrameHeader,
     CameraIntrinsics,
+    FrameReply,
+    FrameRequest,
     Heartbeat,
     LocalizeRequest,
     LogEvent,
@@ -19,6 +21,8 @@ from protocols.messages import (
     PushResult,
     PushSample,
     PushSpec,
+    ResetObjectReply,
+    ResetObjectRequest,
     SE2Pose,
     ServiceStatus,
 )
@@ -107,6 +111,10 @@ EXAMPLES: dict[type[Message], Message] = {
         fields={"zone": "safety"},
     ),
     BusProbe: BusProbe(seq=3, body="xyz"),
+    ResetObjectRequest: ResetObjectRequest(pose=POSE, reason="left the safety zone"),
+    ResetObjectReply: ResetObjectReply(reset_count=2, pose=POSE),
+    FrameRequest: FrameRequest(purpose="snapshot 2: contact"),
+    FrameReply: FrameReply(seq=41, frame_stamp_ns=123),
 }
 
 

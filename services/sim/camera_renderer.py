@@ -1,0 +1,104 @@
+"""Renders camera frames on a thread of its own, off the physics hot path. One mujoco.Renderer per process
+(a second one after closing the first corrupted the heap under EGL), created and used on that thread."""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+
+import cv2
+import mujoco
+import numpy as np
+
+from protocols.messages import CameraFrameHeader, CameraIntrinsics
+from services.sim.config import SimConfig
+from services.sim.lens_model import LensModel, sensor_errors
+
+log = logging.getLogger("pushlab.sim.camera")
+RENDER_MARGIN_RATIO = 1.1  # the ideal image covers 10 % more than the lens sees: no black corners
+
+
+class CameraRenderer:
+    """Queue a snapshot of the physics state; the thread renders it and hands (header, bytes) to `publish`."""
+
+    def __init__(self, cfg: SimConfig, model: mujoco.MjModel,
+                 publish: Callable[[CameraFrameHeader, bytes], None], encoding: str = "png") -> None:
+        self.cfg = cfg
+        self.model = model
+        self.publish = publish
+        self.encoding = encoding
+        self._queue: queue.Queue[tuple[np.ndarray, int, threading.Event | None] | None] = queue.Queue(maxsize=4)
+        self._seq = 0
+        self._last: tuple[int, int] = (-1, 0)
+        self._rng = np.random.default_rng(cfg.errors.seed + 1)
+        self._thread = threading.Thread(target=self._run, name="camera", daemon=True)
+        self.render_ms: list[float] = []
+        self.error: BaseException | None = None
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def close(self) -> None:
+        self._queue.put(None)
+        self._thread.join(timeout=10)
+
+    def request(self, qpos: np.ndarray, stamp_ns: int, done: threading.Event | None = None) -> bool:
+        """Queue a frame of this physics state; False if the renderer is behind (the frame is skipped)."""
+        try:
+            self._queue.put_nowait((qpos.copy(), stamp_ns, done))
+            return True
+        except queue.Full:
+            return False
+
+    @property
+    def last_frame(self) -> tuple[int, int]:
+        """(seq, stamp_ns) of the last frame published."""
+        return self._last
+
+    def _run(self) -> None:
+        try:
+            self._loop()
+        except BaseException as exc:  # keep the failure visible to the node instead of dying silently
+            self.error = exc
+            log.exception("camera renderer failed")
+
+    def _loop(self) -> None:
+        cam = self.cfg.camera
+        width, height = round(cam.width_px * RENDER_MARGIN_RATIO), round(cam.height_px * RENDER_MARGIN_RATIO)
+        renderer = mujoco.Renderer(self.model, height, width)
+        data = mujoco.MjData(self.model)
+        lens = LensModel.build(cam, (width, height), cam.fy_px, self.cfg.errors.lens_distortion_enabled)
+        intrinsics = CameraIntrinsics(fx_px=cam.fx_px, fy_px=cam.fy_px, cx_px=cam.cx_px, cy_px=cam.cy_px,
+                                      distortion=cam.distortion)
+        while True:
+            item = self._queue.get()
+            if item is None:
+                break
+            qpos, stamp_ns, done = item
+            t0 = time.perf_counter()
+            data.qpos[:] = qpos
+            mujoco.mj_kinematics(self.model, data)
+            mujoco.mj_camlight(self.model, data)
+            renderer.update_scene(data, camera="camera")
+            ideal = renderer.render()
+            image = sensor_errors(lens.apply(ideal), self.cfg.errors, self._rng)
+            payload, encoding = self._encode(image)
+            header = CameraFrameHeader(stamp_ns=stamp_ns, camera="camera", seq=self._seq, width_px=cam.width_px,
+                                       height_px=cam.height_px, encoding=encoding, intrinsics=intrinsics)
+            self.render_ms.append((time.perf_counter() - t0) * 1000)
+            self.publish(header, payload)
+            self._last = (self._seq, stamp_ns)
+            self._seq += 1
+            if done is not None:
+                done.set()
+        renderer.close()
+
+    def _encode(self, image: np.ndarray) -> tuple[bytes, str]:
+        if self.encoding == "png":
+            ok, buf = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            if ok:
+                return buf.tobytes(), "png"
+        return np.ascontiguousarray(image).tobytes(), "rgb8"

@@ -1,0 +1,87 @@
+"""The state the simulated controller reports over RTDE, one snapshot per control cycle."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+ZERO6 = (0.0,) * 6
+
+# UR constants (RTDE guide)
+ROBOT_MODE_RUNNING = 7
+SAFETY_MODE_NORMAL = 1
+SAFETY_MODE_PROTECTIVE_STOP = 3
+RUNTIME_STOPPED = 1
+RUNTIME_PLAYING = 2
+SAFETY_BIT_NORMAL = 1 << 0
+SAFETY_BIT_PROTECTIVE_STOPPED = 1 << 2
+ROBOT_BIT_POWER_ON = 1 << 0
+ROBOT_BIT_PROGRAM_RUNNING = 1 << 1
+JOINT_MODE_RUNNING = 253
+
+
+@dataclass(frozen=True)
+class RobotState:
+    timestamp_s: float = 0.0
+    actual_q: tuple[float, ...] = ZERO6
+    actual_qd: tuple[float, ...] = ZERO6
+    target_q: tuple[float, ...] = ZERO6
+    target_qd: tuple[float, ...] = ZERO6
+    target_qdd: tuple[float, ...] = ZERO6
+    actual_tcp_pose: tuple[float, ...] = ZERO6
+    target_tcp_pose: tuple[float, ...] = ZERO6
+    actual_tcp_speed: tuple[float, ...] = ZERO6
+    target_tcp_speed: tuple[float, ...] = ZERO6
+    tcp_offset: tuple[float, ...] = ZERO6
+    protective_stop: bool = False
+    program_running: bool = False
+    speed_scaling: float = 1.0
+    extra: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def safety_mode(self) -> int:
+        return SAFETY_MODE_PROTECTIVE_STOP if self.protective_stop else SAFETY_MODE_NORMAL
+
+    @property
+    def safety_status_bits(self) -> int:
+        return SAFETY_BIT_PROTECTIVE_STOPPED if self.protective_stop else SAFETY_BIT_NORMAL
+
+    @property
+    def runtime_state(self) -> int:
+        return RUNTIME_PLAYING if self.program_running else RUNTIME_STOPPED
+
+    @property
+    def robot_status_bits(self) -> int:
+        return ROBOT_BIT_POWER_ON | (ROBOT_BIT_PROGRAM_RUNNING if self.program_running else 0)
+
+
+def output_value(name: str, state: RobotState) -> object | None:
+    """Value of a non-register output field; None for fields this controller reports as zero."""
+    direct = {
+        "timestamp": state.timestamp_s,
+        "target_q": state.target_q,
+        "target_qd": state.target_qd,
+        "target_qdd": state.target_qdd,
+        "actual_q": state.actual_q,
+        "actual_qd": state.actual_qd,
+        "actual_TCP_pose": state.actual_tcp_pose,
+        "target_TCP_pose": state.target_tcp_pose,
+        "actual_TCP_speed": state.actual_tcp_speed,
+        "target_TCP_speed": state.target_tcp_speed,
+        "tcp_offset": state.tcp_offset,
+        "robot_mode": ROBOT_MODE_RUNNING,
+        "joint_mode": (JOINT_MODE_RUNNING,) * 6,
+        "safety_mode": state.safety_mode,
+        "safety_status": state.safety_mode,
+        "runtime_state": state.runtime_state,
+        "robot_status_bits": state.robot_status_bits,
+        "safety_status_bits": state.safety_status_bits,
+        "speed_scaling": state.speed_scaling,
+        "target_speed_fraction": 1.0,
+        "joint_temperatures": (30.0,) * 6,
+        "actual_main_voltage": 48.0,
+        "actual_robot_voltage": 48.0,
+        "actual_joint_voltage": (48.0,) * 6,
+        "actual_tool_accelerometer": (0.0, 0.0, -9.81),
+        "actual_execution_time": 0.3,
+    }
+    return direct.get(name, state.extra.get(name))

@@ -1,0 +1,389 @@
+"""The simulated controller's network face: RTDE (30004), dashboard (29999) and script (30003) servers on one
+loopback address, as the unmodified ur_rtde client expects them (see shared/reference/rtde-server-facts.md).
+
+Each connection has its own thread; each started RTDE connection streams on its own thread at its requested
+frequency on the wall clock, whatever the physics does. A connection that breaks the protocol is closed;
+the others keep being served.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import struct
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from protocols import rtde_wire as wire
+from services.sim.registers import RegisterStore
+from services.sim.robot_state import RobotState, output_value
+from services.sim.script_upload import ScriptProgram, parse_program, split_programs
+
+log = logging.getLogger("pushlab.sim.rtde")
+
+ACCEPT_POLL_S = 0.2
+MAX_SETUP_INPUT_RECIPES = 255
+
+
+@dataclass(frozen=True)
+class ControllerIdentity:
+    version: tuple[int, int, int, int]  # major, minor, bugfix, build
+    serial_number: str = "20185500001"
+
+    @property
+    def stream_hz_default(self) -> float:
+        """ur_rtde picks 500 Hz for e-Series (major > 3), 125 Hz for CB3; servers accept what is asked."""
+        return 500.0 if self.version[0] > 3 else 125.0
+
+    @property
+    def version_text(self) -> str:
+        return ".".join(str(v) for v in self.version)
+
+
+@dataclass
+class DashboardHooks:
+    """What dashboard commands do to the simulated controller."""
+
+    unlock_protective_stop: Callable[[], None]
+    stop_program: Callable[[], None]
+    program_running: Callable[[], bool]
+    protective_stopped: Callable[[], bool]
+
+
+@dataclass
+class ServerStats:
+    rtde_connections: int = 0
+    protocol_errors: int = 0
+    programs_received: int = 0
+    max_stream_gap_s: float = 0.0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def note_gap(self, gap_s: float) -> None:
+        with self.lock:
+            self.max_stream_gap_s = max(self.max_stream_gap_s, gap_s)
+
+
+class RtdeServer:
+    def __init__(
+        self,
+        host: str,
+        ports: tuple[int, int, int],
+        identity: ControllerIdentity,
+        registers: RegisterStore,
+        state: Callable[[], RobotState],
+        on_program: Callable[[ScriptProgram], None],
+        dashboard: DashboardHooks,
+    ) -> None:
+        self.host = host
+        self.rtde_port, self.dashboard_port, self.script_port = ports
+        self.identity = identity
+        self.registers = registers
+        self.state = state
+        self.on_program = on_program
+        self.dashboard = dashboard
+        self.stats = ServerStats()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._sockets: list[socket.socket] = []
+        self._input_owner: dict[str, int] = {}
+        self._owner_lock = threading.Lock()
+        self._next_conn_id = 0
+
+    # --- lifecycle ------------------------------------------------------------------------------------
+    def start(self) -> None:
+        for port, handler in ((self.rtde_port, self._serve_rtde), (self.dashboard_port, self._serve_dashboard),
+                              (self.script_port, self._serve_script)):
+            sock = socket.create_server((self.host, port), reuse_port=False)
+            sock.settimeout(ACCEPT_POLL_S)
+            self._sockets.append(sock)
+            self._spawn(self._accept_loop, sock, handler, name=f"accept-{port}")
+
+    def close(self) -> None:
+        self._stop.set()
+        for sock in self._sockets:
+            sock.close()
+        for t in self._threads:
+            t.join(timeout=2.0)
+
+    def _spawn(self, target: Callable[..., None], *args: object, name: str) -> None:
+        t = threading.Thread(target=target, args=args, name=name, daemon=True)
+        t.start()
+        self._threads = [x for x in self._threads if x.is_alive()] + [t]
+
+    def _accept_loop(self, server: socket.socket, handler: Callable[[socket.socket, int], None]) -> None:
+        while not self._stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._next_conn_id += 1
+            self._spawn(self._guarded, handler, conn, self._next_conn_id, name=f"conn-{self._next_conn_id}")
+
+    def _guarded(self, handler: Callable[[socket.socket, int], None], conn: socket.socket, conn_id: int) -> None:
+        try:
+            handler(conn, conn_id)
+        except (OSError, ConnectionError):
+            pass
+        except wire.RtdeProtocolError as exc:
+            self.stats.protocol_errors += 1
+            log.warning("RTDE connection %d closed: %s", conn_id, exc)
+        except Exception:
+            self.stats.protocol_errors += 1
+            log.exception("connection %d failed", conn_id)
+        finally:
+            self._release_inputs(conn_id)
+            conn.close()
+
+    # --- RTDE -----------------------------------------------------------------------------------------
+    def _serve_rtde(self, conn: socket.socket, conn_id: int) -> None:
+        self.stats.rtde_connections += 1
+        session = _RtdeSession(self, conn, conn_id)
+        reader = wire.PacketReader()
+        conn.settimeout(0.5)
+        while not self._stop.is_set():
+            try:
+                data = conn.recv(65536)
+            except TimeoutError:
+                continue
+            if not data:
+                break
+            for kind, payload in reader.feed(data):
+                session.handle(kind, payload)
+        session.stop_streaming()
+
+    def claim_inputs(self, conn_id: int, names: list[str]) -> bool:
+        with self._owner_lock:
+            if any(self._input_owner.get(n, conn_id) != conn_id for n in names):
+                return False
+            for n in names:
+                self._input_owner[n] = conn_id
+            return True
+
+    def _release_inputs(self, conn_id: int) -> None:
+        with self._owner_lock:
+            for n in [n for n, owner in self._input_owner.items() if owner == conn_id]:
+                del self._input_owner[n]
+
+    # --- dashboard ------------------------------------------------------------------------------------
+    def _serve_dashboard(self, conn: socket.socket, conn_id: int) -> None:
+        conn.sendall(b"Connected: Universal Robots Dashboard Server\n")
+        conn.settimeout(0.5)
+        buf = b""
+        while not self._stop.is_set():
+            try:
+                data = conn.recv(4096)
+            except TimeoutError:
+                continue
+            if not data:
+                return
+            buf += data
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                reply, close = self._dashboard_reply(line.decode(errors="replace").strip())
+                conn.sendall(reply.encode() + b"\n")
+                if close:
+                    return
+
+    def _dashboard_reply(self, command: str) -> tuple[str, bool]:
+        hooks, ident = self.dashboard, self.identity
+        cmd = command.lower()
+        if cmd == "polyscopeversion":
+            return f"URSoftware {ident.version_text} (pushlab sim)", False
+        if cmd == "get serial number":
+            return ident.serial_number, False
+        if cmd == "is in remote control":
+            return "true", False
+        if cmd == "stop":
+            hooks.stop_program()
+            return "Stopped", False
+        if cmd == "play":
+            return ("Starting program" if hooks.program_running() else "Failed to execute: play"), False
+        if cmd == "pause":
+            return "Pausing program", False
+        if cmd == "unlock protective stop":
+            hooks.unlock_protective_stop()
+            return "Protective stop releasing", False
+        if cmd == "close safety popup":
+            return "closing safety popup", False
+        if cmd in ("close popup", "close safety popup"):
+            return "closing popup", False
+        if cmd == "robotmode":
+            return "Robotmode: RUNNING", False
+        if cmd == "safetymode":
+            return f"Safetymode: {'PROTECTIVE_STOP' if hooks.protective_stopped() else 'NORMAL'}", False
+        if cmd == "safetystatus":
+            return f"Safetystatus: {'PROTECTIVE_STOP' if hooks.protective_stopped() else 'NORMAL'}", False
+        if cmd == "programstate":
+            return ("PLAYING rtde_control" if hooks.program_running() else "STOPPED <unnamed>"), False
+        if cmd == "running":
+            return f"Program running: {'true' if hooks.program_running() else 'false'}", False
+        if cmd == "power on":
+            return "Powering on", False
+        if cmd == "power off":
+            return "Powering off", False
+        if cmd == "brake release":
+            return "Brake releasing", False
+        if cmd.startswith("load "):
+            return f"Loading program: {command[5:]}", False
+        if cmd == "get loaded program":
+            return "Loaded program: <unnamed>", False
+        if cmd == "is program saved":
+            return "true <unnamed>", False
+        if cmd == "quit":
+            return "Disconnected", True
+        return f"could not understand: '{command}'", False
+
+    # --- script port ----------------------------------------------------------------------------------
+    def _serve_script(self, conn: socket.socket, conn_id: int) -> None:
+        conn.settimeout(0.5)
+        buffer = ""
+        while not self._stop.is_set():
+            try:
+                data = conn.recv(65536)
+            except TimeoutError:
+                continue
+            if not data:
+                return
+            buffer += data.decode(errors="replace")
+            programs, buffer = split_programs(buffer)
+            for text in programs:
+                self.stats.programs_received += 1
+                self.on_program(parse_program(text))
+
+
+class _RtdeSession:
+    """One RTDE connection: setup replies in order, then a stream of output data packages."""
+
+    def __init__(self, server: RtdeServer, conn: socket.socket, conn_id: int) -> None:
+        self.server, self.conn, self.conn_id = server, conn, conn_id
+        self.output: wire.Recipe | None = None
+        self.frequency_hz = server.identity.stream_hz_default
+        self.inputs: dict[int, wire.Recipe] = {}
+        self.send_lock = threading.Lock()
+        self.streaming = threading.Event()
+        self.stream_thread: threading.Thread | None = None
+
+    def send(self, data: bytes) -> None:
+        with self.send_lock:
+            self.conn.sendall(data)
+
+    def handle(self, kind: int, payload: bytes) -> None:
+        if kind == wire.REQUEST_PROTOCOL_VERSION:
+            ok = len(payload) >= 2 and struct.unpack_from(">H", payload)[0] in (1, 2)
+            self.send(wire.packet(kind, bytes([1 if ok else 0])))
+        elif kind == wire.GET_URCONTROL_VERSION:
+            self.send(wire.packet(kind, struct.pack(">IIII", *self.server.identity.version)))
+        elif kind == wire.CONTROL_PACKAGE_SETUP_OUTPUTS:
+            self._setup_outputs(payload)
+        elif kind == wire.CONTROL_PACKAGE_SETUP_INPUTS:
+            self._setup_inputs(payload)
+        elif kind == wire.CONTROL_PACKAGE_START:
+            ok = self.output is not None or bool(self.inputs)
+            self.send(wire.packet(kind, bytes([1 if ok else 0])))
+            if ok and self.output is not None:
+                self.start_streaming()
+        elif kind == wire.CONTROL_PACKAGE_PAUSE:
+            self.stop_streaming()
+            self.send(wire.packet(kind, bytes([1])))
+        elif kind == wire.DATA_PACKAGE:
+            self._data(payload)
+        # TEXT_MESSAGE from a client: nothing to do
+
+    def _setup_outputs(self, payload: bytes) -> None:
+        frequency, names = wire.parse_output_setup(payload)
+        types = [wire.field_type(n, "output") or "NOT_FOUND" for n in names]
+        if frequency > 0:
+            self.frequency_hz = min(frequency, 500.0)
+        if names and "NOT_FOUND" not in types:
+            self.output = wire.Recipe(1, tuple(names), tuple(types))
+            self.send(wire.packet(wire.CONTROL_PACKAGE_SETUP_OUTPUTS, wire.setup_reply(1, types)))
+        else:
+            self.send(wire.packet(wire.CONTROL_PACKAGE_SETUP_OUTPUTS, wire.setup_reply(0, types)))
+
+    def _setup_inputs(self, payload: bytes) -> None:
+        names = wire.parse_names(payload)
+        types = [wire.field_type(n, "input") or "NOT_FOUND" for n in names]
+        if not names or "NOT_FOUND" in types or len(self.inputs) >= wire.MAX_PACKET_BYTES:
+            self.send(wire.packet(wire.CONTROL_PACKAGE_SETUP_INPUTS, wire.setup_reply(0, types)))
+            return
+        if not self.server.claim_inputs(self.conn_id, names):
+            in_use = ["IN_USE" for _ in names]
+            self.send(wire.packet(wire.CONTROL_PACKAGE_SETUP_INPUTS, wire.setup_reply(0, in_use)))
+            return
+        recipe_id = len(self.inputs) + 1
+        if recipe_id > MAX_SETUP_INPUT_RECIPES:
+            self.send(wire.packet(wire.CONTROL_PACKAGE_SETUP_INPUTS, wire.setup_reply(0, types)))
+            return
+        self.inputs[recipe_id] = wire.Recipe(recipe_id, tuple(names), tuple(types))
+        self.send(wire.packet(wire.CONTROL_PACKAGE_SETUP_INPUTS, wire.setup_reply(recipe_id, types)))
+
+    def _data(self, payload: bytes) -> None:
+        if not payload:
+            raise wire.RtdeProtocolError("empty data package")
+        recipe = self.inputs.get(payload[0])
+        if recipe is None:
+            raise wire.RtdeProtocolError(f"data package for unknown input recipe {payload[0]}")
+        values = recipe.unpack(payload[1:])
+        regs = self.server.registers
+        with regs.lock:
+            for name, value in values.items():
+                reg = wire.register(name)
+                if reg is not None:
+                    regs.table("input", reg[1])[reg[2]] = value
+
+    # --- streaming ----------------------------------------------------------------------------------
+    def start_streaming(self) -> None:
+        if self.stream_thread is None or not self.stream_thread.is_alive():
+            self.streaming.set()
+            self.stream_thread = threading.Thread(target=self._stream, name=f"stream-{self.conn_id}", daemon=True)
+            self.stream_thread.start()
+
+    def stop_streaming(self) -> None:
+        self.streaming.clear()
+        if self.stream_thread is not None and self.stream_thread is not threading.current_thread():
+            self.stream_thread.join(timeout=1.0)
+
+    def _stream(self) -> None:
+        recipe = self.output
+        assert recipe is not None
+        period = 1.0 / self.frequency_hz
+        next_t = time.monotonic()
+        last_sent = next_t
+        regs = self.server.registers
+        try:
+            while self.streaming.is_set() and not self.server._stop.is_set():
+                state = self.server.state()
+                with regs.lock:
+                    values = [_value(name, state, regs) for name in recipe.names]
+                self.send(wire.packet(wire.DATA_PACKAGE, recipe.pack(values)))
+                now = time.monotonic()
+                self.server.stats.note_gap(now - last_sent)
+                last_sent = now
+                next_t += period
+                delay = next_t - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                elif delay < -10 * period:
+                    next_t = time.monotonic()  # fell far behind: do not burst to catch up
+        except OSError:
+            return
+
+
+def _value(name: str, state: RobotState, regs: RegisterStore) -> object:
+    reg = wire.register(name)
+    if reg is not None:
+        return regs.table(reg[0], reg[1])[reg[2]]
+    value = output_value(name, state)
+    if value is not None:
+        return value
+    t = wire.OUTPUT_FIELDS[name]
+    if t.startswith("VECTOR3"):
+        return (0.0, 0.0, 0.0)
+    if t.startswith("VECTOR6"):
+        return (0,) * 6 if "INT" in t else (0.0,) * 6
+    return 0.0 if t == "DOUBLE" else (False if t == "BOOL" else 0)
