@@ -11,6 +11,7 @@ from services.service_config import ServiceConfig
 #: service name -> module run with `python -m`
 SERVICE_MODULES: dict[str, str] = {
     "recorder": "services.recorder",
+    "sim": "services.sim",
 }
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 
-
 from pydantic import Field
 
 from protocols.messages.base import Message
@@ -31,6 +30,3 @@ class FrameRequest(Message):
 class FrameReply(Message):
     seq: int = Field(ge=0, description="seq of the frame published on sim/camera_frame")
     frame_stamp_ns: int = Field(ge=0)
-
-
-

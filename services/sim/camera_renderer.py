@@ -24,13 +24,20 @@ RENDER_MARGIN_RATIO = 1.1  # the ideal image covers 10 % more than the lens sees
 class CameraRenderer:
     """Queue a snapshot of the physics state; the thread renders it and hands (header, bytes) to `publish`."""
 
-    def __init__(self, cfg: SimConfig, model: mujoco.MjModel,
-                 publish: Callable[[CameraFrameHeader, bytes], None], encoding: str = "png") -> None:
+    def __init__(
+        self,
+        cfg: SimConfig,
+        model: mujoco.MjModel,
+        publish: Callable[[CameraFrameHeader, bytes], None],
+        encoding: str = "png",
+    ) -> None:
         self.cfg = cfg
         self.model = model
         self.publish = publish
         self.encoding = encoding
-        self._queue: queue.Queue[tuple[np.ndarray, int, threading.Event | None] | None] = queue.Queue(maxsize=4)
+        self._queue: queue.Queue[tuple[np.ndarray, int, threading.Event | None] | None] = queue.Queue(
+            maxsize=4
+        )
         self._seq = 0
         self._last: tuple[int, int] = (-1, 0)
         self._rng = np.random.default_rng(cfg.errors.seed + 1)
@@ -71,8 +78,9 @@ class CameraRenderer:
         renderer = mujoco.Renderer(self.model, height, width)
         data = mujoco.MjData(self.model)
         lens = LensModel.build(cam, (width, height), cam.fy_px, self.cfg.errors.lens_distortion_enabled)
-        intrinsics = CameraIntrinsics(fx_px=cam.fx_px, fy_px=cam.fy_px, cx_px=cam.cx_px, cy_px=cam.cy_px,
-                                      distortion=cam.distortion)
+        intrinsics = CameraIntrinsics(
+            fx_px=cam.fx_px, fy_px=cam.fy_px, cx_px=cam.cx_px, cy_px=cam.cy_px, distortion=cam.distortion
+        )
         while True:
             item = self._queue.get()
             if item is None:
@@ -86,8 +94,15 @@ class CameraRenderer:
             ideal = renderer.render()
             image = sensor_errors(lens.apply(ideal), self.cfg.errors, self._rng)
             payload, encoding = self._encode(image)
-            header = CameraFrameHeader(stamp_ns=stamp_ns, camera="camera", seq=self._seq, width_px=cam.width_px,
-                                       height_px=cam.height_px, encoding=encoding, intrinsics=intrinsics)
+            header = CameraFrameHeader(
+                stamp_ns=stamp_ns,
+                camera="camera",
+                seq=self._seq,
+                width_px=cam.width_px,
+                height_px=cam.height_px,
+                encoding=encoding,
+                intrinsics=intrinsics,
+            )
             self.render_ms.append((time.perf_counter() - t0) * 1000)
             self.publish(header, payload)
             self._last = (self._seq, stamp_ns)
@@ -98,7 +113,9 @@ class CameraRenderer:
 
     def _encode(self, image: np.ndarray) -> tuple[bytes, str]:
         if self.encoding == "png":
-            ok, buf = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            ok, buf = cv2.imencode(
+                ".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1]
+            )
             if ok:
                 return buf.tobytes(), "png"
         return np.ascontiguousarray(image).tobytes(), "rgb8"

@@ -95,16 +95,25 @@ class RtdeConfig(_Block):
     dashboard_port: int = Field(default=29999, gt=0, lt=65536)
     script_port: int = Field(default=30003, gt=0, lt=65536)
     controller_version: str = Field(
-        default="3.15.8.106339", pattern=r"^\d+\.\d+\.\d+\.\d+$", description="3.x: CB3 at 125 Hz; 5.x: 500 Hz"
+        default="3.15.8.106339",
+        pattern=r"^\d+\.\d+\.\d+\.\d+$",
+        description="3.x: CB3 at 125 Hz; 5.x: 500 Hz",
     )
 
 
 class SimConfig(ServiceConfig):
     robot_model: Literal["ur5", "ur5e"] = "ur5"
-    real_time_factor_ratio: float = Field(default=1.0, ge=0, description="1 = real time, N = faster, 0 = flat out")
+    real_time_factor_ratio: float = Field(
+        default=1.0, ge=0, description="1 = real time, N = faster, 0 = flat out"
+    )
     physics_timestep_s: float = Field(default=0.002, gt=0, le=0.01, description="facts sheet: 2 ms")
     home_joint_positions_rad: tuple[float, float, float, float, float, float] = (
-        math.pi / 2, -1.9, 1.9, -1.57, -1.5708, 0.0
+        math.pi / 2,
+        -1.9,
+        1.9,
+        -1.57,
+        -1.5708,
+        0.0,
     )
     joint_limit_rad: float = Field(default=2 * math.pi, gt=0, description="UR5 datasheet: +-360 deg")
     robot_base_m: tuple[float, float, float] = (0.0, 0.48, 0.0)

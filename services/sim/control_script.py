@@ -10,7 +10,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from services.sim import ur_kinematics as kin
-from services.sim.motion import ArmController, JointMove, LinearMove, MotionFault, PathMove, ServoMove, SpeedMove
+from services.sim.motion import (
+    ArmController,
+    JointMove,
+    LinearMove,
+    MotionFault,
+    PathMove,
+    ServoMove,
+    SpeedMove,
+)
 from services.sim.registers import RegisterStore
 from services.sim.script_upload import ScriptProgram
 
@@ -89,6 +97,9 @@ class ControlScript:
             try:
                 self._track_async()
                 if self.blocking is not None:
+                    if self.protective_stopped():
+                        self.blocking = None  # the move is aborted, not done: the client sees the safety bits
+                        return
                     if self._motion_finished(self.blocking):
                         self.blocking = None
                         self._out_int(0, 2)  # signal_done_with_cmd()
@@ -175,12 +186,16 @@ class ControlScript:
 
     def _cmd_3(self) -> None:  # moveL
         pose, v, a, is_async = self._move_args()
-        self._start(LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, v, a, self.arm.limit_rad), is_async)
+        self._start(
+            LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, v, a, self.arm.limit_rad), is_async
+        )
 
     def _cmd_4(self) -> None:  # moveL_FK
         q, v, a, is_async = self._move_args()
         pose = self.arm.tcp_pose(q)
-        self._start(LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, v, a, self.arm.limit_rad), is_async)
+        self._start(
+            LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, v, a, self.arm.limit_rad), is_async
+        )
 
     def _cmd_45(self) -> None:  # move path
         self._start(PathMove(self.arm, self.program.path), self._in_int(1) == 1)

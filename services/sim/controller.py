@@ -70,7 +70,9 @@ class SimController:
         return self._state.program_running
 
     # --- called by the physics loop once per control period ---------------------------------------------
-    def cycle(self, dt_s: float, q_actual: np.ndarray, qd_actual: np.ndarray, run_script: bool = True) -> np.ndarray:
+    def cycle(
+        self, dt_s: float, q_actual: np.ndarray, qd_actual: np.ndarray, run_script: bool = True
+    ) -> np.ndarray:
         """Advance the motion generator by dt (and, when `run_script`, one pass of the control script: once per
         control period); return the joint targets."""
         with self._lock:
@@ -79,8 +81,14 @@ class SimController:
                 self.script.running = False
             self._stop_requested = False
             if self._pending is not None:
-                self.script = ControlScript(self._pending, self.registers, self.arm, lambda: self._q_actual,
-                                            lambda: self.protective_stop, self.messages.append)
+                self.script = ControlScript(
+                    self._pending,
+                    self.registers,
+                    self.arm,
+                    lambda: self._q_actual,
+                    lambda: self.protective_stop,
+                    self.messages.append,
+                )
                 self._pending = None
             if self.script is not None and run_script:
                 self.script.cycle()

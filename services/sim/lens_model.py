@@ -17,8 +17,9 @@ class LensModel:
     map_y: np.ndarray
 
     @classmethod
-    def build(cls, cam: CameraConfig, render_size_px: tuple[int, int], render_f_px: float,
-              distortion_enabled: bool) -> LensModel:
+    def build(
+        cls, cam: CameraConfig, render_size_px: tuple[int, int], render_f_px: float, distortion_enabled: bool
+    ) -> LensModel:
         """For each output pixel: undistort with the real K and distortion, project with the render's K."""
         w, h = cam.width_px, cam.height_px
         k_real = np.array([[cam.fx_px, 0, cam.cx_px], [0, cam.fy_px, cam.cy_px], [0, 0, 1.0]])

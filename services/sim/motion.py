@@ -114,8 +114,16 @@ class JointMove(Motion):
 class LinearMove(Motion):
     """A straight line of the TCP with a trapezoid on its length (or on the rotation angle if it only turns)."""
 
-    def __init__(self, dh: kin.DH, tcp: np.ndarray, q0: np.ndarray, target_pose: np.ndarray, speed: float,
-                 accel: float, limit_rad: float) -> None:
+    def __init__(
+        self,
+        dh: kin.DH,
+        tcp: np.ndarray,
+        q0: np.ndarray,
+        target_pose: np.ndarray,
+        speed: float,
+        accel: float,
+        limit_rad: float,
+    ) -> None:
         self.dh, self.tcp, self.limit_rad = dh, tcp, limit_rad
         t0 = kin.forward(dh, q0, tcp)
         t1 = kin.pose_to_matrix(target_pose)
@@ -174,7 +182,9 @@ class PathMove(Motion):
         if (self.current is None or self.current.done) and self.entries and self.stopping is None:
             entry = self.entries.pop(0)
             self.progress = entry.progress
-            self.current = self.controller.make_move(entry.kind, np.array(entry.target), entry.speed, entry.accel, q)
+            self.current = self.controller.make_move(
+                entry.kind, np.array(entry.target), entry.speed, entry.accel, q
+            )
         if self.current is None:
             return q
         return self.current.step(q, dt)
@@ -193,7 +203,9 @@ class PathMove(Motion):
 class SpeedMove(Motion):
     """speedj / speedl: ramp to a joint or TCP velocity and hold it until stopped."""
 
-    def __init__(self, controller: ArmController, velocity: np.ndarray, accel: float, cartesian: bool) -> None:
+    def __init__(
+        self, controller: ArmController, velocity: np.ndarray, accel: float, cartesian: bool
+    ) -> None:
         self.controller, self.cartesian = controller, cartesian
         self.target = np.array(velocity, dtype=float)
         self.accel = accel

@@ -38,15 +38,26 @@ class CellPhysics:
         self.arm_dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in JOINT_NAMES])
         self.pos_act = np.array([m.actuator(f"{j}_pos").id for j in JOINT_NAMES])
         self.vel_act = np.array([m.actuator(f"{j}_vel").id for j in JOINT_NAMES])
-        self.box_qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in
-                                  ("box_x", "box_y", "box_z", "box_yaw", "box_tilt_x", "box_tilt_y")])
-        self.box_dof = np.array([m.jnt_dofadr[m.joint(n).id] for n in
-                                 ("box_x", "box_y", "box_z", "box_yaw", "box_tilt_x", "box_tilt_y")])
+        self.box_qpos = np.array(
+            [
+                m.jnt_qposadr[m.joint(n).id]
+                for n in ("box_x", "box_y", "box_z", "box_yaw", "box_tilt_x", "box_tilt_y")
+            ]
+        )
+        self.box_dof = np.array(
+            [
+                m.jnt_dofadr[m.joint(n).id]
+                for n in ("box_x", "box_y", "box_z", "box_yaw", "box_tilt_x", "box_tilt_y")
+            ]
+        )
         self.box_body = m.body("box").id
-        self._arm_geoms = {m.geom(f"link{i}_geom").id for i in range(1, 7)} | {m.geom("pusher_base").id,
-                                                                               m.geom("pusher").id}
+        self._arm_geoms = {m.geom(f"link{i}_geom").id for i in range(1, 7)} | {
+            m.geom("pusher_base").id,
+            m.geom("pusher").id,
+        }
         self._world_geoms = {m.geom(n).id for n in _WORLD_OBSTACLES} | {
-            m.geom(f"obstacle{i}").id for i in range(len(cfg.obstacles))}
+            m.geom(f"obstacle{i}").id for i in range(len(cfg.obstacles))
+        }
         self.pusher_geom = m.geom("pusher").id
         self.box_geom = m.geom("box_geom").id
         self.set_arm(np.array(cfg.home_joint_positions_rad))
@@ -97,15 +108,19 @@ class CellPhysics:
         m, d = self.model, self.data
         for c in d.contact[: d.ncon]:
             g1, g2 = int(c.geom1), int(c.geom2)
-            if (g1 in self._arm_geoms and g2 in self._world_geoms) or (g2 in self._arm_geoms and g1 in self._world_geoms):
+            if (g1 in self._arm_geoms and g2 in self._world_geoms) or (
+                g2 in self._arm_geoms and g1 in self._world_geoms
+            ):
                 if c.dist < 0:
                     hits.append(f"{m.geom(g1).name}-{m.geom(g2).name}")
         return hits
 
     def pusher_box_contact(self) -> bool:
         d = self.data
-        return any({int(c.geom1), int(c.geom2)} == {self.pusher_geom, self.box_geom} and c.dist < 0
-                   for c in d.contact[: d.ncon])
+        return any(
+            {int(c.geom1), int(c.geom2)} == {self.pusher_geom, self.box_geom} and c.dist < 0
+            for c in d.contact[: d.ncon]
+        )
 
     def arm_box_contacts(self) -> list[str]:
         """Arm parts other than the pusher stick within touching distance of the box (must never happen)."""

@@ -93,8 +93,11 @@ class RtdeServer:
 
     # --- lifecycle ------------------------------------------------------------------------------------
     def start(self) -> None:
-        for port, handler in ((self.rtde_port, self._serve_rtde), (self.dashboard_port, self._serve_dashboard),
-                              (self.script_port, self._serve_script)):
+        for port, handler in (
+            (self.rtde_port, self._serve_rtde),
+            (self.dashboard_port, self._serve_dashboard),
+            (self.script_port, self._serve_script),
+        ):
             sock = socket.create_server((self.host, port), reuse_port=False)
             sock.settimeout(ACCEPT_POLL_S)
             self._sockets.append(sock)
@@ -124,7 +127,9 @@ class RtdeServer:
             self._next_conn_id += 1
             self._spawn(self._guarded, handler, conn, self._next_conn_id, name=f"conn-{self._next_conn_id}")
 
-    def _guarded(self, handler: Callable[[socket.socket, int], None], conn: socket.socket, conn_id: int) -> None:
+    def _guarded(
+        self, handler: Callable[[socket.socket, int], None], conn: socket.socket, conn_id: int
+    ) -> None:
         try:
             handler(conn, conn_id)
         except (OSError, ConnectionError):
@@ -340,7 +345,9 @@ class _RtdeSession:
     def start_streaming(self) -> None:
         if self.stream_thread is None or not self.stream_thread.is_alive():
             self.streaming.set()
-            self.stream_thread = threading.Thread(target=self._stream, name=f"stream-{self.conn_id}", daemon=True)
+            self.stream_thread = threading.Thread(
+                target=self._stream, name=f"stream-{self.conn_id}", daemon=True
+            )
             self.stream_thread.start()
 
     def stop_streaming(self) -> None:

@@ -56,7 +56,9 @@ def parse_program(text: str) -> ScriptProgram:
                 progress = int(m.group(1))
             elif m := _MOVE.match(line):
                 target = tuple(float(v) for v in m.group(2).split(","))
-                program.path.append(PathEntry(m.group(1), target, float(m.group(4)), float(m.group(3)), progress))
+                program.path.append(
+                    PathEntry(m.group(1), target, float(m.group(4)), float(m.group(3)), progress)
+                )
     return program
 
 

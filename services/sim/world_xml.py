@@ -64,6 +64,16 @@ def render_fovy_deg(cfg: SimConfig, margin_ratio: float) -> float:
     return math.degrees(2 * math.atan(half_h / cfg.camera.fy_px))
 
 
+#: the robot base sits on the mount plate, this far above the configured base point
+MOUNT_PLATE_THICKNESS_M = 0.004
+
+
+def robot_base_in_table(cfg: SimConfig) -> tuple[float, float, float]:
+    """Origin of the robot base frame in the table frame (axes parallel to the table's)."""
+    bx, by, bz = cfg.robot_base_m
+    return (bx, by, bz + MOUNT_PLATE_THICKNESS_M)
+
+
 def tcp_offset(cfg: SimConfig) -> tuple[float, ...]:
     """The pusher tip's TCP as the robot is told it (nominal: centre of the rounded tip)."""
     return (0.0, 0.0, cfg.pusher_length_m - cfg.pusher_radius_m, 0.0, 0.0, 0.0)
@@ -76,7 +86,9 @@ def _f(values: object) -> str:
 def _quat_of(m: np.ndarray) -> np.ndarray:
     w = math.sqrt(max(0.0, 1 + m[0, 0] + m[1, 1] + m[2, 2])) / 2
     if w > 1e-6:
-        return np.array([w, (m[2, 1] - m[1, 2]) / (4 * w), (m[0, 2] - m[2, 0]) / (4 * w), (m[1, 0] - m[0, 1]) / (4 * w)])
+        return np.array(
+            [w, (m[2, 1] - m[1, 2]) / (4 * w), (m[0, 2] - m[2, 0]) / (4 * w), (m[1, 0] - m[0, 1]) / (4 * w)]
+        )
     rv = kin.matrix_to_rotvec(m)
     angle = float(np.linalg.norm(rv))
     axis = rv / angle if angle > 0 else np.array([1.0, 0, 0])
@@ -97,7 +109,7 @@ def _arm(cfg: SimConfig, errors: CellErrors) -> str:
         mass = UR5_LINK_MASSES_KG[i]
         seg = f'fromto="0 0 0 {a:.9g} 0 {d:.9g}"' if abs(a) + abs(d) > 1e-9 else 'pos="0 0 0"'
         shape = "capsule" if abs(a) + abs(d) > 1e-9 else "sphere"
-        size = f'{LINK_RADII_M[i]}' if shape != "sphere" else f'{LINK_RADII_M[i]}'
+        size = f"{LINK_RADII_M[i]}" if shape != "sphere" else f"{LINK_RADII_M[i]}"
         out.append(
             f'<body name="link{i + 1}" pos="{_f(pos)}" quat="{_f(quat)}" gravcomp="1">'
             f'<joint name="{JOINT_NAMES[i]}" axis="0 0 1" range="{-cfg.joint_limit_rad} {cfg.joint_limit_rad}" '
@@ -127,11 +139,15 @@ def _box(cfg: SimConfig, errors: CellErrors) -> str:
     weights = []
     if b.variant == "B":
         sx, sy, sz = (s / 2 for s in b.wood_block_size_m)
-        weights.append(((hl - sx - 0.003, hw - sy - 0.003, -hh + sz + 0.003), (sx, sy, sz), b.wood_block_mass_kg))
+        weights.append(
+            ((hl - sx - 0.003, hw - sy - 0.003, -hh + sz + 0.003), (sx, sy, sz), b.wood_block_mass_kg)
+        )
     elif b.variant == "C":
         sx, sy, sz = (s / 2 for s in b.plate_size_m)
         for sign in (1, -1):
-            weights.append(((hl - sx - 0.003, sign * (hw - sy - 0.003), -hh + sz + 0.003), (sx, sy, sz), b.plate_mass_kg))
+            weights.append(
+                ((hl - sx - 0.003, sign * (hw - sy - 0.003), -hh + sz + 0.003), (sx, sy, sz), b.plate_mass_kg)
+            )
     weight_geoms = "".join(
         f'<geom name="weight{i}" type="box" pos="{_f(p)}" size="{_f(s)}" mass="{m}" contype="0" conaffinity="0" '
         f'rgba="0.4 0.3 0.2 1" group="3"/>'
@@ -161,7 +177,8 @@ def bundle_tag_centres(cfg: SimConfig) -> list[tuple[float, float, float]]:
     bx, by, bz = cfg.robot_base_m
     inset = cfg.tags.mount_plate_size_m / 2 - tag_images.outer_size_m(cfg.tags.bundle_tag_size_m) / 2 - 0.005
     corners = ((-1, -1), (1, -1), (1, 1), (-1, 1))
-    return [(bx + sx * inset, by + sy * inset, bz + 0.004 + TAG_THICKNESS_M) for sx, sy in corners]
+    top = bz + MOUNT_PLATE_THICKNESS_M + TAG_THICKNESS_M
+    return [(bx + sx * inset, by + sy * inset, top) for sx, sy in corners]
 
 
 def _plate(cfg: SimConfig, errors: CellErrors) -> str:
@@ -169,11 +186,12 @@ def _plate(cfg: SimConfig, errors: CellErrors) -> str:
     half = cfg.tags.mount_plate_size_m / 2
     tag_half = tag_images.outer_size_m(cfg.tags.bundle_tag_size_m) / 2
     parts = [
-        f'<geom name="mount_plate" type="box" pos="{bx} {by} {bz + 0.002}" size="{half} {half} 0.002" '
-        'contype="1" conaffinity="1" rgba="0.6 0.6 0.62 1"/>'
+        f'<geom name="mount_plate" type="box" pos="{bx} {by} {bz + MOUNT_PLATE_THICKNESS_M / 2}" '
+        f'size="{half} {half} {MOUNT_PLATE_THICKNESS_M / 2}" contype="1" conaffinity="1" rgba="0.6 0.6 0.62 1"/>'
     ]
-    for tag_id, (x, y, z), (ex, ey) in zip(cfg.tags.bundle_tag_ids, bundle_tag_centres(cfg),
-                                           errors.bundle_tag_offsets_m, strict=True):
+    for tag_id, (x, y, z), (ex, ey) in zip(
+        cfg.tags.bundle_tag_ids, bundle_tag_centres(cfg), errors.bundle_tag_offsets_m, strict=True
+    ):
         parts.append(
             f'<geom name="bundle_tag{tag_id}" type="box" pos="{x + ex:.9g} {y + ey:.9g} {z:.9g}" '
             f'size="{tag_half} {tag_half} {TAG_THICKNESS_M}" material="tag{tag_id}" contype="0" conaffinity="0"/>'
@@ -198,9 +216,7 @@ def build_mjcf(cfg: SimConfig, errors: CellErrors, asset_dir: Path, render_margi
         'rgba="0.3 0.35 0.6 1"/>'
         for i, o in enumerate(cfg.obstacles)
     )
-    pairs = "".join(
-        f'<pair geom1="pusher" geom2="obstacle{i}"/>' for i in range(len(cfg.obstacles))
-    )
+    pairs = "".join(f'<pair geom1="pusher" geom2="obstacle{i}"/>' for i in range(len(cfg.obstacles)))
     b = cfg.box
     bx, by, bz = cfg.robot_base_m
     half_l, half_w = cfg.table_length_m / 2, cfg.table_width_m / 2
@@ -230,7 +246,7 @@ def build_mjcf(cfg: SimConfig, errors: CellErrors, asset_dir: Path, render_margi
     {obstacles}
     <camera name="camera" pos="{_f(cam.position_m)}" xyaxes="{cam.mujoco_xyaxes}"
             fovy="{render_fovy_deg(cfg, render_margin_ratio):.9g}"/>
-    <body name="base" pos="{bx} {by} {bz + 0.004}">
+    <body name="base" pos="{_f(robot_base_in_table(cfg))}">
       <geom name="base_geom" type="cylinder" size="0.075 0.04" pos="0 0 0.04" contype="0" conaffinity="0"
             rgba="0.55 0.6 0.68 1"/>
       {_arm(cfg, errors)}

@@ -20,7 +20,10 @@ UNIT_SUFFIXES = (
     "_rad_s",
     "_m_s",
     "_ratio",
+    "_levels",
 )
+#: numbers that are names, not quantities
+IDENTIFIERS = ("seed", "_port", "_id")
 
 
 def test_default_config_loads_with_the_recorder_enabled():
@@ -40,7 +43,7 @@ def _numbers(table, path=""):
 
 def test_every_number_in_the_default_config_has_a_unit_in_its_name():
     raw = tomllib.loads(DEFAULT_CONFIG.read_text())
-    offenders = [w for w in _numbers(raw) if not w.endswith(UNIT_SUFFIXES)]
+    offenders = [w for w in _numbers(raw) if not w.endswith(UNIT_SUFFIXES + IDENTIFIERS)]
     assert not offenders, f"numbers without units in their names: {offenders}"
 
 

@@ -1,0 +1,12 @@
+"""`python -m services.sim --config FILE`: the simulated UR5 cell (MuJoCo, RTDE shim, camera)."""
+
+import os
+import sys
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco is imported
+
+from services.service_node import service_main  # noqa: E402
+from services.sim.node import run  # noqa: E402
+
+if __name__ == "__main__":
+    sys.exit(service_main("sim", run, description=__doc__ or ""))

@@ -1,0 +1,185 @@
+"""Runs the cell: the physics thread (servo, control script, contacts, pacing to the real-time factor), the
+RTDE servers and the camera renderer, and the requests the bus node forwards (reset the box, render now)."""
+
+from __future__ import annotations
+
+import logging
+import math
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from protocols.messages import CameraFrameHeader
+from services.sim import ur_kinematics as kin
+from services.sim.camera_renderer import CameraRenderer
+from services.sim.cell_errors import CellErrors, draw_errors
+from services.sim.config import SimConfig
+from services.sim.controller import SimController
+from services.sim.physics import BoxPose, CellPhysics
+from services.sim.rtde_server import ControllerIdentity, DashboardHooks, RtdeServer
+from services.sim.world_xml import tcp_offset
+
+log = logging.getLogger("pushlab.sim")
+
+#: after a protective stop is released, contacts present at release may persist this long (to move away)
+RELEASE_GRACE_S = 2.0
+
+
+@dataclass
+class SimStats:
+    steps: int = 0
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    resets: int = 0
+    protective_stops: int = 0
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else 0.0
+
+
+def controller_identity(cfg: SimConfig) -> ControllerIdentity:
+    major, minor, bugfix, build = (int(v) for v in cfg.rtde.controller_version.split("."))
+    return ControllerIdentity((major, minor, bugfix, build))
+
+
+class SimRunner:
+    def __init__(
+        self,
+        cfg: SimConfig,
+        publish_frame: Callable[[CameraFrameHeader, bytes], None],
+        on_event: Callable[[str, str], None] = lambda event, message: None,
+        errors: CellErrors | None = None,
+        serve_rtde: bool = True,
+    ) -> None:
+        self.cfg = cfg
+        self.errors = errors if errors is not None else draw_errors(cfg.errors)
+        self._assets = tempfile.TemporaryDirectory(prefix="pushlab-sim-")
+        self.physics = CellPhysics(cfg, self.errors, Path(self._assets.name))
+        self.dh = kin.MODELS[cfg.robot_model]
+        self.controller = SimController(self.dh, np.array(cfg.home_joint_positions_rad), cfg.joint_limit_rad)
+        self.identity = controller_identity(cfg)
+        self.control_period_s = 1.0 / self.identity.stream_hz_default
+        self.on_event = on_event
+        self.renderer = CameraRenderer(cfg, self.physics.model, publish_frame)
+        self.server = (
+            RtdeServer(
+                cfg.rtde.host,
+                (cfg.rtde.rtde_port, cfg.rtde.dashboard_port, cfg.rtde.script_port),
+                self.identity,
+                self.controller.registers,
+                self.controller.state,
+                self.controller.load_program,
+                DashboardHooks(
+                    self._unlock,
+                    self.controller.stop_program,
+                    self.controller.program_running,
+                    lambda: self.controller.protective_stop,
+                ),
+            )
+            if serve_rtde
+            else None
+        )
+        self.stats = SimStats()
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._pending_reset: tuple[float, float, float] | None = None
+        self._reset_done = threading.Condition(self._lock)
+        self._grace_until_s = -1.0
+        self._box_pose = self.physics.box_pose()
+        self._thread = threading.Thread(target=self._physics_loop, name="physics", daemon=True)
+        self.tcp_nominal = np.array(tcp_offset(cfg))
+
+    # --- lifecycle ------------------------------------------------------------------------------------
+    def start(self) -> None:
+        self.renderer.start()
+        if self.server is not None:
+            self.server.start()
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        if self.server is not None:
+            self.server.close()
+        self.renderer.close()
+        self._assets.cleanup()
+
+    # --- requests from the bus node (any thread) ----------------------------------------------------------
+    def reset_object(self, x_m: float, y_m: float, yaw_rad: float, timeout_s: float = 5.0) -> int:
+        with self._lock:
+            self._pending_reset = (x_m, y_m, yaw_rad)
+            if not self._reset_done.wait_for(lambda: self._pending_reset is None, timeout_s):
+                raise TimeoutError("the physics loop did not apply the reset")
+            return self.stats.resets
+
+    def request_frame(self, timeout_s: float = 5.0) -> tuple[int, int]:
+        done = threading.Event()
+        with self._lock:
+            qpos = self.physics.data.qpos.copy()
+        while not self.renderer.request(qpos, time.time_ns(), done):
+            time.sleep(0.01)
+        if not done.wait(timeout_s):
+            raise TimeoutError("the camera did not render in time")
+        return self.renderer.last_frame
+
+    def box_pose(self) -> BoxPose:
+        return self._box_pose
+
+    # --- the physics thread ---------------------------------------------------------------------------
+    def _unlock(self) -> None:
+        self.controller.unlock_protective_stop()
+        self._grace_until_s = self.physics.time_s + RELEASE_GRACE_S
+
+    def _physics_loop(self) -> None:
+        dt = self.cfg.physics_timestep_s
+        steps_per_cycle = max(1, round(self.control_period_s / dt))
+        frame_period = 1.0 / self.cfg.camera.frame_rate_hz if self.cfg.camera.frame_rate_hz > 0 else math.inf
+        next_frame = 0.0
+        rtf = self.cfg.real_time_factor_ratio
+        wall0, sim0 = time.monotonic(), self.physics.time_s
+        try:
+            while not self._stop.is_set():
+                with self._lock:
+                    self._apply_reset()
+                    self._step(dt, self.stats.steps % steps_per_cycle == 0)
+                    t = self.physics.time_s
+                    if t >= next_frame:
+                        self.renderer.request(self.physics.data.qpos, time.time_ns())
+                        next_frame = t + frame_period
+                self.stats.sim_time_s = t - sim0
+                self.stats.wall_time_s = time.monotonic() - wall0
+                if rtf > 0:
+                    ahead = self.stats.sim_time_s / rtf - self.stats.wall_time_s
+                    if ahead > 0.0005:
+                        time.sleep(ahead)
+        except Exception:
+            log.exception("physics loop failed")
+            raise
+
+    def _step(self, dt: float, run_script: bool) -> None:
+        ph, ctl = self.physics, self.controller
+        q_target = ctl.cycle(dt, ph.arm_q(), ph.arm_qd(), run_script)
+        ph.step(q_target, ctl.arm.qd if not ctl.protective_stop else np.zeros(6))
+        self.stats.steps += 1
+        hits = ph.arm_collisions()
+        if hits and not ctl.protective_stop and ph.time_s > self._grace_until_s:
+            ctl.trigger_protective_stop(", ".join(sorted(set(hits))))
+            self.stats.protective_stops += 1
+            self.on_event("protective_stop", f"arm touched the world: {', '.join(sorted(set(hits)))}")
+        self._box_pose = ph.box_pose()
+
+    def _apply_reset(self) -> None:
+        if self._pending_reset is None:
+            return
+        self.physics.reset_box(*self._pending_reset)
+        self.stats.resets += 1
+        self.on_event("object_reset", f"box put back at {self._pending_reset} (reset #{self.stats.resets})")
+        self._pending_reset = None
+        self._box_pose = self.physics.box_pose()
+        self._reset_done.notify_all()

@@ -1,0 +1,68 @@
+"""Start the simulated cell as its own process for integration tests: its own loopback address for the RTDE
+ports, a hub bus in the test process, ready when its heartbeat says so."""
+
+from __future__ import annotations
+
+import contextlib
+import subprocess
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from lab_config import LabConfig, load_lab_config
+from protocols import topics
+from protocols.bus import Bus, BusEndpoints
+from tests.conftest import PYTHON, REPO, wait_for, write_lab_config
+
+
+@dataclass
+class SimProcess:
+    address: str
+    lab: LabConfig
+    bus: Bus
+    proc: subprocess.Popen
+    log_path: Path
+
+
+@contextlib.contextmanager
+def running_sim(
+    directory: Path, address: str, extra: str = "", real_time_factor: float = 2.0
+) -> Iterator[SimProcess]:
+    cfg = write_lab_config(
+        directory,
+        f"""
+[services.sim]
+real_time_factor_ratio = {real_time_factor}
+[services.sim.rtde]
+host = "{address}"
+[services.sim.camera]
+frame_rate_hz = 0.0
+{extra}
+""",
+        lab_id="simtest",
+    )
+    lab = load_lab_config(cfg)
+    ready: list[int] = []
+    log_path = directory / "sim.log"
+    with Bus(lab.lab.lab_id, "test", BusEndpoints(listen=(lab.bus.hub_endpoint,))) as bus:
+        bus.subscribe(
+            topics.HEARTBEAT, lambda m, k: ready.append(m.pid) if m.state == "ok" else None, service="sim"
+        )
+        with open(log_path, "wb") as log:
+            proc = subprocess.Popen(
+                [PYTHON, "-m", "services.sim", "--config", str(cfg)],
+                cwd=REPO,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+            )
+            try:
+                wait_for(lambda: proc.pid in ready or proc.poll() is not None, 60, "the sim to be ready")
+                assert proc.poll() is None, log_path.read_text()
+                yield SimProcess(address, lab, bus, proc, log_path)
+            finally:
+                proc.terminate()
+                try:
+                    proc.wait(15)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait(5)
