@@ -179,18 +179,23 @@ class Recipe:
     names: tuple[str, ...]
     types: tuple[str, ...]
 
+    def __post_init__(self) -> None:
+        fmt = ">" + "".join(TYPE_FORMATS[t] for t in self.types)
+        object.__setattr__(self, "_struct", struct.Struct(fmt))
+        object.__setattr__(self, "_vector", tuple(t.startswith("VECTOR") for t in self.types))
+
     @property
     def struct(self) -> struct.Struct:
-        return struct.Struct(">" + "".join(TYPE_FORMATS[t] for t in self.types))
+        return self._struct  # type: ignore[attr-defined,no-any-return]
 
     def pack(self, values: list[object]) -> bytes:
         flat: list[object] = []
-        for t, v in zip(self.types, values, strict=True):
-            if t.startswith("VECTOR"):
+        for is_vector, v in zip(self._vector, values, strict=True):  # type: ignore[attr-defined]
+            if is_vector:
                 flat.extend(v)  # type: ignore[call-overload]
             else:
                 flat.append(v)
-        return bytes([self.recipe_id]) + self.struct.pack(*flat)
+        return bytes([self.recipe_id]) + self._struct.pack(*flat)  # type: ignore[attr-defined]
 
     def unpack(self, payload: bytes) -> dict[str, object]:
         """Values of a data package for this recipe (payload without the recipe id); extra bytes are ignored."""

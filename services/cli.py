@@ -59,6 +59,8 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     bus = bsub.add_parser("bus", help="typed bus vs raw zenoh: round-trip latency and throughput")
     bus.add_argument("--count", type=int, default=2000, help="round trips per payload size")
     bus.add_argument("--throughput-count", type=int, default=20000)
+    sim = bsub.add_parser("sim", help="a push cycle through ur_rtde vs the same cycle in-process")
+    sim.add_argument("--repeats", type=int, default=3)
 
 
 def _add_config(sub: argparse._SubParsersAction) -> None:

@@ -14,6 +14,8 @@ P50_ABS_GOAL_US = 500.0
 def run_bench(args: argparse.Namespace, console: Console) -> int:
     if args.bench_command == "bus":
         return _bench_bus(args, console)
+    if args.bench_command == "sim":
+        return _bench_sim(args, console)
     raise AssertionError(args.bench_command)
 
 
@@ -56,4 +58,28 @@ def _bench_bus(args: argparse.Namespace, console: Console) -> int:
     console.print(f"typed/raw throughput: {typed_t.per_s / raw_t.per_s:.2f}x")
     goal = f"goal p50 <= {P50_RATIO_GOAL}x raw and <= {P50_ABS_GOAL_US:.0f} us: "
     console.print(goal + "; ".join(verdicts))
+    return 0
+
+
+SIM_RATIO_GOAL = 1.5
+
+
+def _bench_sim(args: argparse.Namespace, console: Console) -> int:
+    from services.bench.sim_bench import in_process_cycles, rtde_cycles
+
+    console.print(f"[dim]in-process push cycles: {args.repeats}[/]")
+    local = in_process_cycles(args.repeats)
+    console.print(f"[dim]ur_rtde push cycles: {args.repeats}[/]")
+    remote = rtde_cycles(args.repeats)
+    table = Table(title="one push cycle: transit, push 3 cm, retreat, 3 frames (wall seconds)")
+    for col in ("mode", "runs", "median s", "min s", "max s"):
+        table.add_column(col, justify="right")
+    for t in (local, remote):
+        table.add_row(
+            t.mode, str(len(t.seconds)), f"{t.median_s:.3f}", f"{min(t.seconds):.3f}", f"{max(t.seconds):.3f}"
+        )
+    console.print(table)
+    ratio = remote.median_s / local.median_s
+    verdict = "met" if ratio <= SIM_RATIO_GOAL else "NOT met"
+    console.print(f"ur_rtde / in-process: {ratio:.2f}x (goal <= {SIM_RATIO_GOAL}x: {verdict})")
     return 0

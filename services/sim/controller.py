@@ -36,7 +36,9 @@ class SimController:
         self._qd_actual = np.zeros(6)
         self._time_s = 0.0
         self._prev_qd = np.zeros(6)
-        self._dt_s = 0.002
+        self._since_snapshot_s = 0.0
+        self._target = np.array(q0, dtype=float)
+        self._increment = np.zeros(6)
         self._state = self._snapshot(np.zeros(6))
 
     # --- called from server threads -----------------------------------------------------------------
@@ -62,6 +64,7 @@ class SimController:
                 self.messages.append(f"protective stop: {reason}")
                 log.warning("protective stop: %s", reason)
             self.arm.halt(self._q_actual)
+            self._target, self._increment = self.arm.q.copy(), np.zeros(6)
 
     def state(self) -> RobotState:
         return self._state
@@ -71,45 +74,66 @@ class SimController:
 
     # --- called by the physics loop once per control period ---------------------------------------------
     def cycle(
-        self, dt_s: float, q_actual: np.ndarray, qd_actual: np.ndarray, run_script: bool = True
+        self,
+        dt_s: float,
+        q_actual: np.ndarray,
+        qd_actual: np.ndarray,
+        control_tick: bool = True,
+        steps_per_tick: int = 1,
     ) -> np.ndarray:
-        """Advance the motion generator by dt (and, when `run_script`, one pass of the control script: once per
-        control period); return the joint targets."""
+        """One physics step of the controller; return the joint targets for the servos.
+
+        On a control tick (once per control period, `steps_per_tick` physics steps) the control script runs
+        once and the motion generator computes the next waypoint a period ahead; between ticks the targets
+        are interpolated linearly, as a real controller's servo interpolates its planner's output."""
         with self._lock:
-            self._q_actual, self._qd_actual = np.array(q_actual), np.array(qd_actual)
-            if self._stop_requested and self.script is not None:
-                self.script.running = False
-            self._stop_requested = False
-            if self._pending is not None:
-                self.script = ControlScript(
-                    self._pending,
-                    self.registers,
-                    self.arm,
-                    lambda: self._q_actual,
-                    lambda: self.protective_stop,
-                    self.messages.append,
-                )
-                self._pending = None
-            if self.script is not None and run_script:
-                self.script.cycle()
-                if not self.script.running and self.arm.busy:
-                    self.arm.halt(self._q_actual)
+            self._q_actual, self._qd_actual = q_actual, qd_actual
+            if control_tick:
+                self._control_tick(dt_s * steps_per_tick, steps_per_tick)
+            if not self.protective_stop:
+                self._target = self._target + self._increment
+            self._time_s += dt_s
+            return self._target
+
+    def _control_tick(self, period_s: float, steps: int) -> None:
+        if self._stop_requested and self.script is not None:
+            self.script.running = False
+        self._stop_requested = False
+        if self._pending is not None:
+            self.script = ControlScript(
+                self._pending,
+                self.registers,
+                self.arm,
+                lambda: self._q_actual,
+                lambda: self.protective_stop,
+                self.messages.append,
+            )
+            self._pending = None
+        if self.script is not None:
+            self.script.cycle()
+            if not self.script.running and self.arm.busy:
+                self.arm.halt(self._q_actual)
+        if self.protective_stop:
+            self._target, self._increment = self.arm.q.copy(), np.zeros(6)
+        else:
+            start = self.arm.q.copy()
             try:
-                target = self.arm.step(dt_s) if not self.protective_stop else self.arm.q
+                q_next = self.arm.step(period_s)
             except MotionFault as exc:
                 if self.script is not None:
                     self.script._fault(str(exc))
-                target = self.arm.q
-            self._time_s += dt_s
-            self._dt_s = dt_s
-            self._state = self._snapshot(target)
-            return target
+                q_next = self.arm.q
+            self._target = start
+            self._increment = (q_next - start) / steps
+        self._since_snapshot_s += period_s
+        self._state = self._snapshot(self.arm.q)
 
     def _snapshot(self, target: np.ndarray) -> RobotState:
         tcp = self.arm.tcp
         actual_pose = kin.matrix_to_pose(kin.forward(self.dh, self._q_actual, tcp))
         target_pose = kin.matrix_to_pose(kin.forward(self.dh, target, tcp))
-        qdd = (self.arm.qd - self._prev_qd) / max(self._dt_s, 1e-6)
+        qdd = (self.arm.qd - self._prev_qd) / max(self._since_snapshot_s, 1e-6)
+        self._since_snapshot_s = 0.0
         self._prev_qd = self.arm.qd.copy()
         running = self.script is not None and self.script.running
         return RobotState(

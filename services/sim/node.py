@@ -66,10 +66,11 @@ def run(node: ServiceNode) -> None:
             if runner.renderer.error is not None:
                 raise RuntimeError(f"camera renderer failed: {runner.renderer.error}")
             s = runner.stats
+            gap = runner.server.stats.max_stream_gap_s if runner.server else 0.0
             node.set_health(
                 "ok",
-                f"t={s.sim_time_s:.1f} s, rtf {s.real_time_factor:.2f}, "
-                f"resets {s.resets}, protective stops {s.protective_stops}",
+                f"t={s.sim_time_s:.1f} s, rtf {s.real_time_factor:.2f}, resets {s.resets}, "
+                f"protective stops {s.protective_stops}, max RTDE gap {gap * 1000:.0f} ms",
             )
     finally:
         runner.close()

@@ -58,6 +58,10 @@ class CellPhysics:
         self._world_geoms = {m.geom(n).id for n in _WORLD_OBSTACLES} | {
             m.geom(f"obstacle{i}").id for i in range(len(cfg.obstacles))
         }
+        self._is_arm = np.zeros(m.ngeom, dtype=bool)
+        self._is_arm[list(self._arm_geoms)] = True
+        self._is_world = np.zeros(m.ngeom, dtype=bool)
+        self._is_world[list(self._world_geoms)] = True
         self.pusher_geom = m.geom("pusher").id
         self.box_geom = m.geom("box_geom").id
         self.set_arm(np.array(cfg.home_joint_positions_rad))
@@ -104,23 +108,28 @@ class CellPhysics:
     # --- contacts ---------------------------------------------------------------------------------
     def arm_collisions(self) -> list[str]:
         """Names of 'arm part - world' pairs in contact (table, obstacles): a protective stop each."""
-        hits = []
-        m, d = self.model, self.data
-        for c in d.contact[: d.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if (g1 in self._arm_geoms and g2 in self._world_geoms) or (
-                g2 in self._arm_geoms and g1 in self._world_geoms
-            ):
-                if c.dist < 0:
-                    hits.append(f"{m.geom(g1).name}-{m.geom(g2).name}")
-        return hits
+        d = self.data
+        if d.ncon == 0:
+            return []
+        geoms = d.contact.geom  # (ncon, 2), vectorised: this runs every physics step
+        touching = d.contact.dist < 0
+        arm = self._is_arm[geoms]
+        world = self._is_world[geoms]
+        hit = touching & ((arm[:, 0] & world[:, 1]) | (arm[:, 1] & world[:, 0]))
+        if not hit.any():
+            return []
+        m = self.model
+        return [f"{m.geom(int(a)).name}-{m.geom(int(b)).name}" for a, b in geoms[hit]]
 
     def pusher_box_contact(self) -> bool:
         d = self.data
-        return any(
-            {int(c.geom1), int(c.geom2)} == {self.pusher_geom, self.box_geom} and c.dist < 0
-            for c in d.contact[: d.ncon]
+        if d.ncon == 0:
+            return False
+        g = d.contact.geom
+        pair = ((g[:, 0] == self.pusher_geom) & (g[:, 1] == self.box_geom)) | (
+            (g[:, 1] == self.pusher_geom) & (g[:, 0] == self.box_geom)
         )
+        return bool((pair & (d.contact.dist < 0)).any())
 
     def arm_box_contacts(self) -> list[str]:
         """Arm parts other than the pusher stick within touching distance of the box (must never happen)."""

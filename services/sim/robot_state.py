@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 ZERO6 = (0.0,) * 6
@@ -54,34 +55,44 @@ class RobotState:
         return ROBOT_BIT_POWER_ON | (ROBOT_BIT_PROGRAM_RUNNING if self.program_running else 0)
 
 
-def output_value(name: str, state: RobotState) -> object | None:
-    """Value of a non-register output field; None for fields this controller reports as zero."""
-    direct = {
-        "timestamp": state.timestamp_s,
-        "target_q": state.target_q,
-        "target_qd": state.target_qd,
-        "target_qdd": state.target_qdd,
-        "actual_q": state.actual_q,
-        "actual_qd": state.actual_qd,
-        "actual_TCP_pose": state.actual_tcp_pose,
-        "target_TCP_pose": state.target_tcp_pose,
-        "actual_TCP_speed": state.actual_tcp_speed,
-        "target_TCP_speed": state.target_tcp_speed,
-        "tcp_offset": state.tcp_offset,
-        "robot_mode": ROBOT_MODE_RUNNING,
-        "joint_mode": (JOINT_MODE_RUNNING,) * 6,
-        "safety_mode": state.safety_mode,
-        "safety_status": state.safety_mode,
-        "runtime_state": state.runtime_state,
-        "robot_status_bits": state.robot_status_bits,
-        "safety_status_bits": state.safety_status_bits,
-        "speed_scaling": state.speed_scaling,
-        "target_speed_fraction": 1.0,
-        "joint_temperatures": (30.0,) * 6,
-        "actual_main_voltage": 48.0,
-        "actual_robot_voltage": 48.0,
-        "actual_joint_voltage": (48.0,) * 6,
-        "actual_tool_accelerometer": (0.0, 0.0, -9.81),
-        "actual_execution_time": 0.3,
-    }
-    return direct.get(name, state.extra.get(name))
+_CONSTANT_OUTPUTS: dict[str, object] = {
+    "robot_mode": ROBOT_MODE_RUNNING,
+    "joint_mode": (JOINT_MODE_RUNNING,) * 6,
+    "target_speed_fraction": 1.0,
+    "joint_temperatures": (30.0,) * 6,
+    "actual_main_voltage": 48.0,
+    "actual_robot_voltage": 48.0,
+    "actual_joint_voltage": (48.0,) * 6,
+    "actual_tool_accelerometer": (0.0, 0.0, -9.81),
+    "actual_execution_time": 0.3,
+}
+_STATE_OUTPUTS: dict[str, Callable[[RobotState], object]] = {
+    "timestamp": lambda s: s.timestamp_s,
+    "target_q": lambda s: s.target_q,
+    "target_qd": lambda s: s.target_qd,
+    "target_qdd": lambda s: s.target_qdd,
+    "actual_q": lambda s: s.actual_q,
+    "actual_qd": lambda s: s.actual_qd,
+    "actual_TCP_pose": lambda s: s.actual_tcp_pose,
+    "target_TCP_pose": lambda s: s.target_tcp_pose,
+    "actual_TCP_speed": lambda s: s.actual_tcp_speed,
+    "target_TCP_speed": lambda s: s.target_tcp_speed,
+    "tcp_offset": lambda s: s.tcp_offset,
+    "safety_mode": lambda s: s.safety_mode,
+    "safety_status": lambda s: s.safety_mode,
+    "runtime_state": lambda s: s.runtime_state,
+    "robot_status_bits": lambda s: s.robot_status_bits,
+    "safety_status_bits": lambda s: s.safety_status_bits,
+    "speed_scaling": lambda s: s.speed_scaling,
+}
+
+
+def output_getter(name: str, zero: object) -> Callable[[RobotState], object]:
+    """How to read one non-register output field from a state snapshot (fields a simulated controller has
+    no value for read as `zero`). Resolved once per recipe, not per packet."""
+    if name in _STATE_OUTPUTS:
+        return _STATE_OUTPUTS[name]
+    if name in _CONSTANT_OUTPUTS:
+        value = _CONSTANT_OUTPUTS[name]
+        return lambda s: value
+    return lambda s: zero

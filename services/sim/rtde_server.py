@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 from protocols import rtde_wire as wire
 from services.sim.registers import RegisterStore
-from services.sim.robot_state import RobotState, output_value
+from services.sim.robot_state import RobotState, output_getter
 from services.sim.script_upload import ScriptProgram, parse_program, split_programs
 
 log = logging.getLogger("pushlab.sim.rtde")
@@ -362,11 +362,23 @@ class _RtdeSession:
         next_t = time.monotonic()
         last_sent = next_t
         regs = self.server.registers
+        state_fields = [
+            (i, output_getter(n, _zero(n))) for i, n in enumerate(recipe.names) if wire.register(n) is None
+        ]
+        register_fields = [
+            (i, regs.table(r[0], r[1]), r[2])
+            for i, n in enumerate(recipe.names)
+            if (r := wire.register(n)) is not None
+        ]
+        values: list[object] = [None] * len(recipe.names)
         try:
             while self.streaming.is_set() and not self.server._stop.is_set():
                 state = self.server.state()
+                for i, get in state_fields:
+                    values[i] = get(state)
                 with regs.lock:
-                    values = [_value(name, state, regs) for name in recipe.names]
+                    for i, table, index in register_fields:
+                        values[i] = table[index]
                 self.send(wire.packet(wire.DATA_PACKAGE, recipe.pack(values)))
                 now = time.monotonic()
                 self.server.stats.note_gap(now - last_sent)
@@ -381,13 +393,7 @@ class _RtdeSession:
             return
 
 
-def _value(name: str, state: RobotState, regs: RegisterStore) -> object:
-    reg = wire.register(name)
-    if reg is not None:
-        return regs.table(reg[0], reg[1])[reg[2]]
-    value = output_value(name, state)
-    if value is not None:
-        return value
+def _zero(name: str) -> object:
     t = wire.OUTPUT_FIELDS[name]
     if t.startswith("VECTOR3"):
         return (0.0, 0.0, 0.0)

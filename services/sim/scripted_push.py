@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.sim import ur_kinematics as kin
+from services.sim.controller import SimController
 from services.sim.motion import ArmController, JointMove, LinearMove
 from services.sim.physics import BoxPose, CellPhysics
 
@@ -47,26 +48,46 @@ def table_to_base_pose(point_table: np.ndarray, base_in_table_m: tuple[float, fl
 
 
 class InProcessArm:
-    """Steps an ArmController and the physics together, one physics step per control step."""
+    """The simulated controller and the physics stepped together in this process, with no protocol between
+    them: the same code path as the sim service, minus RTDE and the bus."""
 
     def __init__(
-        self, physics: CellPhysics, dh: kin.DH, tcp: np.ndarray, base_offset_m: tuple[float, float, float]
-    ):
+        self,
+        physics: CellPhysics,
+        dh: kin.DH,
+        tcp: np.ndarray,
+        base_offset_m: tuple[float, float, float],
+        control_period_s: float = 0.008,
+    ) -> None:
         self.physics = physics
-        self.arm = ArmController(dh, physics.arm_q(), tcp=np.array(tcp, dtype=float))
+        self.controller = SimController(dh, physics.arm_q())
+        self.controller.arm.tcp = np.array(tcp, dtype=float)
         self.base_offset_m = base_offset_m
+        self.steps_per_tick = max(1, round(control_period_s / physics.cfg.physics_timestep_s))
         self.contact_seen = False
+        self._steps = 0
+
+    @property
+    def arm(self) -> ArmController:
+        return self.controller.arm
+
+    def step_once(self) -> None:
+        ph = self.physics
+        tick = self._steps % self.steps_per_tick == 0
+        q = self.controller.cycle(
+            ph.cfg.physics_timestep_s, ph.arm_q(), ph.arm_qd(), tick, self.steps_per_tick
+        )
+        ph.step(q, self.arm.qd)
+        self.contact_seen = self.contact_seen or ph.pusher_box_contact()
+        self._steps += 1
 
     def run(self, max_s: float = 30.0) -> None:
         dt = self.physics.cfg.physics_timestep_s
-        steps = 0
-        while self.arm.busy and steps * dt < max_s:
-            q = self.arm.step(dt)
-            self.physics.step(q, self.arm.qd)
-            self.contact_seen = self.contact_seen or self.physics.pusher_box_contact()
-            steps += 1
-        for _ in range(int(0.2 / dt)):  # settle
-            self.physics.step(self.arm.q, np.zeros(6))
+        limit = self._steps + int(max_s / dt)
+        while self.arm.busy and self._steps < limit:
+            self.step_once()
+        for _ in range(self.steps_per_tick + int(0.2 / dt)):  # finish the last segment, then settle
+            self.step_once()
 
     def move_l(self, point_table: np.ndarray, speed: float, accel: float) -> None:
         pose = table_to_base_pose(point_table, self.base_offset_m)

@@ -91,7 +91,6 @@ class SimRunner:
         self._pending_reset: tuple[float, float, float] | None = None
         self._reset_done = threading.Condition(self._lock)
         self._grace_until_s = -1.0
-        self._box_pose = self.physics.box_pose()
         self._thread = threading.Thread(target=self._physics_loop, name="physics", daemon=True)
         self.tcp_nominal = np.array(tcp_offset(cfg))
 
@@ -129,7 +128,8 @@ class SimRunner:
         return self.renderer.last_frame
 
     def box_pose(self) -> BoxPose:
-        return self._box_pose
+        with self._lock:
+            return self.physics.box_pose()
 
     # --- the physics thread ---------------------------------------------------------------------------
     def _unlock(self) -> None:
@@ -147,7 +147,7 @@ class SimRunner:
             while not self._stop.is_set():
                 with self._lock:
                     self._apply_reset()
-                    self._step(dt, self.stats.steps % steps_per_cycle == 0)
+                    self._step(dt, self.stats.steps % steps_per_cycle == 0, steps_per_cycle)
                     t = self.physics.time_s
                     if t >= next_frame:
                         self.renderer.request(self.physics.data.qpos, time.time_ns())
@@ -162,9 +162,9 @@ class SimRunner:
             log.exception("physics loop failed")
             raise
 
-    def _step(self, dt: float, run_script: bool) -> None:
+    def _step(self, dt: float, control_tick: bool, steps_per_tick: int) -> None:
         ph, ctl = self.physics, self.controller
-        q_target = ctl.cycle(dt, ph.arm_q(), ph.arm_qd(), run_script)
+        q_target = ctl.cycle(dt, ph.arm_q(), ph.arm_qd(), control_tick, steps_per_tick)
         ph.step(q_target, ctl.arm.qd if not ctl.protective_stop else np.zeros(6))
         self.stats.steps += 1
         hits = ph.arm_collisions()
@@ -172,7 +172,6 @@ class SimRunner:
             ctl.trigger_protective_stop(", ".join(sorted(set(hits))))
             self.stats.protective_stops += 1
             self.on_event("protective_stop", f"arm touched the world: {', '.join(sorted(set(hits)))}")
-        self._box_pose = ph.box_pose()
 
     def _apply_reset(self) -> None:
         if self._pending_reset is None:
@@ -181,5 +180,4 @@ class SimRunner:
         self.stats.resets += 1
         self.on_event("object_reset", f"box put back at {self._pending_reset} (reset #{self.stats.resets})")
         self._pending_reset = None
-        self._box_pose = self.physics.box_pose()
         self._reset_done.notify_all()

@@ -88,7 +88,7 @@ def test_pusher_box_friction_is_low_across_the_edge(tmp_path):
     arm.arm.start(LinearMove(arm.arm.dh, arm.arm.tcp, arm.arm.q, goal, 0.02, 1.0, arm.arm.limit_rad))
     frames = []
     while arm.arm.busy:
-        physics.step(arm.arm.step(cfg.physics_timestep_s), arm.arm.qd)
+        arm.step_once()
         d = physics.data
         for c in d.contact[: d.ncon]:
             if {int(c.geom1), int(c.geom2)} == {physics.pusher_geom, physics.box_geom}:

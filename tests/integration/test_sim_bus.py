@@ -1,0 +1,87 @@
+"""The sim on the bus: frames on request with real AprilTags in them, ground truth on its evaluation key,
+object resets counted, time at the configured real-time factor while RTDE keeps its wall-clock rate."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import cv2
+import numpy as np
+import pytest
+import rtde_receive
+
+from protocols import topics
+from protocols.messages import FrameRequest, ResetObjectRequest, SE2Pose
+from tests.conftest import wait_for
+from tests.sim_process import running_sim
+
+ADDRESS = "127.0.0.23"
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    with running_sim(tmp_path_factory.mktemp("simbus"), ADDRESS, real_time_factor=3.0) as process:
+        yield process
+
+
+def test_a_requested_frame_arrives_with_its_intrinsics_and_shows_the_tags(sim):
+    frames = []
+    lock = threading.Lock()
+
+    def on_frame(header, data, key):
+        with lock:
+            frames.append((header, data))
+
+    sim.bus.subscribe_frames(topics.CAMERA_FRAME, on_frame)
+    time.sleep(0.3)  # subscription declared on the sim side before the request (frame_rate_hz = 0 there)
+    reply = sim.bus.query(topics.RENDER_FRAME, FrameRequest(purpose="test"), timeout_s=20)
+    wait_for(lambda: any(h.seq == reply.seq for h, _ in frames), 10, "the requested frame")
+    header, data = next((h, d) for h, d in frames if h.seq == reply.seq)
+    assert header.stamp_ns == reply.frame_stamp_ns
+    assert (header.width_px, header.height_px, header.encoding) == (640, 480, "png")
+    assert header.intrinsics.fx_px == 600.0 and header.intrinsics.distortion[0] != 0.0
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    assert image.shape == (480, 640)
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11))
+    _, ids, _ = detector.detectMarkers(image)
+    assert ids is not None and 0 in ids.ravel(), "the box tag is visible"
+    assert len(set(ids.ravel()) & {1, 2, 3, 4}) >= 2, "mount-plate bundle tags are visible"
+
+
+def test_ground_truth_stays_on_its_evaluation_key_and_resets_are_counted(sim):
+    truths = []
+    sim.bus.subscribe(topics.GROUND_TRUTH_POSE, lambda m, k: truths.append(m))
+    wait_for(lambda: truths, 5, "ground truth")
+    assert truths[-1].source == "ground_truth" and truths[-1].quality == 1.0
+    events = []
+    sim.bus.subscribe(topics.EVENT, lambda m, k: events.append(m), service="sim")
+    time.sleep(0.3)
+    first = sim.bus.query(
+        topics.RESET_OBJECT,
+        ResetObjectRequest(pose=SE2Pose(x_m=0.1, y_m=-0.05, yaw_rad=0.5), reason="test"),
+        timeout_s=10,
+    )
+    second = sim.bus.query(topics.RESET_OBJECT, ResetObjectRequest(), timeout_s=10)
+    assert second.reset_count == first.reset_count + 1
+    assert second.pose == SE2Pose(x_m=0.0, y_m=0.0, yaw_rad=0.0)
+    wait_for(lambda: [e for e in events if e.event == "object_reset"], 5, "a reset event")
+    truths.clear()
+    wait_for(lambda: truths and abs(truths[-1].pose.x_m) < 1e-3, 5, "ground truth at the reset pose")
+
+
+def test_sim_time_runs_at_the_real_time_factor_while_rtde_streams_at_wall_clock_rate(sim):
+    receive = rtde_receive.RTDEReceiveInterface(ADDRESS)
+    try:
+        t_sim0, t_wall0 = receive.getTimestamp(), time.monotonic()
+        time.sleep(1.0)
+        ratio = (receive.getTimestamp() - t_sim0) / (time.monotonic() - t_wall0)
+        assert 2.4 < ratio < 3.6
+    finally:
+        receive.disconnect()
+    beats = []
+    sim.bus.subscribe(topics.HEARTBEAT, lambda m, k: beats.append(m), service="sim")
+    wait_for(lambda: beats, 5, "a sim heartbeat")
+    detail = beats[-1].detail
+    gap_ms = float(detail.split("max RTDE gap ")[1].split(" ms")[0])
+    assert gap_ms < 500, f"the RTDE stream stalled: {detail}"
