@@ -39,9 +39,7 @@ def load_lab_config(path: str | Path = DEFAULT_CONFIG) -> LabConfig:
 def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
     unknown = sorted(set(raw) - _SECTIONS)
     if unknown:
-        raise LabConfigError(
-            f"{source}: unknown section [{unknown[0]}] (sections: {', '.join(sorted(_SECTIONS))})"
-        )
+        raise LabConfigError(f"{source}: unknown section [{unknown[0]}] (sections: {', '.join(sorted(_SECTIONS))})")
     if "lab" not in raw:
         raise LabConfigError(f"{source}: missing section [lab] (it needs at least lab_id)")
     lab = _validate(LabSection, raw["lab"], source, "lab")
@@ -63,9 +61,7 @@ def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
             raise LabConfigError(f"{source}: {where}: {exc}") from None
         services[name] = _validate(model, block, source, where)
         modules[name] = module
-    return LabConfig(
-        source=source, lab=lab, bus=bus, launcher=launcher, services=services, service_modules=modules
-    )
+    return LabConfig(source=source, lab=lab, bus=bus, launcher=launcher, services=services, service_modules=modules)
 
 
 def _validate(model: type[T], data: Any, source: str, where: str) -> T:

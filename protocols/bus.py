@@ -136,12 +136,8 @@ class Bus:
                 return self
             except zenoh.ZError as exc:
                 if time.monotonic() >= deadline:
-                    where = (
-                        self.endpoints.connect if self.endpoints.mode == "client" else self.endpoints.listen
-                    )
-                    raise BusError(
-                        f"cannot open a {self.endpoints.mode} bus session on {list(where)}: {exc}"
-                    ) from None
+                    where = self.endpoints.connect if self.endpoints.mode == "client" else self.endpoints.listen
+                    raise BusError(f"cannot open a {self.endpoints.mode} bus session on {list(where)}: {exc}") from None
                 time.sleep(0.1)
 
     def close(self) -> None:
@@ -176,13 +172,9 @@ class Bus:
     def publish(self, topic: StreamTopic[M], message: M, *, service: str | None = None) -> None:
         if not isinstance(message, topic.model):
             raise TypeError(f"{topic.name} carries {topic.model.__name__}, not {type(message).__name__}")
-        self.session.put(
-            self._own_key(topic, service), codec.encode(message), congestion_control=_congestion(topic)
-        )
+        self.session.put(self._own_key(topic, service), codec.encode(message), congestion_control=_congestion(topic))
 
-    def publish_frame(
-        self, topic: StreamTopic[CameraFrameHeader], header: CameraFrameHeader, data: bytes
-    ) -> None:
+    def publish_frame(self, topic: StreamTopic[CameraFrameHeader], header: CameraFrameHeader, data: bytes) -> None:
         self.session.put(
             self._own_key(topic, None),
             codec.encode_frame(header, data),
@@ -223,9 +215,7 @@ class Bus:
         """Publish bytes as they are (log replay): the key must be a concrete pushlab key."""
         self.session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
-    def _subscribe(
-        self, key_expr: str, on_payload: Callable[[str, bytes, Subscription], None]
-    ) -> Subscription:
+    def _subscribe(self, key_expr: str, on_payload: Callable[[str, bytes, Subscription], None]) -> Subscription:
         sub = Subscription(None, key_expr)
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -248,9 +238,7 @@ class Bus:
     def query(self, topic: QueryTopic[Req, Rep], request: Req, *, timeout_s: float) -> Rep:
         """Send `request` and wait at most `timeout_s` for the one reply."""
         if not isinstance(request, topic.request_model):
-            raise TypeError(
-                f"{topic.name} takes {topic.request_model.__name__}, not {type(request).__name__}"
-            )
+            raise TypeError(f"{topic.name} takes {topic.request_model.__name__}, not {type(request).__name__}")
         key = topic.key(self.lab_id)
         started = time.monotonic()
         replies = self.session.get(key, payload=codec.encode(request), timeout=timeout_s)

@@ -113,9 +113,7 @@ def _header(w: _CdrWriter, stamp_ns: int, frame_id: str) -> None:
     w.string(frame_id)
 
 
-def encode_image(
-    stamp_ns: int, frame_id: str, encoding: str, width_px: int, height_px: int, data: bytes
-) -> bytes:
+def encode_image(stamp_ns: int, frame_id: str, encoding: str, width_px: int, height_px: int, data: bytes) -> bytes:
     w = _CdrWriter()
     _header(w, stamp_ns, frame_id)
     w.u32(height_px)

@@ -22,9 +22,7 @@ class KeyParts(NamedTuple):
 def check_name(kind: str, value: str) -> str:
     """Return `value` if it is a valid key chunk, else raise naming what is wrong."""
     if not _NAME.match(value):
-        raise KeyNameError(
-            f"{kind} {value!r} must be lower-case letters, digits, '_' or '-' (and not start with '_')"
-        )
+        raise KeyNameError(f"{kind} {value!r} must be lower-case letters, digits, '_' or '-' (and not start with '_')")
     return value
 
 

@@ -83,9 +83,7 @@ class SessionLogWriter:
         header_channel = self._channel(f"{key}/header", "frame_header", key, self._json_schema(topic), "json")
         self._put(header_channel, codec.encode(header), log_time_ns)
         if header.encoding in ("png", "jpeg"):
-            schema = self._schema(
-                image_cdr.COMPRESSED_SCHEMA_NAME, "ros2msg", image_cdr.COMPRESSED_SCHEMA.encode()
-            )
+            schema = self._schema(image_cdr.COMPRESSED_SCHEMA_NAME, "ros2msg", image_cdr.COMPRESSED_SCHEMA.encode())
             image = image_cdr.encode_compressed(header.stamp_ns, header.frame_id, header.encoding, data)
         else:
             schema = self._schema(image_cdr.IMAGE_SCHEMA_NAME, "ros2msg", image_cdr.IMAGE_SCHEMA.encode())
@@ -118,9 +116,7 @@ class SessionLogWriter:
         return self._channels[ident]
 
     def _put(self, channel_id: int, data: bytes, log_time_ns: int) -> None:
-        self._writer.add_message(
-            channel_id=channel_id, log_time=log_time_ns, data=data, publish_time=log_time_ns
-        )
+        self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data, publish_time=log_time_ns)
 
 
 def _is_json(payload: bytes) -> bool:

@@ -9,7 +9,8 @@ from __future__ import annotations
 import re
 import struct
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 HEADER = struct.Struct(">HB")
 MAX_PACKET_BYTES = 65535
@@ -178,24 +179,22 @@ class Recipe:
     recipe_id: int
     names: tuple[str, ...]
     types: tuple[str, ...]
+    struct: struct.Struct = field(init=False, repr=False, compare=False)
+    _vector: tuple[bool, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         fmt = ">" + "".join(TYPE_FORMATS[t] for t in self.types)
-        object.__setattr__(self, "_struct", struct.Struct(fmt))
+        object.__setattr__(self, "struct", struct.Struct(fmt))
         object.__setattr__(self, "_vector", tuple(t.startswith("VECTOR") for t in self.types))
 
-    @property
-    def struct(self) -> struct.Struct:
-        return self._struct  # type: ignore[attr-defined,no-any-return]
-
-    def pack(self, values: list[object]) -> bytes:
-        flat: list[object] = []
-        for is_vector, v in zip(self._vector, values, strict=True):  # type: ignore[attr-defined]
+    def pack(self, values: list[Any]) -> bytes:
+        flat: list[Any] = []
+        for is_vector, v in zip(self._vector, values, strict=True):
             if is_vector:
-                flat.extend(v)  # type: ignore[call-overload]
+                flat.extend(v)
             else:
                 flat.append(v)
-        return bytes([self.recipe_id]) + self._struct.pack(*flat)  # type: ignore[attr-defined]
+        return bytes([self.recipe_id]) + self.struct.pack(*flat)
 
     def unpack(self, payload: bytes) -> dict[str, object]:
         """Values of a data package for this recipe (payload without the recipe id); extra bytes are ignored."""
@@ -259,9 +258,7 @@ class PacketReader:
             if size < HEADER.size:
                 raise RtdeProtocolError(f"packet size {size} is smaller than its header")
             if kind not in KNOWN_TYPES:
-                raise RtdeProtocolError(
-                    f"unknown packet type {kind} ({chr(kind) if 32 <= kind < 127 else '?'})"
-                )
+                raise RtdeProtocolError(f"unknown packet type {kind} ({chr(kind) if 32 <= kind < 127 else '?'})")
             if len(self._buf) < size:
                 return
             payload = bytes(self._buf[HEADER.size : size])

@@ -13,9 +13,7 @@ from lab_config import DEFAULT_CONFIG, LabConfigError, load_lab_config
 
 def _add_up(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("up", help="run a lab session from a lab_config file")
-    p.add_argument(
-        "config", nargs="?", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)"
-    )
+    p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
     p.add_argument("--duration-s", type=float, default=None, help="stop after this many seconds")
     p.add_argument("--quiet", action="store_true", help="do not echo service logs (they are still written)")
 

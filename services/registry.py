@@ -22,9 +22,7 @@ def module_for(name: str, override: str | None) -> str:
         return SERVICE_MODULES[name]
     except KeyError:
         known = ", ".join(sorted(SERVICE_MODULES))
-        raise LookupError(
-            f"unknown service {name!r} (known: {known}); give its `module` to run another"
-        ) from None
+        raise LookupError(f"unknown service {name!r} (known: {known}); give its `module` to run another") from None
 
 
 def config_model_for(module: str) -> type[ServiceConfig]:

@@ -11,7 +11,5 @@ class ServiceConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     enabled: bool = True
-    module: str | None = Field(
-        default=None, description="python module to run with -m; defaults to services.<name>"
-    )
+    module: str | None = Field(default=None, description="python module to run with -m; defaults to services.<name>")
     heartbeat_period_s: float = Field(default=0.5, gt=0, le=10, description="heartbeat publish period")

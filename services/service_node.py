@@ -114,14 +114,10 @@ def service_main(
 ) -> int:
     """Parse the common CLI, load the lab_config, run `body(node)` until SIGTERM/SIGINT; return exit code."""
     parser = argparse.ArgumentParser(prog=f"python -m services.{default_name}", description=description)
-    parser.add_argument(
-        "--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: %(default)s)"
-    )
+    parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: %(default)s)")
     parser.add_argument("--service", default=default_name, help="name of this service in the lab_config")
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
-    )
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         lab = load_lab_config(args.config)
     except LabConfigError as exc:

@@ -25,9 +25,7 @@ class SimProcess:
 
 
 @contextlib.contextmanager
-def running_sim(
-    directory: Path, address: str, extra: str = "", real_time_factor: float = 2.0
-) -> Iterator[SimProcess]:
+def running_sim(directory: Path, address: str, extra: str = "", real_time_factor: float = 2.0) -> Iterator[SimProcess]:
     cfg = write_lab_config(
         directory,
         f"""
@@ -45,9 +43,7 @@ frame_rate_hz = 0.0
     ready: list[int] = []
     log_path = directory / "sim.log"
     with Bus(lab.lab.lab_id, "test", BusEndpoints(listen=(lab.bus.hub_endpoint,))) as bus:
-        bus.subscribe(
-            topics.HEARTBEAT, lambda m, k: ready.append(m.pid) if m.state == "ok" else None, service="sim"
-        )
+        bus.subscribe(topics.HEARTBEAT, lambda m, k: ready.append(m.pid) if m.state == "ok" else None, service="sim")
         with open(log_path, "wb") as log:
             proc = subprocess.Popen(
                 [PYTHON, "-m", "services.sim", "--config", str(cfg)],

@@ -17,6 +17,4 @@ class Message(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    stamp_ns: int = Field(
-        default_factory=now_ns, ge=0, description="wall-clock stamp, ns since the Unix epoch"
-    )
+    stamp_ns: int = Field(default_factory=now_ns, ge=0, description="wall-clock stamp, ns since the Unix epoch")

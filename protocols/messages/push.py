@@ -50,9 +50,7 @@ class PushResult(Message):
     ok: bool
     reason: str = ""
     started_ns: int = Field(ge=0)
-    contact_ns: int | None = Field(
-        default=None, ge=0, description="pusher at the approach point (snapshot 2)"
-    )
+    contact_ns: int | None = Field(default=None, ge=0, description="pusher at the approach point (snapshot 2)")
     finished_ns: int = Field(ge=0)
 
 

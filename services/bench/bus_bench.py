@@ -142,9 +142,7 @@ def _measure(
         latencies.extend(results.values())
     body[""] = "x" * 100
     raw_payloads.clear()
-    raw_payloads.update(
-        {seq: codec.encode(BusProbe(seq=seq, body=body[""])) for seq in range(throughput_count)}
-    )
+    raw_payloads.update({seq: codec.encode(BusProbe(seq=seq, body=body[""])) for seq in range(throughput_count)})
     throughputs = [
         _throughput("raw zenoh", raw, throughput_count),
         _throughput("typed bus", typed, throughput_count),

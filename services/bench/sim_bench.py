@@ -70,7 +70,7 @@ def in_process_cycles(repeats: int) -> CycleTiming:
                 arm = InProcessArm(physics, kin.UR5, np.array(tcp_offset(cfg)), robot_base_in_table(cfg))
                 arm.move_j(home)
                 push = _push()
-                above, start, target, _ = push.waypoints_table()
+                above, start, target, retreat = push.waypoints_table()
                 t0 = time.perf_counter()
                 arm.move_l(above, push.transit_speed_m_s, push.accel_m_s2)
                 arm.move_l(start, push.transit_speed_m_s, push.accel_m_s2)
@@ -82,9 +82,7 @@ def in_process_cycles(repeats: int) -> CycleTiming:
                 )
                 frame()
                 arm.move_l(target, push.speed_m_s, push.accel_m_s2)
-                arm.move_l(
-                    np.array([*target[:2], push.retreat_height_m]), push.transit_speed_m_s, push.accel_m_s2
-                )
+                arm.move_l(retreat, push.transit_speed_m_s, push.accel_m_s2)
                 frame()
                 times.append(time.perf_counter() - t0)
         finally:
@@ -123,9 +121,7 @@ frame_rate_hz = 0.0
         lab = load_lab_config(cfg_path)
         with Bus(lab.lab.lab_id, "bench", BusEndpoints(listen=(lab.bus.hub_endpoint,))) as bus:
             ready = threading.Event()
-            bus.subscribe(
-                topics.HEARTBEAT, lambda m, k: ready.set() if m.state == "ok" else None, service="sim"
-            )
+            bus.subscribe(topics.HEARTBEAT, lambda m, k: ready.set() if m.state == "ok" else None, service="sim")
             proc = subprocess.Popen(
                 [sys.executable, "-m", "services.sim", "--config", str(cfg_path)],
                 stdout=subprocess.DEVNULL,
@@ -157,7 +153,7 @@ frame_rate_hz = 0.0
                     )
                     control.moveJ(home)
                     push = _push()
-                    above, start, target, _ = push.waypoints_table()
+                    above, start, target, retreat = push.waypoints_table()
                     t0 = time.perf_counter()
                     move_l(above, push.transit_speed_m_s, push.accel_m_s2)
                     move_l(start, push.transit_speed_m_s, push.accel_m_s2)
@@ -169,11 +165,7 @@ frame_rate_hz = 0.0
                     )
                     frame()
                     move_l(target, push.speed_m_s, push.accel_m_s2)
-                    move_l(
-                        np.array([*target[:2], push.retreat_height_m]),
-                        push.transit_speed_m_s,
-                        push.accel_m_s2,
-                    )
+                    move_l(retreat, push.transit_speed_m_s, push.accel_m_s2)
                     frame()
                     times.append(time.perf_counter() - t0)
                 control.stopScript()

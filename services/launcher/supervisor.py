@@ -145,9 +145,7 @@ class Supervisor:
         now = time.monotonic() if now_s is None else now_s
         out = []
         for svc in self.services:
-            age = (
-                None if svc.last_beat_s is None or svc.state != "running" else max(0.0, now - svc.last_beat_s)
-            )
+            age = None if svc.last_beat_s is None or svc.state != "running" else max(0.0, now - svc.last_beat_s)
             out.append(
                 ServiceStatus(
                     service=svc.name,

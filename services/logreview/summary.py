@@ -86,9 +86,7 @@ def summary_table(title: str, summary: LogSummary) -> Table:
 def print_file_summary(path: Path, console: Console) -> LogSummary:
     summary, report = summarise_file(path)
     console.print(
-        summary_table(
-            f"{path.name}: {summary.message_count} messages over {summary.duration_s:.1f} s", summary
-        )
+        summary_table(f"{path.name}: {summary.message_count} messages over {summary.duration_s:.1f} s", summary)
     )
     if report.truncated:
         console.print(

@@ -46,8 +46,7 @@ def render(view: LabView, now_s: float, endpoint: str) -> Group:
         q = view.object_pose.pose
         state.add_row(
             "object pose",
-            f"x {q.x_m:.3f} m  y {q.y_m:.3f} m  yaw {q.yaw_rad:.3f} rad "
-            f"(quality {view.object_pose.quality:.2f})",
+            f"x {q.x_m:.3f} m  y {q.y_m:.3f} m  yaw {q.yaw_rad:.3f} rad (quality {view.object_pose.quality:.2f})",
         )
     else:
         state.add_row("object pose", "-")

@@ -49,9 +49,7 @@ def run(node: ServiceNode) -> None:
     )
 
 
-def _drain(
-    inbox: queue.SimpleQueue[tuple[str, bytes, int]], writer: SessionLogWriter, config: RecorderConfig
-) -> None:
+def _drain(inbox: queue.SimpleQueue[tuple[str, bytes, int]], writer: SessionLogWriter, config: RecorderConfig) -> None:
     """After the stop signal, keep writing what is still arriving until the bus is quiet for
     `stop_quiet_s` (bounded by `stop_drain_max_s`): the last words of services stopped just before us."""
     deadline = time.monotonic() + config.stop_drain_max_s

@@ -5,8 +5,8 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco is imported
 
-from services.service_node import service_main  # noqa: E402
-from services.sim.node import run  # noqa: E402
+from services.service_node import service_main
+from services.sim.node import run
 
 if __name__ == "__main__":
     sys.exit(service_main("sim", run, description=__doc__ or ""))

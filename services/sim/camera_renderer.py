@@ -35,9 +35,7 @@ class CameraRenderer:
         self.model = model
         self.publish = publish
         self.encoding = encoding
-        self._queue: queue.Queue[tuple[np.ndarray, int, threading.Event | None] | None] = queue.Queue(
-            maxsize=4
-        )
+        self._queue: queue.Queue[tuple[np.ndarray, int, threading.Event | None] | None] = queue.Queue(maxsize=4)
         self._seq = 0
         self._last: tuple[int, int] = (-1, 0)
         self._rng = np.random.default_rng(cfg.errors.seed + 1)
@@ -113,9 +111,7 @@ class CameraRenderer:
 
     def _encode(self, image: np.ndarray) -> tuple[bytes, str]:
         if self.encoding == "png":
-            ok, buf = cv2.imencode(
-                ".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1]
-            )
+            ok, buf = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1])
             if ok:
                 return buf.tobytes(), "png"
         return np.ascontiguousarray(image).tobytes(), "rgb8"

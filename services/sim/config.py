@@ -103,9 +103,7 @@ class RtdeConfig(_Block):
 
 class SimConfig(ServiceConfig):
     robot_model: Literal["ur5", "ur5e"] = "ur5"
-    real_time_factor_ratio: float = Field(
-        default=1.0, ge=0, description="1 = real time, N = faster, 0 = flat out"
-    )
+    real_time_factor_ratio: float = Field(default=1.0, ge=0, description="1 = real time, N = faster, 0 = flat out")
     physics_timestep_s: float = Field(default=0.002, gt=0, le=0.01, description="facts sheet: 2 ms")
     home_joint_positions_rad: tuple[float, float, float, float, float, float] = (
         math.pi / 2,

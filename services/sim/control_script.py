@@ -186,16 +186,12 @@ class ControlScript:
 
     def _cmd_3(self) -> None:  # moveL
         pose, v, a, is_async = self._move_args()
-        self._start(
-            LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, v, a, self.arm.limit_rad), is_async
-        )
+        self._start(LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, v, a, self.arm.limit_rad), is_async)
 
     def _cmd_4(self) -> None:  # moveL_FK
         q, v, a, is_async = self._move_args()
         pose = self.arm.tcp_pose(q)
-        self._start(
-            LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, v, a, self.arm.limit_rad), is_async
-        )
+        self._start(LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, v, a, self.arm.limit_rad), is_async)
 
     def _cmd_45(self) -> None:  # move path
         self._start(PathMove(self.arm, self.program.path), self._in_int(1) == 1)

@@ -182,9 +182,7 @@ class PathMove(Motion):
         if (self.current is None or self.current.done) and self.entries and self.stopping is None:
             entry = self.entries.pop(0)
             self.progress = entry.progress
-            self.current = self.controller.make_move(
-                entry.kind, np.array(entry.target), entry.speed, entry.accel, q
-            )
+            self.current = self.controller.make_move(entry.kind, np.array(entry.target), entry.speed, entry.accel, q)
         if self.current is None:
             return q
         return self.current.step(q, dt)
@@ -203,9 +201,7 @@ class PathMove(Motion):
 class SpeedMove(Motion):
     """speedj / speedl: ramp to a joint or TCP velocity and hold it until stopped."""
 
-    def __init__(
-        self, controller: ArmController, velocity: np.ndarray, accel: float, cartesian: bool
-    ) -> None:
+    def __init__(self, controller: ArmController, velocity: np.ndarray, accel: float, cartesian: bool) -> None:
         self.controller, self.cartesian = controller, cartesian
         self.target = np.array(velocity, dtype=float)
         self.accel = accel

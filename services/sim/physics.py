@@ -39,16 +39,10 @@ class CellPhysics:
         self.pos_act = np.array([m.actuator(f"{j}_pos").id for j in JOINT_NAMES])
         self.vel_act = np.array([m.actuator(f"{j}_vel").id for j in JOINT_NAMES])
         self.box_qpos = np.array(
-            [
-                m.jnt_qposadr[m.joint(n).id]
-                for n in ("box_x", "box_y", "box_z", "box_yaw", "box_tilt_x", "box_tilt_y")
-            ]
+            [m.jnt_qposadr[m.joint(n).id] for n in ("box_x", "box_y", "box_z", "box_yaw", "box_tilt_x", "box_tilt_y")]
         )
         self.box_dof = np.array(
-            [
-                m.jnt_dofadr[m.joint(n).id]
-                for n in ("box_x", "box_y", "box_z", "box_yaw", "box_tilt_x", "box_tilt_y")
-            ]
+            [m.jnt_dofadr[m.joint(n).id] for n in ("box_x", "box_y", "box_z", "box_yaw", "box_tilt_x", "box_tilt_y")]
         )
         self.box_body = m.body("box").id
         self._arm_geoms = {m.geom(f"link{i}_geom").id for i in range(1, 7)} | {

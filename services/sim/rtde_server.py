@@ -127,9 +127,7 @@ class RtdeServer:
             self._next_conn_id += 1
             self._spawn(self._guarded, handler, conn, self._next_conn_id, name=f"conn-{self._next_conn_id}")
 
-    def _guarded(
-        self, handler: Callable[[socket.socket, int], None], conn: socket.socket, conn_id: int
-    ) -> None:
+    def _guarded(self, handler: Callable[[socket.socket, int], None], conn: socket.socket, conn_id: int) -> None:
         try:
             handler(conn, conn_id)
         except (OSError, ConnectionError):
@@ -345,9 +343,7 @@ class _RtdeSession:
     def start_streaming(self) -> None:
         if self.stream_thread is None or not self.stream_thread.is_alive():
             self.streaming.set()
-            self.stream_thread = threading.Thread(
-                target=self._stream, name=f"stream-{self.conn_id}", daemon=True
-            )
+            self.stream_thread = threading.Thread(target=self._stream, name=f"stream-{self.conn_id}", daemon=True)
             self.stream_thread.start()
 
     def stop_streaming(self) -> None:
@@ -362,13 +358,9 @@ class _RtdeSession:
         next_t = time.monotonic()
         last_sent = next_t
         regs = self.server.registers
-        state_fields = [
-            (i, output_getter(n, _zero(n))) for i, n in enumerate(recipe.names) if wire.register(n) is None
-        ]
+        state_fields = [(i, output_getter(n, _zero(n))) for i, n in enumerate(recipe.names) if wire.register(n) is None]
         register_fields = [
-            (i, regs.table(r[0], r[1]), r[2])
-            for i, n in enumerate(recipe.names)
-            if (r := wire.register(n)) is not None
+            (i, regs.table(r[0], r[1]), r[2]) for i, n in enumerate(recipe.names) if (r := wire.register(n)) is not None
         ]
         values: list[object] = [None] * len(recipe.names)
         try:

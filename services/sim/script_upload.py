@@ -28,7 +28,7 @@ class ScriptProgram:
 
 def split_programs(buffer: str) -> tuple[list[str], str]:
     """Complete programs (up to and including a column-0 `end` line) and what is left over."""
-    programs = []
+    programs: list[str] = []
     while True:
         m = re.search(r"^end[ \t]*(?:\r?\n|$)", buffer, re.MULTILINE)
         if m is None or (m.end() == len(buffer) and not buffer.endswith("\n")):
@@ -56,9 +56,7 @@ def parse_program(text: str) -> ScriptProgram:
                 progress = int(m.group(1))
             elif m := _MOVE.match(line):
                 target = tuple(float(v) for v in m.group(2).split(","))
-                program.path.append(
-                    PathEntry(m.group(1), target, float(m.group(4)), float(m.group(3)), progress)
-                )
+                program.path.append(PathEntry(m.group(1), target, float(m.group(4)), float(m.group(3)), progress))
     return program
 
 

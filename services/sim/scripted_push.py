@@ -32,7 +32,8 @@ class TablePush:
     accel_m_s2: float = 1.0
 
     def waypoints_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Above-start, Start, Target, Retreat (x, y, z) in the table frame."""
+        """Above-start, Start, Target, Retreat (x, y, z) in the table frame; Retreat is straight above Start
+        (thesis 4.1.1), high enough for a clear camera view."""
         d = np.array([math.cos(self.direction_rad), math.sin(self.direction_rad)])
         c = np.array([self.contact_x_m, self.contact_y_m])
         start = c - self.setback_m * d
@@ -74,9 +75,7 @@ class InProcessArm:
     def step_once(self) -> None:
         ph = self.physics
         tick = self._steps % self.steps_per_tick == 0
-        q = self.controller.cycle(
-            ph.cfg.physics_timestep_s, ph.arm_q(), ph.arm_qd(), tick, self.steps_per_tick
-        )
+        q = self.controller.cycle(ph.cfg.physics_timestep_s, ph.arm_q(), ph.arm_qd(), tick, self.steps_per_tick)
         ph.step(q, self.arm.qd)
         self.contact_seen = self.contact_seen or ph.pusher_box_contact()
         self._steps += 1
@@ -91,9 +90,7 @@ class InProcessArm:
 
     def move_l(self, point_table: np.ndarray, speed: float, accel: float) -> None:
         pose = table_to_base_pose(point_table, self.base_offset_m)
-        self.arm.start(
-            LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, speed, accel, self.arm.limit_rad)
-        )
+        self.arm.start(LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, speed, accel, self.arm.limit_rad))
         self.run()
 
     def move_j(self, q: np.ndarray, speed: float = 1.05, accel: float = 1.4) -> None:
@@ -107,5 +104,5 @@ class InProcessArm:
         self.move_l(above, push.transit_speed_m_s, push.accel_m_s2)
         self.move_l(start, push.transit_speed_m_s, push.accel_m_s2)
         self.move_l(target, push.speed_m_s, push.accel_m_s2)
-        self.move_l(np.array([*target[:2], push.retreat_height_m]), push.transit_speed_m_s, push.accel_m_s2)
+        self.move_l(retreat, push.transit_speed_m_s, push.accel_m_s2)
         return before, self.physics.box_pose()

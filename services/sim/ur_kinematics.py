@@ -81,9 +81,7 @@ def matrix_to_pose(t: Mat) -> Mat:
 
 def _dh_matrix(theta: float, d: float, a: float, alpha: float) -> Mat:
     ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array(
-        [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1.0]]
-    )
+    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1.0]])
 
 
 def dh_offset(dh: DH, i: int) -> Mat:

@@ -109,7 +109,7 @@ def _arm(cfg: SimConfig, errors: CellErrors) -> str:
         mass = UR5_LINK_MASSES_KG[i]
         seg = f'fromto="0 0 0 {a:.9g} 0 {d:.9g}"' if abs(a) + abs(d) > 1e-9 else 'pos="0 0 0"'
         shape = "capsule" if abs(a) + abs(d) > 1e-9 else "sphere"
-        size = f"{LINK_RADII_M[i]}" if shape != "sphere" else f"{LINK_RADII_M[i]}"
+        size = f"{LINK_RADII_M[i]}"
         out.append(
             f'<body name="link{i + 1}" pos="{_f(pos)}" quat="{_f(quat)}" gravcomp="1">'
             f'<joint name="{JOINT_NAMES[i]}" axis="0 0 1" range="{-cfg.joint_limit_rad} {cfg.joint_limit_rad}" '
@@ -124,7 +124,8 @@ def _arm(cfg: SimConfig, errors: CellErrors) -> str:
         f'<body name="flange" pos="{_f(flange[:3, 3])}" quat="{_f(_quat_of(flange[:3, :3]))}" gravcomp="1">'
         f'<geom name="pusher_base" class="arm" type="cylinder" pos="0 0 0.02" size="0.04 0.02" mass="0.3" '
         f'rgba="0.2 0.2 0.2 1"/>'
-        f'<geom name="pusher" type="capsule" fromto="{px:.9g} {py:.9g} 0.04 {px:.9g} {py:.9g} {length - radius + pz:.9g}" '
+        f'<geom name="pusher" type="capsule" '
+        f'fromto="{px:.9g} {py:.9g} 0.04 {px:.9g} {py:.9g} {length - radius + pz:.9g}" '
         f'size="{radius}" mass="0.02" contype="0" conaffinity="0" rgba="0.9 0.9 0.9 1"/>'
         f'<site name="tcp" pos="0 0 {length - radius}" size="0.003"/>'
         "</body>"
@@ -139,9 +140,7 @@ def _box(cfg: SimConfig, errors: CellErrors) -> str:
     weights = []
     if b.variant == "B":
         sx, sy, sz = (s / 2 for s in b.wood_block_size_m)
-        weights.append(
-            ((hl - sx - 0.003, hw - sy - 0.003, -hh + sz + 0.003), (sx, sy, sz), b.wood_block_mass_kg)
-        )
+        weights.append(((hl - sx - 0.003, hw - sy - 0.003, -hh + sz + 0.003), (sx, sy, sz), b.wood_block_mass_kg))
     elif b.variant == "C":
         sx, sy, sz = (s / 2 for s in b.plate_size_m)
         for sign in (1, -1):

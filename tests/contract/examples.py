@@ -38,9 +38,7 @@ SPEC = PushSpec(
 )
 
 EXAMPLES: dict[type[Message], Message] = {
-    Heartbeat: Heartbeat(
-        service="sim", pid=4242, seq=7, period_s=0.5, state="degraded", detail="render slow"
-    ),
+    Heartbeat: Heartbeat(service="sim", pid=4242, seq=7, period_s=0.5, state="degraded", detail="render slow"),
     ServiceStatus: ServiceStatus(
         service="robot",
         state="restarting",
@@ -66,9 +64,7 @@ EXAMPLES: dict[type[Message], Message] = {
         width_px=4,
         height_px=3,
         encoding="rgb8",
-        intrinsics=CameraIntrinsics(
-            fx_px=600.0, fy_px=601.0, cx_px=2.0, cy_px=1.5, distortion=(0.1, -0.2, 0, 0, 0.01)
-        ),
+        intrinsics=CameraIntrinsics(fx_px=600.0, fy_px=601.0, cx_px=2.0, cy_px=1.5, distortion=(0.1, -0.2, 0, 0, 0.01)),
     ),
     ObjectPose: ObjectPose(object_id="box", pose=POSE, quality=0.93, settled=True, source="camera"),
     LocalizeRequest: LocalizeRequest(object_id="box", settle_timeout_s=3.0),

@@ -102,9 +102,7 @@ def test_frames_are_ros2_images_that_a_ros2_decoder_reads(tmp_path):
     header = EXAMPLES[topics.CAMERA_FRAME.model]
     with open(path, "rb") as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        images = [
-            (s, c, m, d) for s, c, m, d in reader.iter_decoded_messages(topics=[_key(topics.CAMERA_FRAME)])
-        ]
+        images = [(s, c, m, d) for s, c, m, d in reader.iter_decoded_messages(topics=[_key(topics.CAMERA_FRAME)])]
     assert len(images) == 1
     schema, channel, _, image = images[0]
     assert schema.name == "sensor_msgs/msg/Image" and channel.message_encoding == "cdr"

@@ -91,9 +91,7 @@ def test_a_request_that_does_not_decode_gets_an_error_reply(hub):
         assert proc.stdout.readline().strip() == "serving"
 
         def ask_raw():
-            replies = list(
-                bus.session.get(topics.LOCALIZE.key(LAB), payload=b'{"object_id": 5}', timeout=1.0)
-            )
+            replies = list(bus.session.get(topics.LOCALIZE.key(LAB), payload=b'{"object_id": 5}', timeout=1.0))
             return replies or None
 
         replies = wait_for(ask_raw, 10, "an answer to a malformed request")

@@ -104,9 +104,7 @@ burst_count = 40
                 "a heartbeat from the restarted ticker",
             )
             assert back_at - killed_at <= 3.0, f"ticker back after {back_at - killed_at:.2f} s"
-            second_pid = wait_for(
-                lambda: [p for p in log.pids("ticker") if p != first_pid], 10, "ticker ready"
-            )[0]
+            second_pid = wait_for(lambda: [p for p in log.pids("ticker") if p != first_pid], 10, "ticker ready")[0]
             wait_for(
                 lambda: (
                     log.statuses.get("ticker")

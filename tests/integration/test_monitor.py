@@ -61,7 +61,5 @@ def test_monitor_shows_the_lab_and_publishes_nothing(tmp_path):
     assert "robot/arm_state" in text and "camera/object_pose" in text
     assert "(0.400, -0.100, 0.200) m" in text
     assert "x 0.120 m  y -0.050 m  yaw 1.200 rad" in text
-    assert all(
-        key.startswith(f"pushlab/{LAB}/sim/") or "/robot/" in key or "/camera/" in key for key in seen_keys
-    )
+    assert all(key.startswith(f"pushlab/{LAB}/sim/") or "/robot/" in key or "/camera/" in key for key in seen_keys)
     assert not any("/monitor/" in key for key in seen_keys)

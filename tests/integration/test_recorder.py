@@ -32,9 +32,7 @@ def _start_recorder(cfg, session_dir):
 def _start_ready_recorder(bus, cfg, session_dir):
     """Start a recorder process and wait until it says it is ready (subscribed)."""
     ready = []
-    bus.subscribe(
-        topics.HEARTBEAT, lambda m, k: ready.append(m.pid) if m.state == "ok" else None, service="recorder"
-    )
+    bus.subscribe(topics.HEARTBEAT, lambda m, k: ready.append(m.pid) if m.state == "ok" else None, service="recorder")
     recorder = _start_recorder(cfg, session_dir)
     wait_for(lambda: recorder.pid in ready, 30, "the recorder to be ready")
     return recorder

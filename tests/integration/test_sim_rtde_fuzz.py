@@ -3,6 +3,7 @@ and keeps serving the well-behaved clients connected beside it."""
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import struct
 import time
@@ -45,17 +46,13 @@ def test_unknown_names_get_not_found(sim):
     with _connect() as sock:
         reply = _exchange(
             sock,
-            wire.packet(
-                wire.CONTROL_PACKAGE_SETUP_OUTPUTS, struct.pack(">d", 125.0) + b"timestamp,no_such_field,"
-            ),
+            wire.packet(wire.CONTROL_PACKAGE_SETUP_OUTPUTS, struct.pack(">d", 125.0) + b"timestamp,no_such_field,"),
         )
         size, kind = wire.HEADER.unpack_from(reply)
         assert kind == wire.CONTROL_PACKAGE_SETUP_OUTPUTS
         assert reply[3] == 0  # no recipe
         assert reply[4:size].decode() == "DOUBLE,NOT_FOUND"
-        reply = _exchange(
-            sock, wire.packet(wire.CONTROL_PACKAGE_SETUP_INPUTS, b"input_int_register_3,bogus,")
-        )
+        reply = _exchange(sock, wire.packet(wire.CONTROL_PACKAGE_SETUP_INPUTS, b"input_int_register_3,bogus,"))
         assert reply[3] == 0 and reply[4:].decode() == "INT32,NOT_FOUND"
     with pytest.raises(RuntimeError):
         rtde_receive.RTDEReceiveInterface(ADDRESS, -1.0, ["timestamp", "no_such_field"])
@@ -92,15 +89,11 @@ def test_random_traffic_and_abrupt_disconnects_leave_other_clients_served(sim):
             port = (30004, 30004, 30004, 29999, 30003)[case % 5]
             try:
                 with _connect(port) as sock:
-                    data = (
-                        _random_case(rng) if port == 30004 else rng.bytes(int(rng.integers(1, 200))) + b"\n"
-                    )
+                    data = _random_case(rng) if port == 30004 else rng.bytes(int(rng.integers(1, 200))) + b"\n"
                     sock.sendall(data)
                     if case % 3 == 0:  # sometimes wait for an answer, sometimes slam the door
-                        try:
+                        with contextlib.suppress(TimeoutError, ConnectionError):
                             sock.recv(4096)
-                        except (TimeoutError, ConnectionError):
-                            pass
                     else:
                         sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
             except ConnectionError:

@@ -49,9 +49,7 @@ def test_latest_state_sample_count_and_rates():
     for i in range(11):
         view.observe(topics.ARM_STATE.key(LAB), codec.encode(_arm(stop=i == 10)), now_s=i * 0.1)
     view.observe(topics.OBJECT_POSE.key(LAB), codec.encode(pose), now_s=1.0)
-    view.observe(
-        topics.GROUND_TRUTH_POSE.key(LAB), codec.encode(pose.model_copy(update={"quality": 1.0})), 1.0
-    )
+    view.observe(topics.GROUND_TRUTH_POSE.key(LAB), codec.encode(pose.model_copy(update={"quality": 1.0})), 1.0)
     view.observe(topics.PUSH_SAMPLE.key(LAB), codec.encode(sample), now_s=1.0)
     view.observe(topics.PUSH_SAMPLE.key(LAB), b"{broken", now_s=1.0)
     assert view.arm is not None and view.arm.protective_stop

@@ -57,7 +57,7 @@ def test_ready_then_done_then_ready_after_clear_with_upper_range_registers():
 
 def test_blocking_movej_signals_done_only_at_the_end():
     cell = Cell()
-    target = HOME + [0.2, 0, 0, 0, 0, 0]
+    target = HOME + np.array([0.2, 0, 0, 0, 0, 0])
     cell.send(1, [*target, 1.0, 1.4], ints=[0])
     cell.cycles()
     assert cell.state == 1 and cell.arm.busy
