@@ -25,17 +25,25 @@ class SimProcess:
 
 
 @contextlib.contextmanager
-def running_sim(directory: Path, address: str, extra: str = "", real_time_factor: float = 2.0) -> Iterator[SimProcess]:
+def running_sim(
+    directory: Path,
+    address: str,
+    extra: str = "",
+    real_time_factor: float = 2.0,
+    controller_version: str = "3.15.8.106339",
+) -> Iterator[SimProcess]:
+    """A sim process on `address`; `extra` lines go into its [services.sim] block."""
     cfg = write_lab_config(
         directory,
         f"""
 [services.sim]
 real_time_factor_ratio = {real_time_factor}
+{extra}
 [services.sim.rtde]
 host = "{address}"
+controller_version = "{controller_version}"
 [services.sim.camera]
 frame_rate_hz = 0.0
-{extra}
 """,
         lab_id="simtest",
     )

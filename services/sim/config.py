@@ -115,7 +115,9 @@ class SimConfig(ServiceConfig):
     )
     joint_limit_rad: float = Field(default=2 * math.pi, gt=0, description="UR5 datasheet: +-360 deg")
     robot_base_m: tuple[float, float, float] = (0.0, 0.48, 0.0)
-    pusher_length_m: float = Field(default=0.15, gt=0, description="flange to tip of the pusher stick")
+    pusher_length_m: float = Field(
+        default=0.2, gt=0, description="flange to tip of the pusher stick: its holder clears the 11.2 cm box"
+    )
     pusher_radius_m: float = Field(default=0.008, gt=0, description="rounded stick (thesis 4.1)")
     table_length_m: float = Field(default=0.9, gt=0, description="along x")
     table_width_m: float = Field(default=0.7, gt=0, description="along y")

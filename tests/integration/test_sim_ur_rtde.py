@@ -14,7 +14,7 @@ from tests.conftest import wait_for
 from tests.sim_process import running_sim
 
 ADDRESS = "127.0.0.21"
-TOOL = [0.0, 0.0, 0.142, 0.0, 0.0, 0.0]  # pusher tip centre: 0.15 m stick minus its 8 mm radius
+TOOL = [0.0, 0.0, 0.192, 0.0, 0.0, 0.0]  # pusher tip centre: 0.2 m stick minus its 8 mm radius
 
 
 @pytest.fixture(scope="module")
