@@ -3,6 +3,7 @@ for its serial number and remote-control state, as it does for a real e-Series o
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -32,13 +33,18 @@ def test_ur5e_streams_at_500_hz_and_moves(sim):
     receive = rtde_receive.RTDEReceiveInterface(ADDRESS)
     control = rtde_control.RTDEControlInterface(ADDRESS)
     try:
-        stamps = []
+        stamps = [receive.getTimestamp()]
         for _ in range(50):
-            t = receive.getTimestamp()
-            if not stamps or t != stamps[-1]:
-                stamps.append(t)
-            wait_for(lambda: receive.getTimestamp() != t, 1, "the next data package", period_s=0.0005)
-        steps = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+            last = stamps[-1]
+            stamps.append(
+                wait_for(
+                    lambda last=last: (t := receive.getTimestamp()) != last and t,
+                    1,
+                    "the next data package",
+                    period_s=0.0005,
+                )
+            )
+        steps = [b - a for a, b in itertools.pairwise(stamps)]
         assert min(steps) == pytest.approx(0.002, abs=1e-6), "one package per 2 ms control cycle"
         q = [0.0, -math.pi / 2, 0.0, -math.pi / 2, 0.0, 0.0]
         assert control.getForwardKinematics(q, [0.0] * 6) == pytest.approx(
