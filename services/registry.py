@@ -12,6 +12,8 @@ from services.service_config import ServiceConfig
 SERVICE_MODULES: dict[str, str] = {
     "recorder": "services.recorder",
     "sim": "services.sim",
+    "robot": "services.robot",
+    "camera": "services.camera",
 }
 
 

@@ -1,0 +1,9 @@
+"""`python -m services.robot --config FILE`: the robot controller (ur_rtde) serving push requests."""
+
+import sys
+
+from services.robot.node import run
+from services.service_node import service_main
+
+if __name__ == "__main__":
+    sys.exit(service_main("robot", run, description=__doc__ or ""))

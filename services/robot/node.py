@@ -1,0 +1,70 @@
+"""Robot bus wiring: arm state out at a fixed rate, push requests served one at a time, events out."""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+from protocols import topics
+from protocols.messages import ArmState, Pose3D, PushRequest, PushResult
+from services.robot.config import RobotConfig
+from services.robot.push_executor import PushExecutor
+from services.robot.ur_rtde_arm import UrRtdeArm
+from services.service_node import ServiceNode
+
+log = logging.getLogger("pushlab.robot")
+
+
+def run(node: ServiceNode) -> None:
+    config = node.config
+    assert isinstance(config, RobotConfig)
+    arm = UrRtdeArm(config.arm_host, [*config.tcp_offset_m, 0.0, 0.0, 0.0], config.rtde_frequency_hz)
+    while True:
+        try:
+            arm.connect()
+            break
+        except ConnectionError as exc:
+            node.set_health("degraded", str(exc))
+            log.warning("%s; retrying in %.1f s", exc, config.reconnect_period_s)
+            if node.stop.wait(config.reconnect_period_s):
+                return
+    executor = PushExecutor(arm, config, lambda event, message, fields: node.event(
+        "warning" if event == "push_failed" else "info", event, message, **fields))
+    busy = threading.Lock()
+
+    def execute(request: PushRequest) -> PushResult:
+        with busy:
+            return executor.execute(request)
+
+    states = node.bus.publisher(topics.ARM_STATE)
+    node.bus.serve(topics.EXECUTE_PUSH, execute, workers=1)
+    node.ready(f"arm at {config.arm_host}")
+    period = 1.0 / config.arm_state_rate_hz
+    was_stopped = False
+    try:
+        while not node.stop.wait(period):
+            try:
+                if not busy.locked():
+                    arm.ensure_connected()
+                reading = arm.read()
+            except (ConnectionError, RuntimeError) as exc:
+                node.set_health("degraded", str(exc))
+                continue
+            states.put(ArmState(
+                joint_positions_rad=reading.joint_positions_rad,  # type: ignore[arg-type]
+                joint_velocities_rad_s=reading.joint_velocities_rad_s,  # type: ignore[arg-type]
+                tcp_pose=Pose3D(x_m=reading.tcp_pose[0], y_m=reading.tcp_pose[1], z_m=reading.tcp_pose[2],
+                                rx_rad=reading.tcp_pose[3], ry_rad=reading.tcp_pose[4], rz_rad=reading.tcp_pose[5]),
+                robot_mode=reading.robot_mode, safety_mode=reading.safety_mode,
+                protective_stop=reading.protective_stop, program_running=reading.program_running,
+            ))
+            if reading.protective_stop != was_stopped:
+                node.event("warning" if reading.protective_stop else "info",
+                           "protective_stop" if reading.protective_stop else "protective_stop_released",
+                           f"arm at {config.arm_host}")
+                was_stopped = reading.protective_stop
+            node.set_health("ok" if not reading.protective_stop else "degraded",
+                            "protective stop" if reading.protective_stop else f"arm at {config.arm_host}")
+    finally:
+        with busy:
+            arm.close()

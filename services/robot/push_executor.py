@@ -1,0 +1,143 @@
+"""Executes one push request on an ArmConnection: checks, optimistic pre-planning during the transit (thesis
+4.1.2), Start -> Target -> Retreat (thesis 4.1.1), events at start / contact / end / failure. No bus code."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from protocols.messages import PushRequest, PushResult, now_ns
+from services.robot.arm_connection import ArmConnection
+from services.robot.config import RobotConfig
+from services.robot.push_path import (
+    Point,
+    PushWaypoints,
+    base_to_table,
+    progress_along,
+    push_waypoints,
+    table_to_base,
+    workspace_problems,
+)
+
+log = logging.getLogger("pushlab.robot.push")
+POLL_S = 0.004
+
+
+class PushRefused(Exception):
+    """The push cannot be executed; the arm is left in a safe pose."""
+
+
+@dataclass
+class PushExecutor:
+    arm: ArmConnection
+    cfg: RobotConfig
+    on_event: Callable[[str, str, dict[str, str]], None] = lambda event, message, fields: None
+
+    def execute(self, request: PushRequest) -> PushResult:
+        started = now_ns()
+        contact_ns: int | None = None
+        try:
+            wp = push_waypoints(request.object_pose, request.push, self.cfg)
+            problems = workspace_problems(wp, self.cfg)
+            if problems:
+                raise PushRefused("; ".join(problems))
+            self.arm.ensure_connected()
+            reading = self.arm.read()
+            if reading.protective_stop:
+                raise PushRefused("the arm is protectively stopped")
+            self._transit_with_preplanning(wp)
+            self._move(wp.start, self.cfg.transit_speed_m_s, "descend to Start")
+            self.on_event("push_started", f"push {request.request_id} at Start", {"request_id": request.request_id})
+            contact_ns = self._push_through(wp, request.request_id)
+            self._move(wp.retreat, self.cfg.transit_speed_m_s, "retreat")
+            self.on_event("push_finished", f"push {request.request_id} done", {"request_id": request.request_id})
+            return PushResult(request_id=request.request_id, ok=True, started_ns=started, contact_ns=contact_ns,
+                              finished_ns=now_ns())
+        except (PushRefused, ConnectionError) as exc:
+            reason = str(exc)
+            log.warning("push %s failed: %s", request.request_id, reason)
+            self.on_event("push_failed", reason, {"request_id": request.request_id})
+            self._make_safe()
+            return PushResult(request_id=request.request_id, ok=False, reason=reason, started_ns=started,
+                              contact_ns=contact_ns, finished_ns=now_ns())
+
+    # --- steps --------------------------------------------------------------------------------------
+    def _transit_with_preplanning(self, wp: PushWaypoints) -> None:
+        """Up to transit height, then over to above Start (async); check the push's IK while moving."""
+        here = base_to_table(self.arm.read().tcp_pose, self.cfg)
+        if here[2] < self.cfg.transit_height_m - 0.005:
+            self._move((here[0], here[1], self.cfg.transit_height_m), self.cfg.transit_speed_m_s, "lift to transit")
+        pose = table_to_base(wp.above_start, self.cfg)
+        if not self.arm.move_l(pose, self.cfg.transit_speed_m_s, self.cfg.accel_m_s2, asynchronous=True):
+            raise PushRefused(self._why("transit above Start"))
+        unreachable = [name for name in ("start", "target", "retreat")
+                       if not self.arm.ik_has_solution(table_to_base(getattr(wp, name), self.cfg))]
+        self._wait_motion("transit above Start")
+        if unreachable:
+            raise PushRefused(f"no inverse kinematics for {', '.join(unreachable)}")
+
+    def _push_through(self, wp: PushWaypoints, request_id: str) -> int | None:
+        target = table_to_base(wp.target, self.cfg)
+        if not self.arm.move_l(target, self.cfg.push_speed_m_s, self.cfg.accel_m_s2, asynchronous=True):
+            raise PushRefused(self._why("push"))
+        contact_ns = None
+        deadline = time.monotonic() + self.cfg.motion_timeout_s
+        while True:
+            reading = self.arm.read()
+            if reading.protective_stop:
+                raise PushRefused("protective stop during the push")
+            if contact_ns is None and progress_along(base_to_table(reading.tcp_pose, self.cfg), wp.start,
+                                                     wp.direction_rad) >= self.cfg.setback_m:
+                contact_ns = now_ns()
+                self.on_event("push_contact", f"push {request_id}: pusher at the approach point",
+                              {"request_id": request_id, "stamp_ns": str(contact_ns)})
+            if self.arm.motion_done():
+                return contact_ns
+            if time.monotonic() > deadline:
+                self.arm.stop(2.0)
+                raise PushRefused("the push did not finish in time")
+            time.sleep(POLL_S)
+
+    def _move(self, point: Point, speed: float, what: str) -> None:
+        if not self.arm.move_l(table_to_base(point, self.cfg), speed, self.cfg.accel_m_s2):
+            raise PushRefused(self._why(what))
+
+    def _wait_motion(self, what: str) -> None:
+        deadline = time.monotonic() + self.cfg.motion_timeout_s
+        while not self.arm.motion_done():
+            if self.arm.read().protective_stop:
+                raise PushRefused(f"protective stop during {what}")
+            if time.monotonic() > deadline:
+                self.arm.stop(2.0)
+                raise PushRefused(f"{what} did not finish in time")
+            time.sleep(POLL_S)
+
+    def _why(self, what: str) -> str:
+        try:
+            reading = self.arm.read()
+        except Exception:  # the connection itself is gone
+            return f"{what}: the arm connection failed"
+        if reading.protective_stop:
+            return f"{what}: protective stop"
+        if not reading.program_running:
+            return f"{what}: the control script stopped (unreachable or singular motion)"
+        return f"{what}: refused by the controller"
+
+    def _make_safe(self) -> None:
+        """After a failure: release a protective stop (after the controller's delay) and lift straight up."""
+        try:
+            self.arm.ensure_connected()
+            reading = self.arm.read()
+            if reading.protective_stop:
+                time.sleep(self.cfg.protective_stop_unlock_delay_s)
+                if not self.arm.unlock_protective_stop():
+                    return
+                time.sleep(0.2)
+            here = base_to_table(self.arm.read().tcp_pose, self.cfg)
+            if here[2] < self.cfg.transit_height_m:
+                self.arm.move_l(table_to_base((here[0], here[1], self.cfg.transit_height_m), self.cfg),
+                                self.cfg.transit_speed_m_s, self.cfg.accel_m_s2)
+        except ConnectionError as exc:
+            log.error("could not make the arm safe: %s", exc)

@@ -1,0 +1,100 @@
+"""ArmConnection over the unmodified ur_rtde client: RTDEControlInterface, RTDEReceiveInterface and the
+dashboard. Only this module imports ur_rtde. Pointing `host` at a real UR is the only change for hardware."""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+import dashboard_client
+import rtde_control
+import rtde_receive
+
+from services.robot.arm_connection import ArmReading
+
+log = logging.getLogger("pushlab.robot.arm")
+
+
+class UrRtdeArm:
+    def __init__(self, host: str, tcp_offset: list[float], frequency_hz: float = -1.0) -> None:
+        self.host = host
+        self.tcp_offset = tcp_offset
+        self.frequency_hz = frequency_hz
+        self.control: rtde_control.RTDEControlInterface | None = None
+        self.receive: rtde_receive.RTDEReceiveInterface | None = None
+        self._receive_lock = threading.Lock()
+
+    def connect(self) -> None:
+        try:
+            self.receive = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
+            self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
+        except RuntimeError as exc:
+            raise ConnectionError(f"cannot reach the UR controller at {self.host}: {exc}") from None
+        if not self.control.setTcp(self.tcp_offset):
+            raise ConnectionError(f"the controller at {self.host} refused the TCP offset {self.tcp_offset}")
+
+    def close(self) -> None:
+        if self.control is not None:
+            self.control.stopScript()
+            self.control.disconnect()
+        if self.receive is not None:
+            self.receive.disconnect()
+
+    def ensure_connected(self) -> None:
+        assert self.control is not None and self.receive is not None, "connect() first"
+        with self._receive_lock:
+            if not self.receive.isConnected():
+                log.warning("RTDE receive connection lost: reconnecting")
+                if not self.receive.reconnect():
+                    raise ConnectionError(f"receive interface cannot reconnect to {self.host}")
+        if not self.control.isConnected():
+            log.warning("RTDE control connection lost: reconnecting")
+            if not self.control.reconnect():
+                raise ConnectionError(f"control interface cannot reconnect to {self.host}")
+            self.control.setTcp(self.tcp_offset)
+        if not self.control.isProgramRunning():
+            log.warning("control script not running: re-uploading it")
+            self.control.reuploadScript()
+            self.control.setTcp(self.tcp_offset)
+
+    def read(self) -> ArmReading:
+        assert self.receive is not None
+        with self._receive_lock:
+            r = self.receive
+            return ArmReading(
+                joint_positions_rad=tuple(r.getActualQ()),
+                joint_velocities_rad_s=tuple(r.getActualQd()),
+                tcp_pose=tuple(r.getActualTCPPose()),
+                robot_mode=int(r.getRobotMode()),
+                safety_mode=int(r.getSafetyMode()),
+                protective_stop=bool(r.isProtectiveStopped()),
+                program_running=int(r.getRuntimeState()) == 2,
+            )
+
+    def move_l(self, pose: list[float], speed_m_s: float, accel_m_s2: float, asynchronous: bool = False) -> bool:
+        assert self.control is not None
+        return bool(self.control.moveL(pose, speed_m_s, accel_m_s2, asynchronous))
+
+    def motion_done(self) -> bool:
+        assert self.control is not None
+        return bool(self.control.getAsyncOperationProgress() < 0)
+
+    def ik_has_solution(self, pose: list[float]) -> bool:
+        assert self.control is not None
+        return bool(self.control.getInverseKinematicsHasSolution(pose))
+
+    def stop(self, decel_m_s2: float) -> None:
+        assert self.control is not None
+        self.control.stopL(decel_m_s2)
+
+    def unlock_protective_stop(self) -> bool:
+        dash = dashboard_client.DashboardClient(self.host)
+        try:
+            dash.connect()
+            dash.unlockProtectiveStop()
+            return True
+        except RuntimeError as exc:
+            log.error("dashboard at %s: %s", self.host, exc)
+            return False
+        finally:
+            dash.disconnect()
