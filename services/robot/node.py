@@ -28,8 +28,13 @@ def run(node: ServiceNode) -> None:
             log.warning("%s; retrying in %.1f s", exc, config.reconnect_period_s)
             if node.stop.wait(config.reconnect_period_s):
                 return
-    executor = PushExecutor(arm, config, lambda event, message, fields: node.event(
-        "warning" if event == "push_failed" else "info", event, message, **fields))
+    executor = PushExecutor(
+        arm,
+        config,
+        lambda event, message, fields: node.event(
+            "warning" if event == "push_failed" else "info", event, message, **fields
+        ),
+    )
     busy = threading.Lock()
 
     def execute(request: PushRequest) -> PushResult:
@@ -50,21 +55,35 @@ def run(node: ServiceNode) -> None:
             except (ConnectionError, RuntimeError) as exc:
                 node.set_health("degraded", str(exc))
                 continue
-            states.put(ArmState(
-                joint_positions_rad=reading.joint_positions_rad,  # type: ignore[arg-type]
-                joint_velocities_rad_s=reading.joint_velocities_rad_s,  # type: ignore[arg-type]
-                tcp_pose=Pose3D(x_m=reading.tcp_pose[0], y_m=reading.tcp_pose[1], z_m=reading.tcp_pose[2],
-                                rx_rad=reading.tcp_pose[3], ry_rad=reading.tcp_pose[4], rz_rad=reading.tcp_pose[5]),
-                robot_mode=reading.robot_mode, safety_mode=reading.safety_mode,
-                protective_stop=reading.protective_stop, program_running=reading.program_running,
-            ))
+            states.put(
+                ArmState(
+                    joint_positions_rad=reading.joint_positions_rad,  # type: ignore[arg-type]
+                    joint_velocities_rad_s=reading.joint_velocities_rad_s,  # type: ignore[arg-type]
+                    tcp_pose=Pose3D(
+                        x_m=reading.tcp_pose[0],
+                        y_m=reading.tcp_pose[1],
+                        z_m=reading.tcp_pose[2],
+                        rx_rad=reading.tcp_pose[3],
+                        ry_rad=reading.tcp_pose[4],
+                        rz_rad=reading.tcp_pose[5],
+                    ),
+                    robot_mode=reading.robot_mode,
+                    safety_mode=reading.safety_mode,
+                    protective_stop=reading.protective_stop,
+                    program_running=reading.program_running,
+                )
+            )
             if reading.protective_stop != was_stopped:
-                node.event("warning" if reading.protective_stop else "info",
-                           "protective_stop" if reading.protective_stop else "protective_stop_released",
-                           f"arm at {config.arm_host}")
+                node.event(
+                    "warning" if reading.protective_stop else "info",
+                    "protective_stop" if reading.protective_stop else "protective_stop_released",
+                    f"arm at {config.arm_host}",
+                )
                 was_stopped = reading.protective_stop
-            node.set_health("ok" if not reading.protective_stop else "degraded",
-                            "protective stop" if reading.protective_stop else f"arm at {config.arm_host}")
+            node.set_health(
+                "ok" if not reading.protective_stop else "degraded",
+                "protective stop" if reading.protective_stop else f"arm at {config.arm_host}",
+            )
     finally:
         with busy:
             arm.close()

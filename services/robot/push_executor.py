@@ -53,15 +53,22 @@ class PushExecutor:
             contact_ns = self._push_through(wp, request.request_id)
             self._move(wp.retreat, self.cfg.transit_speed_m_s, "retreat")
             self.on_event("push_finished", f"push {request.request_id} done", {"request_id": request.request_id})
-            return PushResult(request_id=request.request_id, ok=True, started_ns=started, contact_ns=contact_ns,
-                              finished_ns=now_ns())
+            return PushResult(
+                request_id=request.request_id, ok=True, started_ns=started, contact_ns=contact_ns, finished_ns=now_ns()
+            )
         except (PushRefused, ConnectionError) as exc:
             reason = str(exc)
             log.warning("push %s failed: %s", request.request_id, reason)
             self.on_event("push_failed", reason, {"request_id": request.request_id})
             self._make_safe()
-            return PushResult(request_id=request.request_id, ok=False, reason=reason, started_ns=started,
-                              contact_ns=contact_ns, finished_ns=now_ns())
+            return PushResult(
+                request_id=request.request_id,
+                ok=False,
+                reason=reason,
+                started_ns=started,
+                contact_ns=contact_ns,
+                finished_ns=now_ns(),
+            )
 
     # --- steps --------------------------------------------------------------------------------------
     def _transit_with_preplanning(self, wp: PushWaypoints) -> None:
@@ -72,8 +79,11 @@ class PushExecutor:
         pose = table_to_base(wp.above_start, self.cfg)
         if not self.arm.move_l(pose, self.cfg.transit_speed_m_s, self.cfg.accel_m_s2, asynchronous=True):
             raise PushRefused(self._why("transit above Start"))
-        unreachable = [name for name in ("start", "target", "retreat")
-                       if not self.arm.ik_has_solution(table_to_base(getattr(wp, name), self.cfg))]
+        unreachable = [
+            name
+            for name in ("start", "target", "retreat")
+            if not self.arm.ik_has_solution(table_to_base(getattr(wp, name), self.cfg))
+        ]
         self._wait_motion("transit above Start")
         if unreachable:
             raise PushRefused(f"no inverse kinematics for {', '.join(unreachable)}")
@@ -88,11 +98,17 @@ class PushExecutor:
             reading = self.arm.read()
             if reading.protective_stop:
                 raise PushRefused("protective stop during the push")
-            if contact_ns is None and progress_along(base_to_table(reading.tcp_pose, self.cfg), wp.start,
-                                                     wp.direction_rad) >= self.cfg.setback_m:
+            if (
+                contact_ns is None
+                and progress_along(base_to_table(reading.tcp_pose, self.cfg), wp.start, wp.direction_rad)
+                >= self.cfg.setback_m
+            ):
                 contact_ns = now_ns()
-                self.on_event("push_contact", f"push {request_id}: pusher at the approach point",
-                              {"request_id": request_id, "stamp_ns": str(contact_ns)})
+                self.on_event(
+                    "push_contact",
+                    f"push {request_id}: pusher at the approach point",
+                    {"request_id": request_id, "stamp_ns": str(contact_ns)},
+                )
             if self.arm.motion_done():
                 return contact_ns
             if time.monotonic() > deadline:
@@ -137,7 +153,10 @@ class PushExecutor:
                 time.sleep(0.2)
             here = base_to_table(self.arm.read().tcp_pose, self.cfg)
             if here[2] < self.cfg.transit_height_m:
-                self.arm.move_l(table_to_base((here[0], here[1], self.cfg.transit_height_m), self.cfg),
-                                self.cfg.transit_speed_m_s, self.cfg.accel_m_s2)
+                self.arm.move_l(
+                    table_to_base((here[0], here[1], self.cfg.transit_height_m), self.cfg),
+                    self.cfg.transit_speed_m_s,
+                    self.cfg.accel_m_s2,
+                )
         except ConnectionError as exc:
             log.error("could not make the arm safe: %s", exc)

@@ -58,8 +58,10 @@ def workspace_problems(wp: PushWaypoints, cfg: RobotConfig) -> list[str]:
     for name in ("start", "contact", "target"):
         x, y, _ = getattr(wp, name)
         if abs(x) > half_x or abs(y) > half_y:
-            problems.append(f"{name} ({x:.3f}, {y:.3f}) m is outside the table's workspace (|x| <= {half_x:.3f}, "
-                            f"|y| <= {half_y:.3f})")
+            problems.append(
+                f"{name} ({x:.3f}, {y:.3f}) m is outside the table's workspace (|x| <= {half_x:.3f}, "
+                f"|y| <= {half_y:.3f})"
+            )
     return problems
 
 

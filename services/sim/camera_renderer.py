@@ -14,11 +14,17 @@ import mujoco
 import numpy as np
 
 from protocols.messages import CameraFrameHeader, CameraIntrinsics
-from services.sim.config import SimConfig
+from services.sim.config import CameraConfig, SimConfig
 from services.sim.lens_model import LensModel, sensor_errors
 
 log = logging.getLogger("pushlab.sim.camera")
 RENDER_MARGIN_RATIO = 1.1  # the ideal image covers 10 % more than the lens sees: no black corners
+
+
+def nominal_intrinsics(cam: CameraConfig) -> CameraIntrinsics:
+    """What the camera reports about itself (datasheet focal length, principal point at the image centre, no
+    distortion), as a real camera's factory intrinsics do; the true lens is in the config. Calibration finds it."""
+    return CameraIntrinsics(fx_px=cam.fx_px, fy_px=cam.fy_px, cx_px=cam.width_px / 2, cy_px=cam.height_px / 2)
 
 
 class CameraRenderer:
@@ -76,9 +82,7 @@ class CameraRenderer:
         renderer = mujoco.Renderer(self.model, height, width)
         data = mujoco.MjData(self.model)
         lens = LensModel.build(cam, (width, height), cam.fy_px, self.cfg.errors.lens_distortion_enabled)
-        intrinsics = CameraIntrinsics(
-            fx_px=cam.fx_px, fy_px=cam.fy_px, cx_px=cam.cx_px, cy_px=cam.cy_px, distortion=cam.distortion
-        )
+        intrinsics = nominal_intrinsics(cam)
         while True:
             item = self._queue.get()
             if item is None:

@@ -31,7 +31,7 @@ def draw_errors(cfg: ErrorConfig, bundle_count: int = 4) -> CellErrors:
         pusher_offset_m=vec(cfg.pusher_offset_std_m, 3),  # type: ignore[arg-type]
         box_tag_offset_m=vec(cfg.tag_position_error_std_m, 2),  # type: ignore[arg-type]
         box_tag_yaw_rad=vec(cfg.tag_rotation_error_std_rad, 1)[0],
-        bundle_tag_offsets_m=tuple(vec(cfg.tag_position_error_std_m, 2) for _ in range(bundle_count)),  # type: ignore[misc]
+        bundle_tag_offsets_m=tuple(vec(cfg.bundle_tag_position_error_std_m, 2) for _ in range(bundle_count)),  # type: ignore[misc]
     )
 
 

@@ -54,8 +54,8 @@ class TagConfig(_Block):
     box_tag_id: int = Field(default=0, ge=0, le=586)
     box_tag_size_m: float = Field(default=0.08, gt=0, description="black square edge")
     bundle_tag_ids: tuple[int, int, int, int] = (1, 2, 3, 4)
-    bundle_tag_size_m: float = Field(default=0.07, gt=0)
-    mount_plate_size_m: float = Field(default=0.36, gt=0, description="square plate under the robot base")
+    bundle_tag_size_m: float = Field(default=0.09, gt=0)
+    mount_plate_size_m: float = Field(default=0.42, gt=0, description="square plate under the robot base")
 
 
 class CameraConfig(_Block):
@@ -65,8 +65,8 @@ class CameraConfig(_Block):
     height_px: int = Field(default=480, gt=0)
     fx_px: float = Field(default=600.0, gt=0)
     fy_px: float = Field(default=600.0, gt=0)
-    cx_px: float = 320.0
-    cy_px: float = 240.0
+    cx_px: float = Field(default=324.0, description="true principal point: 4 px off the image centre")
+    cy_px: float = Field(default=237.0, description="the camera reports the centre (320, 240)")
     distortion: tuple[float, float, float, float, float] = Field(
         default=(0.06, -0.12, 0.0008, -0.0006, 0.04), description="OpenCV k1 k2 p1 p2 k3 of the real lens"
     )
@@ -85,8 +85,11 @@ class ErrorConfig(_Block):
     pixel_noise_std_levels: float = Field(default=2.0, ge=0, description="Gaussian noise, 0-255 levels")
     blur_sigma_px: float = Field(default=0.6, ge=0)
     pusher_offset_std_m: float = Field(default=0.0015, ge=0, description="tool tip vs its TCP model")
-    tag_position_error_std_m: float = Field(default=0.001, ge=0, description="tag glued slightly off")
-    tag_rotation_error_std_rad: float = Field(default=0.005, ge=0)
+    tag_position_error_std_m: float = Field(default=0.0005, ge=0, description="box tag glued slightly off")
+    tag_rotation_error_std_rad: float = Field(default=0.003, ge=0)
+    bundle_tag_position_error_std_m: float = Field(
+        default=0.0002, ge=0, description="mount-plate tags: printed and measured precisely (thesis 4.2)"
+    )
 
 
 class RtdeConfig(_Block):

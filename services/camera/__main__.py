@@ -1,0 +1,9 @@
+"""`python -m services.camera --config FILE`: AprilTag localisation of the box, table frame."""
+
+import sys
+
+from services.camera.node import run
+from services.service_node import service_main
+
+if __name__ == "__main__":
+    sys.exit(service_main("camera", run, description=__doc__ or ""))

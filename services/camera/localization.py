@@ -1,0 +1,129 @@
+"""Tag corners to poses (thesis 4.2): camera extrinsics from the mount-plate bundle (all corners of all visible
+tags in one PnP), the box tag to a table-frame SE(2) pose with roll and pitch removed. Pure (numpy, OpenCV)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from services.camera.config import TagLayout
+from services.camera.tag_detectors import TagDetection
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    matrix: np.ndarray  # 3x3
+    distortion: np.ndarray  # 5
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Camera in the table frame: x_table = rotation @ x_camera + position (camera: OpenCV convention)."""
+
+    rotation: np.ndarray
+    position_m: np.ndarray
+    reprojection_px: float
+    tags_used: int
+
+
+def tag_corners_local(size_m: float) -> np.ndarray:
+    h = size_m / 2
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+def nominal_camera_pose(position: tuple[float, float, float], look_at: tuple[float, float, float]) -> CameraPose:
+    """Where the camera is meant to be mounted (used without the bundle: thesis's uncalibrated baseline)."""
+    pos = np.array(position, dtype=float)
+    forward = np.array(look_at, dtype=float) - pos
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    return CameraPose(np.column_stack([right, down, forward]), pos, 0.0, 0)
+
+
+def camera_from_bundle(detections: list[TagDetection], camera: CameraModel, layout: TagLayout) -> CameraPose | None:
+    """One PnP over every corner of every visible bundle tag; None if fewer than two tags are seen."""
+    object_pts, image_pts = [], []
+    local = tag_corners_local(layout.bundle_tag_size_m)
+    centres = dict(zip(layout.bundle_tag_ids, layout.bundle_tag_centres_m, strict=True))
+    for det in detections:
+        if det.tag_id in centres:
+            object_pts.append(local + np.array(centres[det.tag_id]))
+            image_pts.append(det.corners_px)
+    if len(object_pts) < 2:
+        return None
+    obj = np.concatenate(object_pts)
+    img = np.concatenate(image_pts)
+    ok, rvec, tvec = cv2.solvePnP(obj, img, camera.matrix, camera.distortion, flags=cv2.SOLVEPNP_SQPNP)
+    if not ok:
+        return None
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, camera.matrix, camera.distortion, rvec, tvec)
+    projected, _ = cv2.projectPoints(obj, rvec, tvec, camera.matrix, camera.distortion)
+    error = float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - img) ** 2, axis=1))))
+    r_ct, _ = cv2.Rodrigues(rvec)  # table -> camera
+    rotation = r_ct.T
+    return CameraPose(rotation, -rotation @ tvec.ravel(), error, len(object_pts))
+
+
+@dataclass(frozen=True)
+class BoxEstimate:
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    tilt_rad: float  # what was removed: nonzero only from detection or calibration error
+    reprojection_px: float
+
+
+def box_from_tag(det: TagDetection, camera: CameraModel, cam_pose: CameraPose, layout: TagLayout) -> BoxEstimate:
+    """The box tag's pose -> the box centre on the table: the tag lies on the box top, its axes the box's."""
+    obj = tag_corners_local(layout.box_tag_size_m)
+    ok, rvec, tvec = cv2.solvePnP(obj, det.corners_px, camera.matrix, camera.distortion, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    if not ok:
+        raise ValueError("PnP failed for the box tag")
+    projected, _ = cv2.projectPoints(obj, rvec, tvec, camera.matrix, camera.distortion)
+    error = float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - det.corners_px) ** 2, axis=1))))
+    r_tag, _ = cv2.Rodrigues(rvec)
+    rot = cam_pose.rotation @ r_tag  # tag -> table
+    centre = cam_pose.rotation @ tvec.ravel() + cam_pose.position_m
+    tilt = math.acos(max(-1.0, min(1.0, rot[2, 2])))
+    # project to SE(2): yaw of the tag x-axis in the table plane; the tag centre lies on the box's vertical axis
+    yaw = math.atan2(rot[1, 0], rot[0, 0])
+    return BoxEstimate(float(centre[0]), float(centre[1]), yaw, tilt, error)
+
+
+def intersect_ray_with_height(
+    det: TagDetection, camera: CameraModel, cam_pose: CameraPose, height_m: float
+) -> tuple[float, float]:
+    """Where the tag centre's viewing ray meets the plane z = height (independent of the tag's PnP depth)."""
+    centre_px = det.corners_px.mean(axis=0).reshape(1, 1, 2)
+    ray = cv2.undistortPoints(centre_px, camera.matrix, camera.distortion).reshape(2)
+    d = cam_pose.rotation @ np.array([ray[0], ray[1], 1.0])
+    s = (height_m - cam_pose.position_m[2]) / d[2]
+    p = cam_pose.position_m + s * d
+    return float(p[0]), float(p[1])
+
+
+def box_from_corners_on_plane(
+    det: TagDetection, camera: CameraModel, cam_pose: CameraPose, layout: TagLayout
+) -> BoxEstimate:
+    """The box lies flat, so its tag lies in the plane z = box_tag_height: intersect the four corner rays with
+    that plane and fit the square. Roll and pitch are removed by construction (thesis 4.2); the fit residual
+    says how well the corners agree."""
+    rays = cv2.undistortPoints(det.corners_px.reshape(-1, 1, 2), camera.matrix, camera.distortion).reshape(-1, 2)
+    pts = []
+    for rx, ry in rays:
+        d = cam_pose.rotation @ np.array([rx, ry, 1.0])
+        s = (layout.box_tag_height_m - cam_pose.position_m[2]) / d[2]
+        pts.append((cam_pose.position_m + s * d)[:2])
+    p = np.array(pts)
+    centre = p.mean(axis=0)
+    x_axis = (p[1] - p[0]) + (p[2] - p[3])
+    yaw = math.atan2(x_axis[1], x_axis[0])
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    ideal = tag_corners_local(layout.box_tag_size_m)[:, :2] @ np.array([[c, s_], [-s_, c]]) + centre
+    residual_m = float(np.sqrt(np.mean(np.sum((ideal - p) ** 2, axis=1))))
+    return BoxEstimate(float(centre[0]), float(centre[1]), yaw, 0.0, residual_m)

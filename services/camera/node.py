@@ -1,0 +1,84 @@
+"""Camera bus wiring: frames in, object poses out (every frame with the box tag), settled poses on request."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from pathlib import Path
+
+from protocols import topics
+from protocols.messages import CameraIntrinsics, LocalizeRequest, ObjectPose, SE2Pose
+from services.camera import calibration
+from services.camera.config import CameraServiceConfig
+from services.camera.frame_sources import BusFrameSource, FrameSource, OpenCvFrameSource
+from services.camera.tag_detectors import make_detector
+from services.camera.tag_localizer import TagLocalizer
+from services.service_node import ServiceNode
+
+log = logging.getLogger("pushlab.camera")
+FRAME_WAIT_S = 0.5
+
+
+def run(node: ServiceNode) -> None:
+    config = node.config
+    assert isinstance(config, CameraServiceConfig)
+    intrinsics: CameraIntrinsics | None = None
+    if config.calibration_file:
+        intrinsics = calibration.load(Path(config.calibration_file))
+        log.info("intrinsics from %s: %s", config.calibration_file, intrinsics)
+    source: FrameSource
+    if config.frame_source == "opencv":
+        if intrinsics is None:
+            raise ValueError("frame_source = opencv needs a calibration_file (run pushlab calibrate)")
+        source = OpenCvFrameSource(config.opencv_device, intrinsics)
+    else:
+        source = BusFrameSource(node.bus)
+    localizer = TagLocalizer(config, make_detector(config.detector), intrinsics)
+    lock = threading.Lock()
+    latest: dict[str, ObjectPose] = {}
+    fresh = threading.Condition(lock)
+    poses = node.bus.publisher(topics.OBJECT_POSE)
+
+    def localize(request: LocalizeRequest) -> ObjectPose:
+        deadline = time.monotonic() + request.settle_timeout_s
+        with lock:
+            localizer.restart_settling()
+            latest.clear()
+        while time.monotonic() < deadline:
+            source.trigger()
+            with lock:
+                fresh.wait(timeout=min(FRAME_WAIT_S, max(deadline - time.monotonic(), 0.01)))
+                pose = latest.get("pose")
+                if pose is not None and pose.settled:
+                    return pose
+        raise TimeoutError(f"no settled pose of {request.object_id} within {request.settle_timeout_s:g} s")
+
+    node.bus.serve(topics.LOCALIZE, localize, workers=1)
+    node.ready(f"{config.frame_source} frames, {config.detector} detector")
+    frames = 0
+    try:
+        while not node.stop.is_set():
+            frame = source.next_frame(FRAME_WAIT_S)
+            if frame is None:
+                continue
+            frames += 1
+            with lock:
+                result = localizer.process(frame.rgb, frame.intrinsics)
+                if result is None:
+                    continue
+                x, y, yaw = result.filtered
+                pose = ObjectPose(
+                    stamp_ns=frame.stamp_ns,
+                    object_id="box",
+                    pose=SE2Pose(x_m=x, y_m=y, yaw_rad=yaw),
+                    quality=result.quality,
+                    settled=result.settled,
+                    source="camera",
+                )
+                latest["pose"] = pose
+                fresh.notify_all()
+            poses.put(pose)
+            node.set_health("ok", f"{frames} frames, bundle tags {result.bundle_tags}, quality {result.quality:.2f}")
+    finally:
+        source.close()

@@ -1,0 +1,91 @@
+"""The localisation pipeline of one frame: detect, camera extrinsics from the bundle (low-pass filtered), box
+pose on the table plane, pose filter and settle test. No I/O: frames in, estimates out."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from protocols.messages import CameraIntrinsics
+from services.camera.config import CameraServiceConfig
+from services.camera.localization import (
+    BoxEstimate,
+    CameraModel,
+    CameraPose,
+    box_from_corners_on_plane,
+    camera_from_bundle,
+    nominal_camera_pose,
+)
+from services.camera.pose_filter import Se2LowPass, SettleDetector
+from services.camera.tag_detectors import TagDetection, TagDetector
+
+
+@dataclass(frozen=True)
+class Localization:
+    raw: BoxEstimate
+    filtered: tuple[float, float, float]
+    settled: bool
+    quality: float
+    bundle_tags: int
+
+
+def camera_model(intr: CameraIntrinsics) -> CameraModel:
+    k = np.array([[intr.fx_px, 0.0, intr.cx_px], [0.0, intr.fy_px, intr.cy_px], [0.0, 0.0, 1.0]])
+    return CameraModel(k, np.array(intr.distortion, dtype=float))
+
+
+class TagLocalizer:
+    def __init__(self, cfg: CameraServiceConfig, detector: TagDetector, intrinsics: CameraIntrinsics | None) -> None:
+        self.cfg = cfg
+        self.detector = detector
+        self.fixed_intrinsics = intrinsics  # from a calibration file; None: use what each frame reports
+        self.camera_pose: CameraPose = nominal_camera_pose(cfg.nominal_camera_position_m, cfg.nominal_camera_look_at_m)
+        self._bundle_seen = False
+        self.pose_filter = Se2LowPass(cfg.pose_filter_weight_ratio)
+        self.settle = SettleDetector(cfg.settle_count, cfg.settle_position_tolerance_m, cfg.settle_yaw_tolerance_rad)
+
+    def process(self, rgb: np.ndarray, frame_intrinsics: CameraIntrinsics) -> Localization | None:
+        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+        detections = self.detector.detect(gray)
+        camera = camera_model(self.fixed_intrinsics or frame_intrinsics)
+        bundle = 0
+        if self.cfg.use_bundle:
+            measured = camera_from_bundle(detections, camera, self.cfg.tags)
+            if measured is not None:
+                bundle = measured.tags_used
+                self._update_extrinsics(measured)
+        box = next((d for d in detections if d.tag_id == self.cfg.tags.box_tag_id), None)
+        if box is None:
+            return None
+        raw = box_from_corners_on_plane(box, camera, self.camera_pose, self.cfg.tags)
+        settled = self.settle.add(raw.x_m, raw.y_m, raw.yaw_rad)
+        filtered = self.pose_filter.update(raw.x_m, raw.y_m, raw.yaw_rad)
+        return Localization(raw, filtered, settled, self._quality(raw, box, bundle), bundle)
+
+    def restart_settling(self) -> None:
+        """The box may have moved: forget the filter state and the settle history."""
+        self.pose_filter.reset()
+        self.settle.clear()
+
+    def _update_extrinsics(self, measured: CameraPose) -> None:
+        if not self._bundle_seen:
+            self.camera_pose, self._bundle_seen = measured, True
+            return
+        w = self.cfg.extrinsics_filter_weight_ratio
+        old = self.camera_pose
+        rv_old, _ = cv2.Rodrigues(old.rotation)
+        rv_new, _ = cv2.Rodrigues(measured.rotation)
+        rotation, _ = cv2.Rodrigues(w * rv_old + (1 - w) * rv_new)
+        self.camera_pose = CameraPose(
+            rotation, w * old.position_m + (1 - w) * measured.position_m, measured.reprojection_px, measured.tags_used
+        )
+
+    def _quality(self, raw: BoxEstimate, det: TagDetection, bundle: int) -> float:
+        """1 = a well-fitting square and the camera placed by the full bundle; lower with fit error and
+        fewer bundle tags (0.5 for the nominal, unmeasured camera pose)."""
+        fit = math.exp(-raw.reprojection_px / 0.002)
+        placement = 0.5 + 0.5 * min(bundle, 4) / 4 if self._bundle_seen else 0.5
+        return max(0.0, min(1.0, fit * placement))
