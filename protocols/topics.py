@@ -11,8 +11,11 @@ from typing import Generic, TypeVar
 from protocols import keys
 from protocols.messages import (
     ArmState,
+    BoardPlaced,
+    BoardPlacement,
     BusProbe,
     CameraFrameHeader,
+    ContactReport,
     FrameReply,
     FrameRequest,
     Heartbeat,
@@ -109,6 +112,7 @@ GROUND_TRUTH_POSE = StreamTopic(
 PUSH_SAMPLE = StreamTopic("explorer", "push_sample", PushSample, description="recorded exploration pushes")
 PLAN = StreamTopic("planner", "plan", Plan, description="push plans")
 MODEL = StreamTopic("learner", "model", ModelAnnouncement, description="trained model artifacts")
+CONTACT_REPORT = StreamTopic("sim", "contact", ContactReport, description="evaluation only: pusher/arm contacts")
 BENCH_PING = StreamTopic("bench", "ping", BusProbe, description="bus benchmark: ping")
 BENCH_PONG = StreamTopic("bench_echo", "pong", BusProbe, description="bus benchmark: echo of each ping")
 
@@ -127,6 +131,7 @@ STREAMS: tuple[StreamTopic, ...] = (
     PUSH_SAMPLE,
     PLAN,
     MODEL,
+    CONTACT_REPORT,
     BENCH_PING,
     BENCH_PONG,
 )
@@ -135,7 +140,9 @@ RESET_OBJECT = QueryTopic(
 )
 RENDER_FRAME = QueryTopic("sim", "render_frame", FrameRequest, FrameReply, description="publish a frame now")
 
-QUERIES: tuple[QueryTopic, ...] = (EXECUTE_PUSH, LOCALIZE, RESET_OBJECT, RENDER_FRAME)
+PLACE_BOARD = QueryTopic("sim", "place_board", BoardPlacement, BoardPlaced, description="calibration board")
+
+QUERIES: tuple[QueryTopic, ...] = (EXECUTE_PUSH, LOCALIZE, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD)
 
 
 def _all_streams() -> tuple[StreamTopic, ...]:

@@ -61,6 +61,14 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--repeats", type=int, default=3)
 
 
+def _add_calibrate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="intrinsic camera calibration with the sim's chessboard (thesis 4.2)")
+    p.add_argument("--config", default=str(DEFAULT_CONFIG))
+    p.add_argument("--views", type=int, default=25)
+    p.add_argument("--out", default="runs/calibration/camera.json")
+    p.add_argument("--connect", default=None, help="bus endpoint (default: the lab_config hub)")
+
+
 def _add_config(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("config", help="validate a lab_config file")
     p.add_argument("file", nargs="?", default=str(DEFAULT_CONFIG))
@@ -69,7 +77,7 @@ def _add_config(sub: argparse._SubParsersAction) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pushlab", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_up, _add_demo, _add_logs, _add_monitor, _add_bench, _add_config):
+    for add in (_add_up, _add_demo, _add_logs, _add_monitor, _add_bench, _add_calibrate, _add_config):
         add(sub)
     return parser
 
@@ -112,6 +120,12 @@ def _dispatch(args: argparse.Namespace, console: Console) -> int:
         from services.monitor.__main__ import run_monitor
 
         return run_monitor(args, console)
+    if args.command == "calibrate":
+        from pathlib import Path
+
+        from services.camera.calibrate_command import run_calibration
+
+        return run_calibration(load_lab_config(args.config), Path(args.out), args.views, console, args.connect)
     if args.command == "bench":
         from services.bench.__main__ import run_bench
 

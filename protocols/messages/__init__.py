@@ -10,14 +10,25 @@ from protocols.messages.model import ModelAnnouncement
 from protocols.messages.plan import Plan
 from protocols.messages.pose import LocalizeRequest, ObjectPose
 from protocols.messages.push import PushRequest, PushResult, PushSample, PushSpec
-from protocols.messages.sim import FrameReply, FrameRequest, ResetObjectReply, ResetObjectRequest
+from protocols.messages.sim import (
+    BoardPlaced,
+    BoardPlacement,
+    ContactReport,
+    FrameReply,
+    FrameRequest,
+    ResetObjectReply,
+    ResetObjectRequest,
+)
 from protocols.messages.status import Heartbeat, ServiceStatus
 
 __all__ = [
     "ArmState",
+    "BoardPlaced",
+    "BoardPlacement",
     "BusProbe",
     "CameraFrameHeader",
     "CameraIntrinsics",
+    "ContactReport",
     "FrameReply",
     "FrameRequest",
     "Heartbeat",

@@ -29,3 +29,25 @@ class FrameRequest(Message):
 class FrameReply(Message):
     seq: int = Field(ge=0, description="seq of the frame published on sim/camera_frame")
     frame_stamp_ns: int = Field(ge=0)
+
+
+class BoardPlacement(Message):
+    """Show the calibration chessboard at a pose (table frame, rotation vector), or hide it."""
+
+    visible: bool
+    position_m: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    rotation_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class BoardPlaced(Message):
+    visible: bool
+
+
+class ContactReport(Message):
+    """Evaluation only: where the pusher first touched the box (box frame), or an arm part other than the
+    pusher that came within touching distance of it (which must never happen)."""
+
+    kind: str = Field(description="pusher_box | arm_box")
+    geom: str
+    point_box_m: tuple[float, float] = (0.0, 0.0)
+    box_pose: SE2Pose

@@ -4,6 +4,7 @@ source can be triggered."""
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import threading
 import time
@@ -57,10 +58,8 @@ class BusFrameSource:
         self._trigger_lock = threading.Lock()
 
     def _on_frame(self, header: CameraFrameHeader, data: bytes, key: str) -> None:
-        try:
+        with contextlib.suppress(queue.Empty):
             self._latest.get_nowait()  # keep only the newest frame
-        except queue.Empty:
-            pass
         self._latest.put_nowait((header, data))
 
     def next_frame(self, timeout_s: float) -> Frame | None:
@@ -72,11 +71,8 @@ class BusFrameSource:
 
     def trigger(self) -> None:
         def ask() -> None:
-            with self._trigger_lock:
-                try:
-                    self.bus.query(topics.RENDER_FRAME, FrameRequest(purpose="localize"), timeout_s=5.0)
-                except BusError:
-                    pass  # an untriggerable source: frames still stream
+            with self._trigger_lock, contextlib.suppress(BusError):  # untriggerable: frames still stream
+                self.bus.query(topics.RENDER_FRAME, FrameRequest(purpose="localize"), timeout_s=5.0)
 
         threading.Thread(target=ask, daemon=True).start()
 

@@ -41,7 +41,9 @@ class CameraRenderer:
         self.model = model
         self.publish = publish
         self.encoding = encoding
-        self._queue: queue.Queue[tuple[np.ndarray, int, threading.Event | None] | None] = queue.Queue(maxsize=4)
+        self._queue: queue.Queue[
+            tuple[tuple[np.ndarray, np.ndarray, np.ndarray], int, threading.Event | None] | None
+        ] = queue.Queue(maxsize=4)
         self._seq = 0
         self._last: tuple[int, int] = (-1, 0)
         self._rng = np.random.default_rng(cfg.errors.seed + 1)
@@ -56,10 +58,11 @@ class CameraRenderer:
         self._queue.put(None)
         self._thread.join(timeout=10)
 
-    def request(self, qpos: np.ndarray, stamp_ns: int, done: threading.Event | None = None) -> bool:
-        """Queue a frame of this physics state; False if the renderer is behind (the frame is skipped)."""
+    def request(self, data: mujoco.MjData, stamp_ns: int, done: threading.Event | None = None) -> bool:
+        """Queue a frame of this physics state (copied now); False if the renderer is behind (frame skipped)."""
+        state = (data.qpos.copy(), data.mocap_pos.copy(), data.mocap_quat.copy())
         try:
-            self._queue.put_nowait((qpos.copy(), stamp_ns, done))
+            self._queue.put_nowait((state, stamp_ns, done))
             return True
         except queue.Full:
             return False
@@ -87,9 +90,11 @@ class CameraRenderer:
             item = self._queue.get()
             if item is None:
                 break
-            qpos, stamp_ns, done = item
+            (qpos, mocap_pos, mocap_quat), stamp_ns, done = item
             t0 = time.perf_counter()
             data.qpos[:] = qpos
+            data.mocap_pos[:] = mocap_pos
+            data.mocap_quat[:] = mocap_quat
             mujoco.mj_kinematics(self.model, data)
             mujoco.mj_camlight(self.model, data)
             renderer.update_scene(data, camera="camera")

@@ -6,7 +6,10 @@ import logging
 
 from protocols import topics
 from protocols.messages import (
+    BoardPlaced,
+    BoardPlacement,
     CameraFrameHeader,
+    ContactReport,
     FrameReply,
     FrameRequest,
     ObjectPose,
@@ -16,6 +19,7 @@ from protocols.messages import (
 )
 from services.service_node import ServiceNode
 from services.sim.config import SimConfig
+from services.sim.physics import BoxPose
 from services.sim.sim_runner import SimRunner
 
 log = logging.getLogger("pushlab.sim")
@@ -34,7 +38,16 @@ def run(node: ServiceNode) -> None:
     def on_event(event: str, message: str) -> None:
         node.event("warning" if event == "protective_stop" else "info", event, message)
 
-    runner = SimRunner(config, publish_frame, on_event)
+    contacts = bus.publisher(topics.CONTACT_REPORT)
+
+    def on_contact(kind: str, geom: str, point: tuple[float, float], box: BoxPose) -> None:
+        contacts.put(
+            ContactReport(
+                kind=kind, geom=geom, point_box_m=point, box_pose=SE2Pose(x_m=box.x_m, y_m=box.y_m, yaw_rad=box.yaw_rad)
+            )
+        )
+
+    runner = SimRunner(config, publish_frame, on_event, on_contact)
 
     def reset(request: ResetObjectRequest) -> ResetObjectReply:
         b = config.box
@@ -42,6 +55,10 @@ def run(node: ServiceNode) -> None:
         count = runner.reset_object(pose.x_m, pose.y_m, pose.yaw_rad)
         log.info("object reset #%d to %s (%s)", count, pose, request.reason or "no reason given")
         return ResetObjectReply(reset_count=count, pose=pose)
+
+    def place_board(request: BoardPlacement) -> BoardPlaced:
+        runner.place_board(request.visible, request.position_m, request.rotation_rad)
+        return BoardPlaced(visible=request.visible)
 
     def render(request: FrameRequest) -> FrameReply:
         seq, stamp = runner.request_frame()
@@ -51,6 +68,7 @@ def run(node: ServiceNode) -> None:
     try:
         bus.serve(topics.RESET_OBJECT, reset)
         bus.serve(topics.RENDER_FRAME, render)
+        bus.serve(topics.PLACE_BOARD, place_board)
         node.ready(f"RTDE on {config.rtde.host}")
         period = 1.0 / config.ground_truth_rate_hz
         while not node.stop.wait(period):

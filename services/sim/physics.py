@@ -125,15 +125,26 @@ class CellPhysics:
         )
         return bool((pair & (d.contact.dist < 0)).any())
 
-    def arm_box_contacts(self) -> list[str]:
-        """Arm parts other than the pusher stick within touching distance of the box (must never happen)."""
+    def arm_box_contacts(self, margin_m: float = 0.0) -> list[str]:
+        """Arm parts other than the pusher stick within `margin_m` of the box (must never happen)."""
         m, d = self.model, self.data
         out = []
-        for g in self._arm_geoms - {self.pusher_geom}:
-            dist = mujoco.mj_geomDistance(m, d, g, self.box_geom, 0.01, None)
-            if dist < 0.0:
+        for g in sorted(self._arm_geoms - {self.pusher_geom}):
+            dist = mujoco.mj_geomDistance(m, d, g, self.box_geom, 0.05, None)
+            if dist < margin_m:
                 out.append(m.geom(g).name)
         return out
+
+    def pusher_box_contact_point(self) -> tuple[float, float] | None:
+        """Where the pusher touches the box, in the box frame (x, y), or None."""
+        d = self.data
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if {int(c.geom1), int(c.geom2)} == {self.pusher_geom, self.box_geom}:
+                rot = d.xmat[self.box_body].reshape(3, 3)
+                local = rot.T @ (np.array(c.pos) - d.xpos[self.box_body])
+                return float(local[0]), float(local[1])
+        return None
 
     # --- the box ------------------------------------------------------------------------------------
     def box_pose(self) -> BoxPose:

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from protocols.messages import CameraFrameHeader
@@ -54,6 +55,7 @@ class SimRunner:
         cfg: SimConfig,
         publish_frame: Callable[[CameraFrameHeader, bytes], None],
         on_event: Callable[[str, str], None] = lambda event, message: None,
+        on_contact: Callable[[str, str, tuple[float, float], BoxPose], None] = lambda kind, geom, point, box: None,
         errors: CellErrors | None = None,
         serve_rtde: bool = True,
     ) -> None:
@@ -66,6 +68,9 @@ class SimRunner:
         self.identity = controller_identity(cfg)
         self.control_period_s = 1.0 / self.identity.stream_hz_default
         self.on_event = on_event
+        self.on_contact = on_contact
+        self._pusher_touching = False
+        self._arm_touching: set[str] = set()
         self.renderer = CameraRenderer(cfg, self.physics.model, publish_frame)
         self.server = (
             RtdeServer(
@@ -119,13 +124,28 @@ class SimRunner:
 
     def request_frame(self, timeout_s: float = 5.0) -> tuple[int, int]:
         done = threading.Event()
-        with self._lock:
-            qpos = self.physics.data.qpos.copy()
-        while not self.renderer.request(qpos, time.time_ns(), done):
+        while True:
+            with self._lock:
+                queued = self.renderer.request(self.physics.data, time.time_ns(), done)
+            if queued:
+                break
             time.sleep(0.01)
         if not done.wait(timeout_s):
             raise TimeoutError("the camera did not render in time")
         return self.renderer.last_frame
+
+    def place_board(
+        self, visible: bool, position_m: tuple[float, float, float], rotation_rad: tuple[float, float, float]
+    ) -> None:
+        """Show the calibration chessboard (held by a simulated person) at a pose, or put it away."""
+        quat = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(
+            quat, np.array(rotation_rad) / (np.linalg.norm(rotation_rad) or 1.0), float(np.linalg.norm(rotation_rad))
+        )
+        with self._lock:
+            d = self.physics.data
+            d.mocap_pos[0] = position_m if visible else (0.0, 0.0, -2.0)
+            d.mocap_quat[0] = quat if visible else (1.0, 0.0, 0.0, 0.0)
 
     def box_pose(self) -> BoxPose:
         with self._lock:
@@ -150,7 +170,7 @@ class SimRunner:
                     self._step(dt, self.stats.steps % steps_per_cycle == 0, steps_per_cycle)
                     t = self.physics.time_s
                     if t >= next_frame:
-                        self.renderer.request(self.physics.data.qpos, time.time_ns())
+                        self.renderer.request(self.physics.data, time.time_ns())
                         next_frame = t + frame_period
                 self.stats.sim_time_s = t - sim0
                 self.stats.wall_time_s = time.monotonic() - wall0
@@ -167,11 +187,28 @@ class SimRunner:
         q_target = ctl.cycle(dt, ph.arm_q(), ph.arm_qd(), control_tick, steps_per_tick)
         ph.step(q_target, ctl.arm.qd if not ctl.protective_stop else np.zeros(6))
         self.stats.steps += 1
+        self._watch_box_contacts()
         hits = ph.arm_collisions()
         if hits and not ctl.protective_stop and ph.time_s > self._grace_until_s:
             ctl.trigger_protective_stop(", ".join(sorted(set(hits))))
             self.stats.protective_stops += 1
             self.on_event("protective_stop", f"arm touched the world: {', '.join(sorted(set(hits)))}")
+
+    def _watch_box_contacts(self) -> None:
+        """Evaluation: where the pusher starts touching the box, and any other arm part near it (checked every
+        10th step, with a 2 mm margin)."""
+        ph = self.physics
+        touching = ph.pusher_box_contact()
+        if touching and not self._pusher_touching:
+            point = ph.pusher_box_contact_point()
+            if point is not None:
+                self.on_contact("pusher_box", "pusher", point, ph.box_pose())
+        self._pusher_touching = touching
+        if self.stats.steps % 10 == 0:
+            near = set(ph.arm_box_contacts(margin_m=0.002))
+            for geom in near - self._arm_touching:
+                self.on_contact("arm_box", geom, (0.0, 0.0), ph.box_pose())
+            self._arm_touching = near
 
     def _apply_reset(self) -> None:
         if self._pending_reset is None:

@@ -30,3 +30,21 @@ def write_tag_png(directory: Path, tag_id: int) -> Path:
     if not path.exists():
         cv2.imwrite(str(path), cv2.cvtColor(tag_image(tag_id), cv2.COLOR_RGB2BGR))
     return path
+
+
+BOARD_SQUARES = (10, 7)  # 9 x 6 inner corners
+BOARD_CELL_PX = 32
+
+
+def write_chessboard_png(directory: Path) -> Path:
+    """A chessboard with one white square of margin all round."""
+    cols, rows = BOARD_SQUARES
+    img = np.full(((rows + 2) * BOARD_CELL_PX, (cols + 2) * BOARD_CELL_PX), 255, np.uint8)
+    for r in range(rows):
+        for c in range(cols):
+            if (r + c) % 2 == 0:
+                y, x = (r + 1) * BOARD_CELL_PX, (c + 1) * BOARD_CELL_PX
+                img[y : y + BOARD_CELL_PX, x : x + BOARD_CELL_PX] = 0
+    path = directory / "chessboard.png"
+    cv2.imwrite(str(path), img)
+    return path

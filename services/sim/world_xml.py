@@ -171,6 +171,14 @@ def _box(cfg: SimConfig, errors: CellErrors) -> str:
     )
 
 
+BOARD_SQUARE_M = 0.03  # printed chessboard square edge
+
+
+def _board_half_extents() -> str:
+    cols, rows = tag_images.BOARD_SQUARES
+    return f"{(cols + 2) * BOARD_SQUARE_M / 2} {(rows + 2) * BOARD_SQUARE_M / 2} 0.001"
+
+
 def bundle_tag_centres(cfg: SimConfig) -> list[tuple[float, float, float]]:
     """Nominal centres of the mount-plate tags, world frame, in the order of `bundle_tag_ids`."""
     bx, by, bz = cfg.robot_base_m
@@ -201,7 +209,9 @@ def _plate(cfg: SimConfig, errors: CellErrors) -> str:
 def build_mjcf(cfg: SimConfig, errors: CellErrors, asset_dir: Path, render_margin_ratio: float = 1.1) -> str:
     asset_dir.mkdir(parents=True, exist_ok=True)
     tag_ids = (cfg.tags.box_tag_id, *cfg.tags.bundle_tag_ids)
-    textures = "".join(
+    board_png = tag_images.write_chessboard_png(asset_dir)
+    textures = f'<texture name="board" type="2d" file="{board_png}"/><material name="board" texture="board"/>'
+    textures += "".join(
         f'<texture name="tag{i}" type="2d" file="{tag_images.write_tag_png(asset_dir, i)}"/>'
         f'<material name="tag{i}" texture="tag{i}" specular="0" shininess="0"/>'
         for i in tag_ids
@@ -251,6 +261,9 @@ def build_mjcf(cfg: SimConfig, errors: CellErrors, asset_dir: Path, render_margi
       {_arm(cfg, errors)}
     </body>
     {_box(cfg, errors)}
+    <body name="calibration_board" mocap="true" pos="0 0 -2">
+      <geom name="board_geom" type="box" size="{_board_half_extents()}" material="board" contype="0" conaffinity="0"/>
+    </body>
   </worldbody>
   <contact>
     <pair name="pusher_box" geom1="pusher" geom2="box_geom" condim="3"

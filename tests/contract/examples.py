@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from protocols.messages import (
     ArmState,
+    BoardPlaced,
+    BoardPlacement,
     BusProbe,
     CameraFrameHeader,
     CameraIntrinsics,
+    ContactReport,
     FrameReply,
     FrameRequest,
     Heartbeat,
@@ -111,6 +114,9 @@ EXAMPLES: dict[type[Message], Message] = {
     ResetObjectReply: ResetObjectReply(reset_count=2, pose=POSE),
     FrameRequest: FrameRequest(purpose="snapshot 2: contact"),
     FrameReply: FrameReply(seq=41, frame_stamp_ns=123),
+    BoardPlacement: BoardPlacement(visible=True, position_m=(0.0, -0.3, 0.4), rotation_rad=(1.2, 0.1, 0.0)),
+    BoardPlaced: BoardPlaced(visible=True),
+    ContactReport: ContactReport(kind="pusher_box", geom="pusher", point_box_m=(0.03, -0.081), box_pose=POSE),
 }
 
 
