@@ -83,3 +83,23 @@ def base_to_table(pose: list[float] | tuple[float, ...], cfg: RobotConfig) -> Po
 def progress_along(point: Point, start: Point, direction_rad: float) -> float:
     """How far `point` has travelled from `start` along the push direction (metres)."""
     return (point[0] - start[0]) * math.cos(direction_rad) + (point[1] - start[1]) * math.sin(direction_rad)
+
+
+def border_point(u: float, length_m: float, width_m: float) -> tuple[float, float, float]:
+    """A point on the border of a length x width rectangle (object frame, centred) for u in [0, 1), walking
+    counter-clockwise from the middle of the -y side; returns (x, y, inward normal angle)."""
+    perimeter = 2 * (length_m + width_m)
+    s = (u % 1.0) * perimeter
+    hl, hw = length_m / 2, width_m / 2
+    edges = (  # start point, direction, inward normal: bottom (-y), right (+x), top (+y), left (-x)
+        ((0.0, -hw), (1.0, 0.0), math.pi / 2, hl),
+        ((hl, -hw), (0.0, 1.0), math.pi, width_m),
+        ((hl, hw), (-1.0, 0.0), -math.pi / 2, length_m),
+        ((-hl, hw), (0.0, -1.0), 0.0, width_m),
+        ((-hl, -hw), (1.0, 0.0), math.pi / 2, hl),
+    )
+    for (x0, y0), (dx, dy), normal, edge in edges:
+        if s <= edge:
+            return x0 + dx * s, y0 + dy * s, normal
+        s -= edge
+    return 0.0, -hw, math.pi / 2
