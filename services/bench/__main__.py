@@ -16,6 +16,10 @@ def run_bench(args: argparse.Namespace, console: Console) -> int:
         return _bench_bus(args, console)
     if args.bench_command == "sim":
         return _bench_sim(args, console)
+    if args.bench_command == "localize":
+        return _bench_localize(args, console)
+    if args.bench_command == "push":
+        return _bench_push(args, console)
     raise AssertionError(args.bench_command)
 
 
@@ -82,4 +86,80 @@ def _bench_sim(args: argparse.Namespace, console: Console) -> int:
     ratio = remote.median_s / local.median_s
     verdict = "met" if ratio <= SIM_RATIO_GOAL else "NOT met"
     console.print(f"ur_rtde / in-process: {ratio:.2f}x (goal <= {SIM_RATIO_GOAL}x: {verdict})")
+    return 0
+
+
+LOCALIZE_GOALS = {"median_mm": 1.0, "p95_mm": 3.0, "yaw_rad": 0.01, "rate_hz": 30.0}
+
+
+def _bench_localize(args: argparse.Namespace, console: Console) -> int:
+    from services.bench.localize_bench import run_localize_bench
+
+    modes, rates, calib = run_localize_bench(
+        args.poses, args.frames_per_pose, progress=lambda s: console.print(f"[dim]{s}[/]")
+    )
+    console.print(
+        f"calibration: fx {calib['fx_px']:.1f} fy {calib['fy_px']:.1f} cx {calib['cx_px']:.1f} "
+        f"cy {calib['cy_px']:.1f} from {calib['views']} views, RMS {calib['rms_px']:.3f} px "
+        "(true lens: 600, 600, 324, 237)"
+    )
+    table = Table(title=f"box position / yaw error vs ground truth, {args.poses} random poses (default errors)")
+    for col in ("pipeline", "n", "median mm", "p95 mm", "median yaw rad"):
+        table.add_column(col, justify="right")
+    for m in modes:
+        table.add_row(
+            m.name,
+            str(len(m.position_errors_m)),
+            f"{m.stat(m.position_errors_m, 50) * 1000:.2f}",
+            f"{m.stat(m.position_errors_m, 95) * 1000:.2f}",
+            f"{m.stat(m.yaw_errors_rad, 50):.4f}",
+        )
+    console.print(table)
+    rate_table = Table(title="detection on rendered 640x480 frames, one thread")
+    for col in ("detector", "frames/s", "tags found per frame"):
+        rate_table.add_column(col, justify="right")
+    for r in rates:
+        rate_table.add_row(r.name, f"{r.frames_per_s:.1f}", f"{r.tags_found_mean:.2f}")
+    console.print(rate_table)
+    best = modes[-1]
+    g = LOCALIZE_GOALS
+    ok = (
+        best.stat(best.position_errors_m, 50) * 1000 <= g["median_mm"]
+        and best.stat(best.position_errors_m, 95) * 1000 <= g["p95_mm"]
+        and best.stat(best.yaw_errors_rad, 50) <= g["yaw_rad"]
+    )
+    pupil = next(r for r in rates if r.name == "pupil")
+    console.print(
+        f"goals (median <= 1 mm, p95 <= 3 mm, yaw <= 0.01 rad): {'met' if ok else 'NOT met'}; "
+        f"pupil detection {pupil.frames_per_s:.0f} Hz (goal >= 30 Hz: "
+        f"{'met' if pupil.frames_per_s >= g['rate_hz'] else 'NOT met'})"
+    )
+    return 0
+
+
+APPROACH_GOAL_M = 0.002
+
+
+def _bench_push(args: argparse.Namespace, console: Console) -> int:
+    import numpy as np
+
+    from services.bench.push_bench import run_push_bench
+
+    r = run_push_bench(args.pushes, progress=lambda s: console.print(f"[dim]{s}[/]"))
+    errs = np.array(r.approach_errors_m) * 1000
+    table = Table(title=f"{args.pushes} pushes through ur_rtde (sim pusher offset off)")
+    for col in ("measure", "value"):
+        table.add_column(col)
+    table.add_row("pushes answered ok", f"{args.pushes - len(r.failed)} / {args.pushes}")
+    table.add_row("first contact vs approach point, median mm", f"{np.median(errs):.2f}" if errs.size else "-")
+    table.add_row("first contact vs approach point, max mm", f"{errs.max():.2f}" if errs.size else "-")
+    table.add_row("arm parts other than the pusher near the box", str(r.arm_box_contacts))
+    table.add_row("wall seconds per push (rtf 4), median", f"{np.median(r.seconds_per_push):.2f}")
+    console.print(table)
+    for reason in r.failed:
+        console.print(f"[yellow]failed:[/] {reason}")
+    ok = errs.size > 0 and errs.max() <= APPROACH_GOAL_M * 1000 and r.arm_box_contacts == 0
+    console.print(
+        f"goal (every push within 2 mm of its approach point, no transit contact): {'met' if ok else 'NOT met'}"
+    )
     return 0

@@ -65,11 +65,13 @@ def run_calibration(lab: LabConfig, out: Path, views: int, console: Console, con
                     timeout_s=10,
                 )
                 reply = bus.query(topics.RENDER_FRAME, FrameRequest(purpose="calibration"), timeout_s=30)
+                seq = reply.seq
                 with arrived:
-                    arrived.wait_for(lambda seq=reply.seq: seq in frames, timeout=10)
-                    header, data = frames.pop(reply.seq, (None, b""))
-                if header is None:
+                    arrived.wait_for(lambda: seq in frames, timeout=10)  # noqa: B023 - used at once
+                    got = frames.pop(seq, None)
+                if got is None:
                     continue
+                header, data = got
                 gray = cv2.cvtColor(decode_frame(header, data), cv2.COLOR_RGB2GRAY)
                 size = (gray.shape[1], gray.shape[0])
                 corners = calibration.find_board(gray)

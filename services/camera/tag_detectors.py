@@ -65,6 +65,13 @@ class PupilAprilTagDetector:
             families="tag36h11", nthreads=threads, quad_decimate=1.0, refine_edges=True
         )
 
+    def __del__(self) -> None:
+        # pupil-apriltags 1.0.4's Detector.__del__ segfaults destroying its tag families (seen in
+        # `pushlab bench localize`); skip it: the few kB are released with the process
+        detector = getattr(self, "_detector", None)
+        if detector is not None:
+            detector.tag_detector_ptr = None
+
     def detect(self, gray: np.ndarray) -> list[TagDetection]:
         out = []
         for det in self._detector.detect(gray):

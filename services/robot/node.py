@@ -57,8 +57,8 @@ def run(node: ServiceNode) -> None:
                 continue
             states.put(
                 ArmState(
-                    joint_positions_rad=reading.joint_positions_rad,  # type: ignore[arg-type]
-                    joint_velocities_rad_s=reading.joint_velocities_rad_s,  # type: ignore[arg-type]
+                    joint_positions_rad=reading.joint_positions_rad,
+                    joint_velocities_rad_s=reading.joint_velocities_rad_s,
                     tcp_pose=Pose3D(
                         x_m=reading.tcp_pose[0],
                         y_m=reading.tcp_pose[1],

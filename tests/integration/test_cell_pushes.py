@@ -28,10 +28,17 @@ def test_twenty_random_pushes_each_answered_and_followed_by_a_settled_pose(tmp_p
         pose = sim.bus.query(topics.LOCALIZE, LocalizeRequest(settle_timeout_s=15), timeout_s=20)
         for i in range(PUSHES):
             x, y, normal = border_point(float(rng.uniform()), 0.23, 0.162)
-            spec = PushSpec(border_param=0.0, approach_x_m=x, approach_y_m=y, approach_normal_rad=normal,
-                            push_angle_rad=float(rng.uniform(-0.5, 0.5)), distance_m=float(rng.uniform(0.005, 0.03)))
-            result = sim.bus.query(topics.EXECUTE_PUSH, PushRequest(request_id=f"push-{i}", object_pose=pose.pose,
-                                                                  push=spec), timeout_s=90)
+            spec = PushSpec(
+                border_param=0.0,
+                approach_x_m=x,
+                approach_y_m=y,
+                approach_normal_rad=normal,
+                push_angle_rad=float(rng.uniform(-0.5, 0.5)),
+                distance_m=float(rng.uniform(0.005, 0.03)),
+            )
+            result = sim.bus.query(
+                topics.EXECUTE_PUSH, PushRequest(request_id=f"push-{i}", object_pose=pose.pose, push=spec), timeout_s=90
+            )
             results.append(result)
             assert result.request_id == f"push-{i}"
             assert result.ok, result.reason

@@ -17,8 +17,9 @@ CFG = RobotConfig()
 
 
 def _spec(ax, ay, alpha, beta=0.0, d=0.03):
-    return PushSpec(border_param=0.0, approach_x_m=ax, approach_y_m=ay, approach_normal_rad=alpha,
-                    push_angle_rad=beta, distance_m=d)
+    return PushSpec(
+        border_param=0.0, approach_x_m=ax, approach_y_m=ay, approach_normal_rad=alpha, push_angle_rad=beta, distance_m=d
+    )
 
 
 def test_waypoints_follow_thesis_4_1_1():
@@ -44,7 +45,9 @@ def test_pushes_outside_the_table_are_refused_with_the_reason():
     wp = push_waypoints(SE2Pose(x_m=0.44, y_m=0.0, yaw_rad=0.0), _spec(0.115, 0.0, math.pi), CFG)
     problems = workspace_problems(wp, CFG)
     assert problems and "outside the table's workspace" in problems[0]
-    assert workspace_problems(push_waypoints(SE2Pose(x_m=0, y_m=0, yaw_rad=0), _spec(0, -0.081, 1.5708), CFG), CFG) == []
+    assert (
+        workspace_problems(push_waypoints(SE2Pose(x_m=0, y_m=0, yaw_rad=0), _spec(0, -0.081, 1.5708), CFG), CFG) == []
+    )
 
 
 def test_table_and_base_frames_round_trip():

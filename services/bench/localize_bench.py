@@ -1,0 +1,142 @@
+"""Localisation accuracy against the sim's ground truth under its default errors (thesis 4.2's comparison),
+and detection rate of each detector backend on rendered 640x480 frames. Runs the cell in-process."""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from protocols.messages import CameraFrameHeader, CameraIntrinsics
+
+
+@dataclass
+class ModeResult:
+    name: str
+    position_errors_m: list[float] = field(default_factory=list)
+    yaw_errors_rad: list[float] = field(default_factory=list)
+
+    def stat(self, values: list[float], q: float) -> float:
+        return float(np.percentile(values, q)) if values else float("nan")
+
+
+@dataclass
+class DetectorRate:
+    name: str
+    frames_per_s: float
+    tags_found_mean: float
+
+
+def _wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def run_localize_bench(
+    poses: int, frames_per_pose: int, progress: Callable[[str], None] = print
+) -> tuple[list[ModeResult], list[DetectorRate], dict[str, float]]:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from services.camera import calibration
+    from services.camera.calibrate_command import board_poses
+    from services.camera.config import CameraServiceConfig
+    from services.camera.frame_sources import decode_frame
+    from services.camera.localization import box_from_tag
+    from services.camera.tag_detectors import make_detector
+    from services.camera.tag_localizer import TagLocalizer, camera_model
+    from services.sim.camera_renderer import CameraRenderer
+    from services.sim.cell_errors import draw_errors
+    from services.sim.config import SimConfig
+    from services.sim.physics import CellPhysics
+
+    cfg = SimConfig()
+    cam_cfg = CameraServiceConfig()
+    with tempfile.TemporaryDirectory() as assets:
+        physics = CellPhysics(cfg, draw_errors(cfg.errors), Path(assets))
+        frames: list[tuple[CameraFrameHeader, bytes]] = []
+        renderer = CameraRenderer(cfg, physics.model, lambda h, d: frames.append((h, d)))
+        renderer.start()
+
+        def render() -> tuple[np.ndarray, CameraIntrinsics]:
+            done = threading.Event()
+            renderer.request(physics.data, time.time_ns(), done)
+            done.wait(30)
+            header, data = frames.pop()
+            return decode_frame(header, data), header.intrinsics
+
+        try:
+            progress("calibrating the camera from 20 board views")
+            views = []
+            for position, rotation in board_poses(cam_cfg, 20):
+                quat = np.zeros(4)
+                angle = float(np.linalg.norm(rotation))
+                import mujoco
+
+                mujoco.mju_axisAngle2Quat(quat, rotation / angle, angle)
+                physics.data.mocap_pos[0], physics.data.mocap_quat[0] = position, quat
+                rgb, _ = render()
+                corners = calibration.find_board(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+                if corners is not None:
+                    views.append(corners)
+            physics.data.mocap_pos[0] = (0, 0, -2)
+            calibrated = calibration.calibrate(views, (cfg.camera.width_px, cfg.camera.height_px))
+            factory = None  # each frame's own (factory) intrinsics
+            modes = {
+                "single tag PnP, nominal camera pose, factory intrinsics, no filter": None,
+                "bundle + calibration + plane + filter (settled)": TagLocalizer(
+                    cam_cfg, make_detector(cam_cfg.detector), calibrated.intrinsics
+                ),
+            }
+            baseline = TagLocalizer(CameraServiceConfig(use_bundle=False), make_detector(cam_cfg.detector), factory)
+            results = {name: ModeResult(name) for name in modes}
+            rng = np.random.default_rng(1)
+            gray_frames = []
+            for i in range(poses):
+                x, y, yaw = rng.uniform(-0.2, 0.2), rng.uniform(-0.15, 0.12), rng.uniform(-math.pi, math.pi)
+                physics.reset_box(x, y, yaw)
+                box = physics.box_pose()
+                localizer = modes["bundle + calibration + plane + filter (settled)"]
+                assert localizer is not None
+                localizer.restart_settling()
+                for f in range(frames_per_pose):
+                    rgb, intr = render()
+                    gray_frames.append(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+                    out = localizer.process(rgb, intr)
+                    if f == 0:  # the baseline: one frame, one tag, no constraint, no filter
+                        dets = [d for d in baseline.detector.detect(gray_frames[-1]) if d.tag_id == 0]
+                        if dets:
+                            est = box_from_tag(dets[0], camera_model(intr), baseline.camera_pose, cam_cfg.tags)
+                            r = results["single tag PnP, nominal camera pose, factory intrinsics, no filter"]
+                            r.position_errors_m.append(math.hypot(est.x_m - box.x_m, est.y_m - box.y_m))
+                            r.yaw_errors_rad.append(abs(_wrap(est.yaw_rad - box.yaw_rad)))
+                if out is not None:
+                    fx, fy, fyaw = out.filtered
+                    r = results["bundle + calibration + plane + filter (settled)"]
+                    r.position_errors_m.append(math.hypot(fx - box.x_m, fy - box.y_m))
+                    r.yaw_errors_rad.append(abs(_wrap(fyaw - box.yaw_rad)))
+                if (i + 1) % 10 == 0:
+                    progress(f"{i + 1}/{poses} box poses")
+        finally:
+            renderer.close()
+    rates = []
+    for name in ("opencv", "opencv_refined", "pupil"):
+        detector = make_detector(name)
+        t0 = time.perf_counter()
+        found = [len(detector.detect(g)) for g in gray_frames]
+        rates.append(DetectorRate(name, len(gray_frames) / (time.perf_counter() - t0), float(np.mean(found))))
+    c = calibrated.intrinsics
+    calib = {
+        "fx_px": c.fx_px,
+        "fy_px": c.fy_px,
+        "cx_px": c.cx_px,
+        "cy_px": c.cy_px,
+        "rms_px": calibrated.rms_reprojection_px,
+        "views": calibrated.views_used,
+    }
+    return list(results.values()), rates, calib
