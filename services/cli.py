@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 from collections.abc import Sequence
 
 from rich.console import Console
@@ -19,8 +20,9 @@ def _add_up(sub: argparse._SubParsersAction) -> None:
 
 
 def _add_demo(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="a short lab session on the embedded defaults, then its log summary")
-    p.add_argument("--duration-s", type=float, default=15.0)
+    p = sub.add_parser("demo", help="a lab session on the embedded defaults: a few pushes, then its log summary")
+    p.add_argument("--duration-s", type=float, default=300.0, help="stop after this long at the latest")
+    p.add_argument("--pushes", type=int, default=3)
     p.add_argument("--config", default=str(DEFAULT_CONFIG))
 
 
@@ -108,8 +110,17 @@ def _dispatch(args: argparse.Namespace, console: Console) -> int:
         from services.launcher.lab_run import run_lab
 
         lab = load_lab_config(args.config)
+        stop = threading.Event()
+        if args.command == "demo":
+            from services.launcher.demo_pushes import run_demo_pushes
+
+            threading.Thread(target=run_demo_pushes, args=(lab, args.pushes, console, stop), daemon=True).start()
         session, code = run_lab(
-            lab, duration_s=args.duration_s, console=console, echo_logs=not getattr(args, "quiet", False)
+            lab,
+            duration_s=args.duration_s,
+            console=console,
+            echo_logs=not getattr(args, "quiet", False) and args.command == "up",
+            stop=stop,
         )
         console.print(f"session folder: {session.directory}")
         if args.command == "demo":

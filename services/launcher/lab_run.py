@@ -47,13 +47,18 @@ class CombinedLog:
 
 
 def run_lab(
-    lab: LabConfig, *, duration_s: float | None = None, console: Console | None = None, echo_logs: bool = True
+    lab: LabConfig,
+    *,
+    duration_s: float | None = None,
+    console: Console | None = None,
+    echo_logs: bool = True,
+    stop: threading.Event | None = None,
 ) -> tuple[LabSession, int]:
-    """Run until Ctrl-C / SIGTERM (or `duration_s`); return the session and an exit code
+    """Run until Ctrl-C / SIGTERM, `duration_s`, or `stop` is set; return the session and an exit code
     (0 clean, 1 if a service failed for good)."""
     console = console or Console()
     session = new_session(lab)
-    stop = threading.Event()
+    stop = stop or threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     node = LauncherNode(lab)
     try:
