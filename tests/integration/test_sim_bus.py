@@ -34,13 +34,24 @@ def test_a_requested_frame_arrives_with_its_intrinsics_and_shows_the_tags(sim):
             frames.append((header, data))
 
     sim.bus.subscribe_frames(topics.CAMERA_FRAME, on_frame)
-    time.sleep(0.3)  # subscription declared on the sim side before the request (frame_rate_hz = 0 there)
-    reply = sim.bus.query(topics.RENDER_FRAME, FrameRequest(purpose="test"), timeout_s=20)
-    wait_for(lambda: any(h.seq == reply.seq for h, _ in frames), 10, "the requested frame")
-    header, data = next((h, d) for h, d in frames if h.seq == reply.seq)
+
+    def requested_frame():  # ask until our subscription has reached the sim (frame_rate_hz = 0 there)
+        reply = sim.bus.query(topics.RENDER_FRAME, FrameRequest(purpose="test"), timeout_s=20)
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            with lock:
+                match = [(h, d) for h, d in frames if h.seq == reply.seq]
+            if match:
+                return (reply, *match[0])
+            time.sleep(0.01)
+        return None
+
+    reply, header, data = wait_for(requested_frame, 20, "the requested frame")
     assert header.stamp_ns == reply.frame_stamp_ns
     assert (header.width_px, header.height_px, header.encoding) == (640, 480, "png")
-    assert header.intrinsics.fx_px == 600.0 and header.intrinsics.distortion[0] != 0.0
+    # the camera reports factory intrinsics: datasheet focal length, centred principal point, no distortion
+    assert header.intrinsics.fx_px == 600.0 and header.intrinsics.cx_px == 320.0
+    assert header.intrinsics.distortion == (0.0,) * 5
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
     assert image.shape == (480, 640)
     detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11))
@@ -56,7 +67,14 @@ def test_ground_truth_stays_on_its_evaluation_key_and_resets_are_counted(sim):
     assert truths[-1].source == "ground_truth" and truths[-1].quality == 1.0
     events = []
     sim.bus.subscribe(topics.EVENT, lambda m, k: events.append(m), service="sim")
-    time.sleep(0.3)
+    wait_for(
+        lambda: (
+            sim.bus.query(topics.RESET_OBJECT, ResetObjectRequest(reason="until the event is seen"), timeout_s=10)
+            and [e for e in events if e.event == "object_reset"]
+        ),
+        10,
+        "reset events to reach this subscriber",
+    )
     first = sim.bus.query(
         topics.RESET_OBJECT,
         ResetObjectRequest(pose=SE2Pose(x_m=0.1, y_m=-0.05, yaw_rad=0.5), reason="test"),
@@ -74,7 +92,7 @@ def test_sim_time_runs_at_the_real_time_factor_while_rtde_streams_at_wall_clock_
     receive = rtde_receive.RTDEReceiveInterface(ADDRESS)
     try:
         t_sim0, t_wall0 = receive.getTimestamp(), time.monotonic()
-        time.sleep(1.0)
+        time.sleep(1.0)  # a measurement interval, not a wait for a condition
         ratio = (receive.getTimestamp() - t_sim0) / (time.monotonic() - t_wall0)
         assert 2.4 < ratio < 3.6
     finally:
