@@ -62,7 +62,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     sim = bsub.add_parser("sim", help="a push cycle through ur_rtde vs the same cycle in-process")
     sim.add_argument("--repeats", type=int, default=3)
     loc = bsub.add_parser("localize", help="tag localisation accuracy vs ground truth and detection rate")
-    loc.add_argument("--poses", type=int, default=50)
+    loc.add_argument("--poses", type=int, default=60)
     loc.add_argument("--frames-per-pose", type=int, default=3)
     push = bsub.add_parser("push", help="approach-point accuracy of pushes through ur_rtde, transit contacts")
     push.add_argument("--pushes", type=int, default=20)

@@ -90,10 +90,11 @@ def run_localize_bench(
             modes = {
                 "single tag PnP, nominal camera pose, factory intrinsics, no filter": None,
                 "bundle + calibration + plane + filter (settled)": TagLocalizer(
-                    cam_cfg, make_detector(cam_cfg.detector), calibrated.intrinsics
+                    cam_cfg, make_detector(cam_cfg.detector, cam_cfg.pupil_quad_decimate_ratio), calibrated.intrinsics
                 ),
             }
-            baseline = TagLocalizer(CameraServiceConfig(use_bundle=False), make_detector(cam_cfg.detector), factory)
+            baseline_detector = make_detector(cam_cfg.detector, cam_cfg.pupil_quad_decimate_ratio)
+            baseline = TagLocalizer(CameraServiceConfig(use_bundle=False), baseline_detector, factory)
             results = {name: ModeResult(name) for name in modes}
             rng = np.random.default_rng(1)
             gray_frames = []

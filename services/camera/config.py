@@ -40,7 +40,15 @@ class CameraServiceConfig(ServiceConfig):
     use_bundle: bool = Field(default=True, description="camera extrinsics from the mount-plate bundle (4.2)")
     nominal_camera_position_m: tuple[float, float, float] = (0.0, -0.95, 0.8)
     nominal_camera_look_at_m: tuple[float, float, float] = (0.0, 0.12, 0.0)
-    extrinsics_filter_weight_ratio: float = Field(default=0.8, ge=0, lt=1, description="low-pass weight of old")
+    extrinsics_filter_weight_ratio: float = Field(
+        default=0.95, ge=0, lt=1, description="low-pass weight of the old extrinsics (the camera is static)"
+    )
+    bundle_min_tags_count: int = Field(
+        default=3, ge=2, description="update the extrinsics only from views with this many bundle tags"
+    )
+    pupil_quad_decimate_ratio: float = Field(
+        default=2.0, ge=1, description="pupil-apriltags decimation: 2 ~80 Hz, 1 ~20 Hz (bench localize)"
+    )
     pose_filter_weight_ratio: float = Field(default=0.5, ge=0, lt=1, description="low-pass weight of the old pose")
     settle_count: int = Field(default=3, ge=1, description="consecutive estimates that must agree")
     settle_position_tolerance_m: float = Field(default=0.001, gt=0)

@@ -34,7 +34,7 @@ def run(node: ServiceNode) -> None:
         source = OpenCvFrameSource(config.opencv_device, intrinsics)
     else:
         source = BusFrameSource(node.bus)
-    localizer = TagLocalizer(config, make_detector(config.detector), intrinsics)
+    localizer = TagLocalizer(config, make_detector(config.detector, config.pupil_quad_decimate_ratio), intrinsics)
     lock = threading.Lock()
     latest: dict[str, ObjectPose] = {}
     fresh = threading.Condition(lock)

@@ -57,12 +57,12 @@ class PupilAprilTagDetector:
     #: measured on rendered frames against projected ground truth: +0.5 px in x and y (pixel-corner origin)
     PIXEL_CENTRE_OFFSET_PX = -0.5
 
-    def __init__(self, threads: int = 1) -> None:
+    def __init__(self, threads: int = 1, quad_decimate: float = 2.0) -> None:
         import pupil_apriltags
 
         self.name = "pupil"
         self._detector = pupil_apriltags.Detector(
-            families="tag36h11", nthreads=threads, quad_decimate=1.0, refine_edges=True
+            families="tag36h11", nthreads=threads, quad_decimate=quad_decimate, refine_edges=True
         )
 
     def __del__(self) -> None:
@@ -80,7 +80,7 @@ class PupilAprilTagDetector:
         return out
 
 
-def make_detector(name: str) -> TagDetector:
+def make_detector(name: str, pupil_quad_decimate: float = 2.0) -> TagDetector:
     if name == "pupil":
-        return PupilAprilTagDetector()
+        return PupilAprilTagDetector(quad_decimate=pupil_quad_decimate)
     return OpenCvAprilTagDetector(refine=name == "opencv_refined")

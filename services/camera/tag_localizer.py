@@ -44,6 +44,7 @@ class TagLocalizer:
         self.fixed_intrinsics = intrinsics  # from a calibration file; None: use what each frame reports
         self.camera_pose: CameraPose = nominal_camera_pose(cfg.nominal_camera_position_m, cfg.nominal_camera_look_at_m)
         self._bundle_seen = False
+        self._extrinsic_updates = 0
         self.pose_filter = Se2LowPass(cfg.pose_filter_weight_ratio)
         self.settle = SettleDetector(cfg.settle_count, cfg.settle_position_tolerance_m, cfg.settle_yaw_tolerance_rad)
 
@@ -54,7 +55,9 @@ class TagLocalizer:
         bundle = 0
         if self.cfg.use_bundle:
             measured = camera_from_bundle(detections, camera, self.cfg.tags)
-            if measured is not None:
+            if measured is not None and measured.tags_used >= min(
+                self.cfg.bundle_min_tags_count, len(self.cfg.tags.bundle_tag_ids)
+            ):
                 bundle = measured.tags_used
                 self._update_extrinsics(measured)
         box = next((d for d in detections if d.tag_id == self.cfg.tags.box_tag_id), None)
@@ -73,8 +76,11 @@ class TagLocalizer:
     def _update_extrinsics(self, measured: CameraPose) -> None:
         if not self._bundle_seen:
             self.camera_pose, self._bundle_seen = measured, True
+            self._extrinsic_updates = 1
             return
-        w = self.cfg.extrinsics_filter_weight_ratio
+        self._extrinsic_updates += 1
+        # a running mean at first, then the low-pass: the camera does not move, so early frames count fully
+        w = min(self.cfg.extrinsics_filter_weight_ratio, 1 - 1 / self._extrinsic_updates)
         old = self.camera_pose
         rv_old, _ = cv2.Rodrigues(old.rotation)
         rv_new, _ = cv2.Rodrigues(measured.rotation)

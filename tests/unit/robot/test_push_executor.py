@@ -1,0 +1,130 @@
+"""The push sequence against a kinematic stand-in for the arm (isolates the logic from RTDE and physics)."""
+
+from __future__ import annotations
+
+import math
+
+from protocols.messages import PushRequest, PushSpec, SE2Pose
+from services.robot.arm_connection import ArmReading
+from services.robot.config import RobotConfig
+from services.robot.push_executor import PushExecutor
+from services.robot.push_path import base_to_table, table_to_base
+
+CFG = RobotConfig(protective_stop_unlock_delay_s=0.0)
+
+
+class KinematicArm:
+    """Moves instantly; asynchronous moves finish after a few polls and pass through their line."""
+
+    def __init__(self, unreachable=(), stop_after_moves=None):
+        self.pose = table_to_base((0.0, 0.1, 0.3), CFG)
+        self.moves = []
+        self.unreachable = set(unreachable)
+        self.stop_after_moves = stop_after_moves
+        self.protective_stop = False
+        self.unlocked = 0
+        self._async_from = None
+        self._async_to = None
+        self._polls = 0
+
+    def connect(self):
+        pass
+
+    def close(self):
+        pass
+
+    def ensure_connected(self):
+        pass
+
+    def read(self):
+        if self._async_to is not None:  # halfway then arrive: lets the executor see the contact moment
+            f = min(1.0, self._polls / 4)
+            self.pose = [a + f * (b - a) for a, b in zip(self._async_from, self._async_to, strict=True)]
+        return ArmReading(
+            (0.0,) * 6, (0.0,) * 6, tuple(self.pose), 7, 3 if self.protective_stop else 1, self.protective_stop, True
+        )
+
+    def move_l(self, pose, speed, accel, asynchronous=False):
+        if self.protective_stop:
+            return False
+        self.moves.append((tuple(round(v, 4) for v in base_to_table(pose, CFG)), asynchronous))
+        if self.stop_after_moves is not None and len(self.moves) > self.stop_after_moves:
+            self.protective_stop = True
+            return False
+        if asynchronous:
+            self._async_from, self._async_to, self._polls = list(self.pose), list(pose), 0
+        else:
+            self.pose = list(pose)
+        return True
+
+    def motion_done(self):
+        if self._async_to is None:
+            return True
+        self._polls += 1
+        if self._polls >= 4:
+            self.pose, self._async_to = list(self._async_to), None
+            return True
+        return False
+
+    def ik_has_solution(self, pose):
+        return not any(abs(base_to_table(pose, CFG)[2] - z) < 1e-9 for z in self.unreachable)
+
+    def stop(self, decel):
+        self._async_to = None
+
+    def unlock_protective_stop(self):
+        self.unlocked += 1
+        self.protective_stop = False
+        return True
+
+
+def _request(x=0.0, y=0.0):
+    spec = PushSpec(
+        border_param=0.0,
+        approach_x_m=0.0,
+        approach_y_m=-0.081,
+        approach_normal_rad=math.pi / 2,
+        push_angle_rad=0.0,
+        distance_m=0.03,
+    )
+    return PushRequest(request_id="p1", object_pose=SE2Pose(x_m=x, y_m=y, yaw_rad=0.0), push=spec)
+
+
+def test_a_push_goes_transit_start_target_retreat_and_stamps_the_contact():
+    arm, events = KinematicArm(), []
+    result = PushExecutor(arm, CFG, lambda e, m, f: events.append(e)).execute(_request())
+    assert result.ok, result.reason
+    assert result.started_ns <= result.contact_ns <= result.finished_ns
+    heights = [(round(p[2], 3), a) for p, a in arm.moves]
+    assert heights == [
+        (CFG.transit_height_m, True),
+        (CFG.push_height_m, False),
+        (CFG.push_height_m, True),
+        (CFG.retreat_height_m, False),
+    ]
+    assert events == ["push_started", "push_contact", "push_finished"]
+    start, target = arm.moves[1][0], arm.moves[2][0]
+    assert math.isclose(target[1] - start[1], CFG.setback_m + 0.03, abs_tol=1e-4)
+
+
+def test_outside_the_table_is_refused_without_moving():
+    arm = KinematicArm()
+    result = PushExecutor(arm, CFG).execute(_request(x=0.0, y=-0.3))
+    assert not result.ok and "outside the table's workspace" in result.reason
+    assert arm.moves == []
+
+
+def test_unreachable_ik_found_while_in_transit_refuses_from_the_safe_pose():
+    arm = KinematicArm(unreachable=[CFG.push_height_m])
+    result = PushExecutor(arm, CFG).execute(_request())
+    assert not result.ok and "no inverse kinematics for start, target" in result.reason
+    assert all(p[2] >= CFG.transit_height_m - 1e-9 for p, _ in arm.moves), "never went down to the box"
+
+
+def test_a_protective_stop_is_reported_released_and_the_arm_lifted():
+    arm, events = KinematicArm(stop_after_moves=2), []
+    result = PushExecutor(arm, CFG, lambda e, m, f: events.append(e)).execute(_request())
+    assert not result.ok and "protective stop" in result.reason
+    assert arm.unlocked == 1
+    assert events[-1] == "push_failed"
+    assert arm.moves[-1][0][2] == CFG.transit_height_m
