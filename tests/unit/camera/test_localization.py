@@ -59,7 +59,7 @@ def test_box_pose_on_the_tag_plane_is_exact_for_exact_corners(x, y, yaw):
 def test_low_pass_blends_yaw_across_pi_and_settling_needs_agreement():
     f = Se2LowPass(0.5)
     f.update(0.0, 0.0, math.pi - 0.05)
-    x, y, yaw = f.update(0.0, 0.0, -math.pi + 0.05)
+    _, _, yaw = f.update(0.0, 0.0, -math.pi + 0.05)
     assert abs(abs(yaw) - math.pi) < 1e-9, "the mean of +-(pi - 0.05) is pi, not 0"
     settle = SettleDetector(3, 0.001, 0.005)
     assert not settle.add(0.1, 0.1, 0.0)
