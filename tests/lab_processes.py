@@ -8,7 +8,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from protocols import topics
-from tests.conftest import PYTHON, REPO, wait_for
+from tests.conftest import PYTHON, REPO, stop_process, wait_for
 from tests.sim_process import SimProcess, running_sim
 
 
@@ -27,11 +27,7 @@ def service_process(sim: SimProcess, name: str, block: str) -> Iterator[subproce
         assert proc.poll() is None, (cfg.parent / f"{name}.log").read_text()
         yield proc
     finally:
-        proc.terminate()
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop_process(proc)
         log.close()
 
 

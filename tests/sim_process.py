@@ -12,7 +12,7 @@ from pathlib import Path
 from lab_config import LabConfig, load_lab_config
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints
-from tests.conftest import PYTHON, REPO, wait_for, write_lab_config
+from tests.conftest import PYTHON, REPO, stop_process, wait_for, write_lab_config
 
 
 @dataclass
@@ -64,9 +64,4 @@ frame_rate_hz = 0.0
                 assert proc.poll() is None, log_path.read_text()
                 yield SimProcess(address, lab, bus, proc, log_path)
             finally:
-                proc.terminate()
-                try:
-                    proc.wait(15)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait(5)
+                stop_process(proc)

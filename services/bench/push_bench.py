@@ -19,9 +19,9 @@ import numpy as np
 from lab_config import load_lab_config
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints
-from protocols.messages import ContactReport, ObjectPose, PushRequest, PushSpec, ResetObjectRequest, SE2Pose
+from protocols.messages import ContactReport, ObjectPose, PushRequest, ResetObjectRequest, SE2Pose
 from services.bench.bus_bench import free_port
-from services.robot.push_path import border_point
+from services.robot.push_path import random_push
 
 ADDRESS = "127.0.0.10"
 
@@ -92,15 +92,8 @@ arm_host = "{ADDRESS}"
                         )
                         time.sleep(0.3)
                     pose = truths[-1].pose
-                    x, y, normal = border_point(float(rng.uniform()), 0.23, 0.162)
-                    spec = PushSpec(
-                        border_param=0.0,
-                        approach_x_m=x,
-                        approach_y_m=y,
-                        approach_normal_rad=normal,
-                        push_angle_rad=float(rng.uniform(-0.5, 0.5)),
-                        distance_m=0.02,
-                    )
+                    spec = random_push(rng, 0.23, 0.162, 0.02)
+                    x, y = spec.approach_x_m, spec.approach_y_m
                     before = len(contacts)
                     t0 = time.perf_counter()
                     reply = bus.query(

@@ -13,10 +13,11 @@ from rich.console import Console
 from lab_config import LabConfig
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints, BusError
-from protocols.messages import LocalizeRequest, PushRequest, PushSpec, ServiceStatus
-from services.robot.push_path import border_point
+from protocols.messages import LocalizeRequest, PushRequest, ServiceStatus
+from services.robot.push_path import random_push
 
 STARTUP_TIMEOUT_S = 90.0
+BOX_LENGTH_M, BOX_WIDTH_M = 0.23, 0.162  # thesis 3.2.2
 
 
 def run_demo_pushes(lab: LabConfig, pushes: int, console: Console, stop: threading.Event) -> None:
@@ -49,15 +50,7 @@ def run_demo_pushes(lab: LabConfig, pushes: int, console: Console, stop: threadi
             for i in range(pushes):
                 if stop.is_set():
                     break
-                x, y, normal = border_point(float(rng.uniform()), 0.23, 0.162)
-                spec = PushSpec(
-                    border_param=0.0,
-                    approach_x_m=x,
-                    approach_y_m=y,
-                    approach_normal_rad=normal,
-                    push_angle_rad=float(rng.uniform(-0.5, 0.5)),
-                    distance_m=0.03,
-                )
+                spec = random_push(rng, BOX_LENGTH_M, BOX_WIDTH_M, 0.03)
                 result = bus.query(
                     topics.EXECUTE_PUSH,
                     PushRequest(request_id=f"demo-{i}", object_pose=pose.pose, push=spec),

@@ -6,7 +6,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from protocols.messages import PushSpec, SE2Pose
+from protocols.messages.push import PUSH_ANGLE_LIMIT_RAD
 from services.robot.config import RobotConfig
 
 Point = tuple[float, float, float]
@@ -103,3 +106,21 @@ def border_point(u: float, length_m: float, width_m: float) -> tuple[float, floa
             return x0 + dx * s, y0 + dy * s, normal
         s -= edge
     return 0.0, -hw, math.pi / 2
+
+
+def random_push(
+    rng: np.random.Generator, length_m: float, width_m: float, distance_m: float | tuple[float, float]
+) -> PushSpec:
+    """A push drawn as in thesis table 3.1: approach uniform on the border, angle U(-0.5, 0.5) rad, and a fixed
+    distance or one drawn from U(min, max)."""
+    u = float(rng.uniform())
+    x, y, normal = border_point(u, length_m, width_m)
+    d = float(rng.uniform(*distance_m)) if isinstance(distance_m, tuple) else float(distance_m)
+    return PushSpec(
+        border_param=u,
+        approach_x_m=x,
+        approach_y_m=y,
+        approach_normal_rad=normal,
+        push_angle_rad=float(rng.uniform(-PUSH_ANGLE_LIMIT_RAD, PUSH_ANGLE_LIMIT_RAD)),
+        distance_m=d,
+    )

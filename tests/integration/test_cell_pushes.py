@@ -9,8 +9,8 @@ import threading
 import numpy as np
 
 from protocols import topics
-from protocols.messages import LocalizeRequest, PushRequest, PushSpec
-from services.robot.push_path import border_point
+from protocols.messages import LocalizeRequest, PushRequest
+from services.robot.push_path import random_push
 from tests.lab_processes import running_cell
 
 ADDRESS = "127.0.0.25"
@@ -27,15 +27,7 @@ def test_twenty_random_pushes_each_answered_and_followed_by_a_settled_pose(tmp_p
         results, errors_m = [], []
         pose = sim.bus.query(topics.LOCALIZE, LocalizeRequest(settle_timeout_s=15), timeout_s=20)
         for i in range(PUSHES):
-            x, y, normal = border_point(float(rng.uniform()), 0.23, 0.162)
-            spec = PushSpec(
-                border_param=0.0,
-                approach_x_m=x,
-                approach_y_m=y,
-                approach_normal_rad=normal,
-                push_angle_rad=float(rng.uniform(-0.5, 0.5)),
-                distance_m=float(rng.uniform(0.005, 0.03)),
-            )
+            spec = random_push(rng, 0.23, 0.162, (0.005, 0.03))
             result = sim.bus.query(
                 topics.EXECUTE_PUSH, PushRequest(request_id=f"push-{i}", object_pose=pose.pose, push=spec), timeout_s=90
             )
