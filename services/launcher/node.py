@@ -32,7 +32,7 @@ class LauncherNode:
 
     def _on_heartbeat(self, beat: Heartbeat, key: str) -> None:
         if beat.state != "stopping":
-            self.heartbeats.record(beat.service, beat.pid, beat.state)
+            self.heartbeats.record(beat.service, beat.pid, beat.state, detail=beat.detail)
 
     def publish(self, statuses: list[ServiceStatus]) -> None:
         for status in statuses:

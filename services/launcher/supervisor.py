@@ -28,12 +28,14 @@ class HeartbeatBook:
 
     def __init__(self) -> None:
         self._seen: dict[tuple[str, int], float] = {}
+        self._detail: dict[tuple[str, int], str] = {}
         self._ready: set[tuple[str, int]] = set()
         self._lock = threading.Lock()
 
-    def record(self, service: str, pid: int, state: str, now_s: float | None = None) -> None:
+    def record(self, service: str, pid: int, state: str, now_s: float | None = None, detail: str = "") -> None:
         with self._lock:
             self._seen[(service, pid)] = time.monotonic() if now_s is None else now_s
+            self._detail[(service, pid)] = detail
             if state in ("ok", "degraded"):
                 self._ready.add((service, pid))
 
@@ -42,6 +44,11 @@ class HeartbeatBook:
             return None
         with self._lock:
             return self._seen.get((service, pid))
+
+    def detail(self, service: str, pid: int | None) -> str:
+        """What the service's last heartbeat said about itself."""
+        with self._lock:
+            return self._detail.get((service, pid or -1), "")
 
     def is_ready(self, service: str, pid: int | None) -> bool:
         with self._lock:
@@ -154,10 +161,16 @@ class Supervisor:
                     restarts=svc.restarts,
                     last_heartbeat_age_s=age,
                     exit_code=svc.exit_code,
-                    detail=svc.detail,
+                    detail=self._detail(svc),
                 )
             )
         return out
+
+    def _detail(self, svc: Supervised) -> str:
+        """A running service's own word from its heartbeat; otherwise the supervisor's."""
+        if svc.state == "running":
+            return self.heartbeats.detail(svc.name, svc.child.pid) or svc.detail
+        return svc.detail
 
     def all_up(self) -> bool:
         return all(svc.state in ("running", "failed") for svc in self.services)
