@@ -15,7 +15,9 @@ from tests.sim_process import SimProcess, running_sim
 @contextlib.contextmanager
 def service_process(sim: SimProcess, name: str, block: str) -> Iterator[subprocess.Popen]:
     cfg = Path(sim.lab.source)
-    cfg.write_text(cfg.read_text() + f"\n[services.{name}]\n{block}\n")
+    text = cfg.read_text()
+    if f"[services.{name}]" not in text:  # a restarted service reuses its block
+        cfg.write_text(text + f"\n[services.{name}]\n{block}\n")
     ready: list[int] = []
     sim.bus.subscribe(topics.HEARTBEAT, lambda m, k: ready.append(m.pid) if m.state == "ok" else None, service=name)
     log = open(cfg.parent / f"{name}.log", "wb")  # noqa: SIM115 - closed below

@@ -1,0 +1,76 @@
+"""The robot service under trouble: a push it cannot do is refused without moving; killed mid-push (SIGKILL) and
+started again, it takes over the arm and pushes again."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+import numpy as np
+
+from protocols import topics
+from protocols.bus import BusError
+from protocols.messages import PushRequest, SE2Pose
+from services.robot.push_path import random_push
+from tests.conftest import wait_for
+from tests.lab_processes import service_process
+from tests.sim_process import running_sim
+
+ADDRESS = "127.0.0.27"
+
+
+def test_refusal_then_kill_mid_push_then_recovery(tmp_path):
+    with running_sim(tmp_path, ADDRESS, real_time_factor=2.0) as sim:
+        events, arm_states, truths = [], [], []
+        sim.bus.subscribe(topics.EVENT, lambda m, k: events.append(m), service="robot")
+        sim.bus.subscribe(topics.ARM_STATE, lambda m, k: arm_states.append(m))
+        sim.bus.subscribe(topics.GROUND_TRUTH_POSE, lambda m, k: truths.append(m))
+        rng = np.random.default_rng(2)
+        with service_process(sim, "robot", f'arm_host = "{ADDRESS}"') as robot:
+            wait_for(lambda: arm_states, 10, "arm states")
+            before = arm_states[-1].tcp_pose
+            far = SE2Pose(x_m=0.0, y_m=-0.34, yaw_rad=0.0)  # the push would start beyond the table edge
+            refused = sim.bus.query(
+                topics.EXECUTE_PUSH,
+                PushRequest(request_id="too-far", object_pose=far, push=random_push(rng, 0.23, 0.162, 0.03)),
+                timeout_s=30,
+            )
+            assert not refused.ok and "outside the table's workspace" in refused.reason
+            after = arm_states[-1].tcp_pose
+            assert abs(after.z_m - before.z_m) < 1e-3 and abs(after.x_m - before.x_m) < 1e-3, "the arm did not move"
+
+            answer: list[object] = []
+
+            def push():
+                try:
+                    answer.append(
+                        sim.bus.query(
+                            topics.EXECUTE_PUSH,
+                            PushRequest(
+                                request_id="killed",
+                                object_pose=truths[-1].pose,
+                                push=random_push(rng, 0.23, 0.162, 0.03),
+                            ),
+                            timeout_s=15,
+                        )
+                    )
+                except BusError as exc:
+                    answer.append(exc)
+
+            thread = threading.Thread(target=push)
+            thread.start()
+            wait_for(lambda: any(e.event == "push_started" for e in events), 30, "the push to start")
+            os.kill(robot.pid, signal.SIGKILL)
+            thread.join(20)
+            assert answer and isinstance(answer[0], BusError), "the requester hears that nobody answered"
+        with service_process(sim, "robot", f'arm_host = "{ADDRESS}"'):
+            again = sim.bus.query(
+                topics.EXECUTE_PUSH,
+                PushRequest(
+                    request_id="after-restart", object_pose=truths[-1].pose, push=random_push(rng, 0.23, 0.162, 0.03)
+                ),
+                timeout_s=60,
+            )
+            assert again.ok, again.reason
+        assert sim.proc.poll() is None, "the sim survived the client that died mid-push"
