@@ -60,7 +60,7 @@ def in_process_cycles(repeats: int) -> CycleTiming:
 
         def frame() -> None:
             done = threading.Event()
-            renderer.request(physics.data.qpos, time.time_ns(), done)
+            renderer.request(physics.data, time.time_ns(), done)
             done.wait(30)
 
         try:

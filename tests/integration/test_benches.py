@@ -1,0 +1,43 @@
+"""`pushlab bench bus` runs end to end with two processes and prints its comparison (figures not judged)."""
+
+import subprocess
+
+from tests.conftest import PYTHON, REPO
+
+
+def test_bench_bus_prints_both_modes_and_the_ratio():
+    out = subprocess.run(
+        [PYTHON, "-m", "services.cli", "bench", "bus", "--count", "50", "--throughput-count", "300"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "raw zenoh" in out.stdout and "typed bus" in out.stdout
+    assert "p50 typed/raw" in out.stdout and "typed/raw throughput" in out.stdout
+    assert "1000 B body:" in out.stdout
+
+
+def _bench(*args: str) -> str:
+    out = subprocess.run(
+        [PYTHON, "-m", "services.cli", "bench", *args], cwd=REPO, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    return out.stdout
+
+
+def test_bench_sim_compares_ur_rtde_with_in_process():
+    text = _bench("sim", "--repeats", "1")
+    assert "in-process (no protocol)" in text and "through ur_rtde" in text and "ur_rtde / in-process:" in text
+
+
+def test_bench_localize_prints_both_pipelines_and_detector_rates():
+    text = _bench("localize", "--poses", "3", "--frames-per-pose", "2")
+    assert "calibration: fx" in text and "single tag PnP" in text and "bundle + calibration" in text
+    assert "pupil" in text and "opencv_refined" in text
+
+
+def test_bench_push_measures_contacts_against_approach_points():
+    text = _bench("push", "--pushes", "2")
+    assert "pushes answered ok" in text and "2 / 2" in text and "first contact vs approach point" in text
