@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from rich.console import Console
 
 from lab_config import DEFAULT_CONFIG, LabConfigError, load_lab_config
+from protocols.bus import BusError
 
 
 def _add_up(sub: argparse._SubParsersAction) -> None:
@@ -95,8 +96,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _dispatch(args, console)
     except LabConfigError as exc:
-        console.print(f"[bold red]error:[/] {exc}", highlight=False)
+        console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         return 2
+    except BusError as exc:
+        hint = " (is another lab using this hub endpoint?)" if "in use" in str(exc) else ""
+        console.print(f"[bold red]error:[/] {exc}{hint}", highlight=False, soft_wrap=True)
+        return 1
     except KeyboardInterrupt:
         return 130
 

@@ -171,3 +171,19 @@ module = "tests.fixtures.crashing_service"
         launcher.send_signal(signal.SIGTERM)
         out, _ = launcher.communicate(timeout=30)
     assert launcher.returncode == 1, out  # a service failed for good
+
+
+def test_a_second_lab_on_the_same_hub_endpoint_is_a_clear_error(lab_dir):
+    cfg = write_lab_config(lab_dir, "[services.recorder]\n")
+    lab = load_lab_config(cfg)
+    with Bus(lab.lab.lab_id, "other-lab", BusEndpoints(listen=(lab.bus.hub_endpoint,))):
+        out = subprocess.run(
+            [PYTHON, "-m", "services.cli", "up", str(cfg), "--duration-s", "5"],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    assert out.returncode == 1
+    text = out.stdout + out.stderr
+    assert "Address already in use" in text and "another lab" in text and "Traceback" not in text
