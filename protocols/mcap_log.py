@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, NamedTuple
 
-from mcap.exceptions import McapError
+from mcap.exceptions import InvalidMagic, McapError
 from mcap.reader import McapReader, NonSeekingReader, make_reader
 from mcap.writer import Writer
 
@@ -142,6 +142,7 @@ class ReadReport:
     """Filled while reading: whether the file ended early (a recorder killed mid-write)."""
 
     truncated: bool = False
+    not_mcap: bool = False
     problem: str = ""
 
 
@@ -170,6 +171,9 @@ def read_bus_messages(path: str | Path, report: ReadReport | None = None) -> Ite
                     yield LoggedMessage(key, message.log_time, codec.encode_frame(header, pixels), role)
                     continue
                 yield LoggedMessage(key, message.log_time, message.data, role)
+        except InvalidMagic as exc:
+            report.not_mcap = True
+            report.problem = f"not an MCAP file ({exc})"
         except (McapError, EOFError, ValueError, OSError, struct.error) as exc:
             report.truncated = True
             report.problem = f"{type(exc).__name__}: {exc}"

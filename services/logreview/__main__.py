@@ -31,13 +31,15 @@ def run_logs(args: argparse.Namespace, console: Console) -> int:
         return 2
     report = ReadReport()
     if args.logs_command == "info":
-        print_file_summary(path, console)
-        return 0
+        return 0 if print_file_summary(path, console) is not None else 2
     if args.logs_command == "cat":
         for n, line in enumerate(dump_lines(_filtered(str(path), args.key, report))):
             if args.limit is not None and n >= args.limit:
                 break
             sys.stdout.write(line + "\n")
+        if report.not_mcap:
+            print(f"error: {path}: {report.problem}", file=sys.stderr)
+            return 2
         if report.truncated:
             print(f"note: {path.name} ends early ({report.problem})", file=sys.stderr)
         return 0
@@ -56,6 +58,9 @@ def run_logs(args: argparse.Namespace, console: Console) -> int:
                 lab_id=args.lab_id,
                 should_stop=stop.is_set,
             )
+        if report.not_mcap:
+            console.print(f"[bold red]error:[/] {path}: {report.problem}", soft_wrap=True)
+            return 2
         console.print(f"replayed {sent} messages from {path.name} onto {endpoint}")
         return 0
     raise AssertionError(args.logs_command)

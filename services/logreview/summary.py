@@ -83,8 +83,11 @@ def summary_table(title: str, summary: LogSummary) -> Table:
     return table
 
 
-def print_file_summary(path: Path, console: Console) -> LogSummary:
+def print_file_summary(path: Path, console: Console) -> LogSummary | None:
     summary, report = summarise_file(path)
+    if report.not_mcap:
+        console.print(f"[bold red]error:[/] {path}: {report.problem}", soft_wrap=True)
+        return None
     console.print(
         summary_table(f"{path.name}: {summary.message_count} messages over {summary.duration_s:.1f} s", summary)
     )

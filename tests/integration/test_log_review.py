@@ -93,3 +93,12 @@ def test_replay_puts_every_valid_message_back_on_the_bus(tmp_path):
 def test_a_missing_file_is_a_clear_error(tmp_path):
     out = _pushlab("logs", "info", str(tmp_path / "nope.mcap"))
     assert out.returncode == 2 and "no such file" in out.stdout and "Traceback" not in out.stdout + out.stderr
+
+
+def test_a_file_that_is_not_mcap_is_a_clear_error(tmp_path):
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(bytes(range(256)) * 4)
+    for command in ("info", "cat"):
+        out = _pushlab("logs", command, str(junk))
+        assert out.returncode == 2
+        assert "not an MCAP file" in out.stdout + out.stderr and "Traceback" not in out.stdout + out.stderr
