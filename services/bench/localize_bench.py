@@ -43,6 +43,8 @@ def run_localize_bench(
     poses: int, frames_per_pose: int, progress: Callable[[str], None] = print
 ) -> tuple[list[ModeResult], list[DetectorRate], dict[str, float]]:
     os.environ.setdefault("MUJOCO_GL", "egl")
+    import mujoco
+
     from services.camera import calibration
     from services.camera.calibrate_command import board_poses
     from services.camera.config import CameraServiceConfig
@@ -76,8 +78,6 @@ def run_localize_bench(
             for position, rotation in board_poses(cam_cfg, 20):
                 quat = np.zeros(4)
                 angle = float(np.linalg.norm(rotation))
-                import mujoco
-
                 mujoco.mju_axisAngle2Quat(quat, rotation / angle, angle)
                 physics.data.mocap_pos[0], physics.data.mocap_quat[0] = position, quat
                 rgb, _ = render()
@@ -86,7 +86,6 @@ def run_localize_bench(
                     views.append(corners)
             physics.data.mocap_pos[0] = (0, 0, -2)
             calibrated = calibration.calibrate(views, (cfg.camera.width_px, cfg.camera.height_px))
-            factory = None  # each frame's own (factory) intrinsics
             modes = {
                 "single tag PnP, nominal camera pose, factory intrinsics, no filter": None,
                 "bundle + calibration + plane + filter (settled)": TagLocalizer(
@@ -94,7 +93,8 @@ def run_localize_bench(
                 ),
             }
             baseline_detector = make_detector(cam_cfg.detector, cam_cfg.pupil_quad_decimate_ratio)
-            baseline = TagLocalizer(CameraServiceConfig(use_bundle=False), baseline_detector, factory)
+            # intrinsics None: each frame's own factory intrinsics
+            baseline = TagLocalizer(CameraServiceConfig(use_bundle=False), baseline_detector, None)
             results = {name: ModeResult(name) for name in modes}
             rng = np.random.default_rng(1)
             gray_frames = []
