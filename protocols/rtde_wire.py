@@ -239,12 +239,6 @@ def setup_reply(recipe_id: int, types: list[str]) -> bytes:
     return bytes([recipe_id]) + ",".join(types).encode("ascii")
 
 
-def text_message(message: str, source: str = "pushlab-sim", level: int = 1) -> bytes:
-    """A protocol-2 text message: len-prefixed message and source, then the level."""
-    m, s = message.encode()[:255], source.encode()[:255]
-    return packet(TEXT_MESSAGE, bytes([len(m)]) + m + bytes([len(s)]) + s + bytes([level]))
-
-
 class PacketReader:
     """Splits a byte stream into (type, payload) packets, refusing malformed framing."""
 
@@ -264,7 +258,3 @@ class PacketReader:
             payload = bytes(self._buf[HEADER.size : size])
             del self._buf[:size]
             yield kind, payload
-
-    @property
-    def pending_bytes(self) -> int:
-        return len(self._buf)

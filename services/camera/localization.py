@@ -95,18 +95,6 @@ def box_from_tag(det: TagDetection, camera: CameraModel, cam_pose: CameraPose, l
     return BoxEstimate(float(centre[0]), float(centre[1]), yaw, tilt, error)
 
 
-def intersect_ray_with_height(
-    det: TagDetection, camera: CameraModel, cam_pose: CameraPose, height_m: float
-) -> tuple[float, float]:
-    """Where the tag centre's viewing ray meets the plane z = height (independent of the tag's PnP depth)."""
-    centre_px = det.corners_px.mean(axis=0).reshape(1, 1, 2)
-    ray = cv2.undistortPoints(centre_px, camera.matrix, camera.distortion).reshape(2)
-    d = cam_pose.rotation @ np.array([ray[0], ray[1], 1.0])
-    s = (height_m - cam_pose.position_m[2]) / d[2]
-    p = cam_pose.position_m + s * d
-    return float(p[0]), float(p[1])
-
-
 def box_from_corners_on_plane(
     det: TagDetection, camera: CameraModel, cam_pose: CameraPose, layout: TagLayout
 ) -> BoxEstimate:

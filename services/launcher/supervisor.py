@@ -172,9 +172,6 @@ class Supervisor:
             return self.heartbeats.detail(svc.name, svc.child.pid) or svc.detail
         return svc.detail
 
-    def all_up(self) -> bool:
-        return all(svc.state in ("running", "failed") for svc in self.services)
-
     def stop_all(self) -> None:
         """Stop in reverse start order, so the recorder (first) hears everyone else's last words."""
         for svc in reversed(self.services):

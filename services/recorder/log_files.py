@@ -15,8 +15,3 @@ def next_log_path(directory: Path, session_id: str) -> Path:
     pattern = re.compile(rf"^{re.escape(session_id)}\.(\d+)\.mcap$")
     used = [int(m.group(1)) for p in directory.glob("*.mcap") if (m := pattern.match(p.name))]
     return log_path(directory, session_id, max(used, default=-1) + 1)
-
-
-def session_logs(directory: Path) -> list[Path]:
-    """All MCAP files of a session folder, in the order they were started."""
-    return sorted(directory.glob("*.mcap"))

@@ -1,4 +1,4 @@
-from services.recorder.log_files import next_log_path, session_logs
+from services.recorder.log_files import next_log_path
 
 
 def test_indices_continue_after_the_highest_existing_file(tmp_path):
@@ -7,4 +7,3 @@ def test_indices_continue_after_the_highest_existing_file(tmp_path):
     (tmp_path / "s1.003.mcap").touch()
     (tmp_path / "other.007.mcap").touch()
     assert next_log_path(tmp_path, "s1").name == "s1.004.mcap"
-    assert [p.name for p in session_logs(tmp_path)] == ["other.007.mcap", "s1.000.mcap", "s1.003.mcap"]
