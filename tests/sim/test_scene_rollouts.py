@@ -29,3 +29,23 @@ def test_random_control_rollout_without_warnings(tmp_path, variant):
     pose = physics.box_pose()
     assert pose.tilt_rad < 0.05, "the box stays flat on the table"
     assert physics.data.qpos[physics.box_qpos[2]] > -0.002, "the box does not sink into the table"
+
+
+def test_arm_parts_touching_an_obstacle_or_the_table_are_collisions(tmp_path):
+    from services.sim import ur_kinematics as kin
+    from services.sim.cell_errors import no_errors
+    from services.sim.scripted_push import InProcessArm
+    from services.sim.world_xml import robot_base_in_table, tcp_offset
+
+    cfg = SimConfig(obstacles=(ObstacleConfig(x_m=0.1, y_m=-0.1, size_x_m=0.1, size_y_m=0.1, height_m=0.1),))
+    physics = CellPhysics(cfg, no_errors(), tmp_path)
+    arm = InProcessArm(physics, kin.UR5, np.array(tcp_offset(cfg)), robot_base_in_table(cfg))
+    arm.move_l(np.array([0.1, -0.1, 0.25]), 0.25, 1.0)
+    assert physics.arm_collisions() == []
+    arm.move_l(np.array([0.1, -0.1, 0.05]), 0.1, 1.0)  # through the top of the 10 cm obstacle
+    hits = physics.arm_collisions()
+    assert any("obstacle0" in h and "pusher" in h for h in hits), hits
+    arm.move_l(np.array([0.1, -0.1, 0.25]), 0.25, 1.0)
+    arm.move_l(np.array([-0.2, -0.2, 0.25]), 0.25, 1.0)
+    arm.move_l(np.array([-0.2, -0.2, -0.02]), 0.1, 1.0)  # the tip 2 cm into the table
+    assert any("table" in h for h in physics.arm_collisions())
