@@ -65,6 +65,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     loc = bsub.add_parser("localize", help="tag localisation accuracy vs ground truth and detection rate")
     loc.add_argument("--poses", type=int, default=60)
     loc.add_argument("--frames-per-pose", type=int, default=3)
+    loc.add_argument("--plot", default="runs/bench/localize_errors.png", help="where the error figure goes")
     push = bsub.add_parser("push", help="approach-point accuracy of pushes through ur_rtde, transit contacts")
     push.add_argument("--pushes", type=int, default=20)
 

@@ -121,6 +121,21 @@ def _bench_localize(args: argparse.Namespace, console: Console) -> int:
     for r in rates:
         rate_table.add_row(r.name, f"{r.frames_per_s:.1f}", f"{r.tags_found_mean:.2f}")
     console.print(rate_table)
+    from pathlib import Path
+
+    from services.bench.plots import error_cdf_plot
+
+    figure = error_cdf_plot(
+        {m.name.split(",")[0]: m.position_errors_m for m in modes},
+        1000.0,
+        "mm",
+        "box position error vs ground truth",
+        Path(args.plot),
+    )
+    console.print(f"figure: {figure}")
+    console.print(f"poses without a settled estimate: {modes[-1].unsettled} of {args.poses}")
+    for err, (x, y, yaw) in modes[-1].worst():
+        console.print(f"  worst: {err * 1000:.2f} mm at box x {x:.3f} y {y:.3f} m, yaw {yaw:.2f} rad")
     best = modes[-1]
     g = LOCALIZE_GOALS
     ok = (

@@ -23,6 +23,11 @@ class ModeResult:
     name: str
     position_errors_m: list[float] = field(default_factory=list)
     yaw_errors_rad: list[float] = field(default_factory=list)
+    poses: list[tuple[float, float, float]] = field(default_factory=list)
+    unsettled: int = 0  # poses without a settled estimate (e.g. the bundle hidden before the camera was placed)
+
+    def worst(self, n: int = 3) -> list[tuple[float, tuple[float, float, float]]]:
+        return sorted(zip(self.position_errors_m, self.poses, strict=True), reverse=True)[:n]
 
     def stat(self, values: list[float], q: float) -> float:
         return float(np.percentile(values, q)) if values else float("nan")
@@ -105,7 +110,8 @@ def run_localize_bench(
                 localizer = modes["bundle + calibration + plane + filter (settled)"]
                 assert localizer is not None
                 localizer.restart_settling()
-                for f in range(frames_per_pose):
+                out = None
+                for f in range(frames_per_pose * 2):  # as the localize query: frames until settled, bounded
                     rgb, intr = render()
                     gray_frames.append(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
                     out = localizer.process(rgb, intr)
@@ -116,11 +122,17 @@ def run_localize_bench(
                             r = results["single tag PnP, nominal camera pose, factory intrinsics, no filter"]
                             r.position_errors_m.append(math.hypot(est.x_m - box.x_m, est.y_m - box.y_m))
                             r.yaw_errors_rad.append(abs(_wrap(est.yaw_rad - box.yaw_rad)))
-                if out is not None:
+                            r.poses.append((box.x_m, box.y_m, box.yaw_rad))
+                    if out is not None and out.settled and f + 1 >= frames_per_pose:
+                        break
+                r = results["bundle + calibration + plane + filter (settled)"]
+                if out is not None and out.settled:
                     fx, fy, fyaw = out.filtered
-                    r = results["bundle + calibration + plane + filter (settled)"]
                     r.position_errors_m.append(math.hypot(fx - box.x_m, fy - box.y_m))
                     r.yaw_errors_rad.append(abs(_wrap(fyaw - box.yaw_rad)))
+                    r.poses.append((box.x_m, box.y_m, box.yaw_rad))
+                else:
+                    r.unsettled += 1
                 if (i + 1) % 10 == 0:
                     progress(f"{i + 1}/{poses} box poses")
         finally:

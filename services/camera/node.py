@@ -52,7 +52,12 @@ def run(node: ServiceNode) -> None:
                 pose = latest.get("pose")
                 if pose is not None and pose.settled:
                     return pose
-        raise TimeoutError(f"no settled pose of {request.object_id} within {request.settle_timeout_s:g} s")
+        why = (
+            ""
+            if localizer.placed or not config.use_bundle
+            else (": the camera is not placed yet (the mount-plate bundle has not been seen with 2 or more tags)")
+        )
+        raise TimeoutError(f"no settled pose of {request.object_id} within {request.settle_timeout_s:g} s{why}")
 
     node.bus.serve(topics.LOCALIZE, localize, workers=1)
     node.ready(f"{config.frame_source} frames, {config.detector} detector")

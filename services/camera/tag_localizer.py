@@ -64,9 +64,15 @@ class TagLocalizer:
         if box is None:
             return None
         raw = box_from_corners_on_plane(box, camera, self.camera_pose, self.cfg.tags)
-        settled = self.settle.add(raw.x_m, raw.y_m, raw.yaw_rad)
+        # never settled while the camera is only assumed where it was meant to be mounted
+        settled = self.settle.add(raw.x_m, raw.y_m, raw.yaw_rad) and (self.placed or not self.cfg.use_bundle)
         filtered = self.pose_filter.update(raw.x_m, raw.y_m, raw.yaw_rad)
         return Localization(raw, filtered, settled, self._quality(raw, box, bundle), bundle)
+
+    @property
+    def placed(self) -> bool:
+        """True once the camera's pose comes from the mount-plate bundle."""
+        return self._bundle_seen
 
     def restart_settling(self) -> None:
         """The box may have moved: forget the filter state and the settle history."""

@@ -32,8 +32,9 @@ def test_bench_sim_compares_ur_rtde_with_in_process():
     assert "in-process (no protocol)" in text and "through ur_rtde" in text and "ur_rtde / in-process:" in text
 
 
-def test_bench_localize_prints_both_pipelines_and_detector_rates():
-    text = _bench("localize", "--poses", "3", "--frames-per-pose", "2")
+def test_bench_localize_prints_both_pipelines_and_detector_rates(tmp_path):
+    text = _bench("localize", "--poses", "3", "--frames-per-pose", "2", "--plot", str(tmp_path / "errors.png"))
+    assert (tmp_path / "errors.png").stat().st_size > 1000
     assert "calibration: fx" in text and "single tag PnP" in text and "bundle + calibration" in text
     assert "pupil" in text and "opencv_refined" in text
 

@@ -1,0 +1,31 @@
+"""Benchmark figures (matplotlib, headless), written beside the printed tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+
+def error_cdf_plot(series: dict[str, list[float]], scale: float, unit: str, title: str, path: Path) -> Path:
+    """Cumulative distribution of errors per pipeline (the thesis's before/after comparison as a figure)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    for name, values in series.items():
+        v = np.sort(np.asarray(values) * scale)
+        if v.size:
+            ax.plot(v, np.arange(1, v.size + 1) / v.size, label=f"{name} (median {np.median(v):.2f} {unit})")
+    ax.set_xscale("log")
+    ax.set_xlabel(f"error [{unit}]")
+    ax.set_ylabel("fraction of poses")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
