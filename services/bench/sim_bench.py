@@ -18,7 +18,7 @@ import numpy as np
 from lab_config import load_lab_config
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints
-from protocols.messages import FrameRequest
+from protocols.messages import FrameRequest, ResetObjectRequest, SE2Pose
 from services.bench.bus_bench import free_port
 
 ADDRESS = "127.0.0.9"
@@ -144,8 +144,6 @@ frame_rate_hz = 0.0
                         raise RuntimeError("moveL refused")
 
                 for _ in range(repeats):
-                    from protocols.messages import ResetObjectRequest, SE2Pose
-
                     bus.query(
                         topics.RESET_OBJECT,
                         ResetObjectRequest(pose=SE2Pose(x_m=0.0, y_m=-0.05, yaw_rad=0.0)),
