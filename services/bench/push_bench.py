@@ -5,22 +5,16 @@ whether any other arm part ever comes near the box. Sim and robot run as process
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
-import tempfile
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from lab_config import load_lab_config
 from protocols import topics
-from protocols.bus import Bus, BusEndpoints
+from protocols.bus import Bus
 from protocols.messages import ContactReport, ObjectPose, PushRequest, ResetObjectRequest, SE2Pose
-from services.bench.bus_bench import free_port
+from services.bench.bench_lab import bench_lab, service_processes
 from services.robot.push_path import random_push
 
 ADDRESS = "127.0.0.10"
@@ -34,28 +28,9 @@ class PushBenchResult:
     seconds_per_push: list[float] = field(default_factory=list)
 
 
-def _start(module: str, cfg: Path, bus: Bus, name: str) -> subprocess.Popen:
-    ready = threading.Event()
-    bus.subscribe(topics.HEARTBEAT, lambda m, k: ready.set() if m.state == "ok" else None, service=name)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", module, "--config", str(cfg)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-    )
-    if not ready.wait(60):
-        proc.kill()
-        raise RuntimeError(f"{name} did not start")
-    return proc
-
-
 def run_push_bench(pushes: int, progress: Callable[[str], None] = print) -> PushBenchResult:
     result = PushBenchResult()
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg = Path(tmp) / "bench.toml"
-        cfg.write_text(f"""
-[lab]
-lab_id = "pushbench"
-runs_dir = "{tmp}/runs"
-[bus]
-hub_endpoint = "tcp/127.0.0.1:{free_port()}"
+    blocks = f"""
 [services.sim]
 real_time_factor_ratio = 4.0
 [services.sim.rtde]
@@ -66,53 +41,54 @@ frame_rate_hz = 0.0
 pusher_offset_std_m = 0.0
 [services.robot]
 arm_host = "{ADDRESS}"
-""")
-        lab = load_lab_config(cfg)
-        with Bus(lab.lab.lab_id, "bench", BusEndpoints(listen=(lab.bus.hub_endpoint,))) as bus:
-            truths: list[ObjectPose] = []
-            contacts: list[ContactReport] = []
-            bus.subscribe(topics.GROUND_TRUTH_POSE, lambda m, k: truths.append(m))
-            bus.subscribe(topics.CONTACT_REPORT, lambda m, k: contacts.append(m))
-            procs = [_start("services.sim", cfg, bus, "sim")]
-            try:
-                procs.append(_start("services.robot", cfg, bus, "robot"))
-                rng = np.random.default_rng(3)
-                for i in range(pushes):
-                    if i % 5 == 0:
-                        bus.query(
-                            topics.RESET_OBJECT,
-                            ResetObjectRequest(
-                                pose=SE2Pose(
-                                    x_m=float(rng.uniform(-0.1, 0.1)),
-                                    y_m=float(rng.uniform(-0.1, 0.05)),
-                                    yaw_rad=float(rng.uniform(-math.pi, math.pi)),
-                                )
-                            ),
-                            timeout_s=10,
-                        )
-                        time.sleep(0.3)
-                    pose = truths[-1].pose
-                    spec = random_push(rng, 0.23, 0.162, 0.02)
-                    x, y = spec.approach_x_m, spec.approach_y_m
-                    before = len(contacts)
-                    t0 = time.perf_counter()
-                    reply = bus.query(
-                        topics.EXECUTE_PUSH,
-                        PushRequest(request_id=f"bench-{i}", object_pose=pose, push=spec),
-                        timeout_s=120,
+"""
+    with bench_lab("pushbench", blocks) as (_, bus, cfg):
+        truths: list[ObjectPose] = []
+        contacts: list[ContactReport] = []
+        bus.subscribe(topics.GROUND_TRUTH_POSE, lambda m, k: truths.append(m))
+        bus.subscribe(topics.CONTACT_REPORT, lambda m, k: contacts.append(m))
+        with service_processes(cfg, bus, "sim", "robot"):
+            rng = np.random.default_rng(3)
+            for i in range(pushes):
+                if i % 5 == 0:
+                    _reset_somewhere(bus, rng, truths)
+                pose = truths[-1].pose
+                spec = random_push(rng, 0.23, 0.162, 0.02)
+                before = len(contacts)
+                t0 = time.perf_counter()
+                reply = bus.query(
+                    topics.EXECUTE_PUSH,
+                    PushRequest(request_id=f"bench-{i}", object_pose=pose, push=spec),
+                    timeout_s=120,
+                )
+                result.seconds_per_push.append(time.perf_counter() - t0)
+                if not reply.ok:
+                    result.failed.append(reply.reason)
+                    continue
+                first = next((c for c in contacts[before:] if c.kind == "pusher_box"), None)
+                if first is not None:
+                    result.approach_errors_m.append(
+                        math.hypot(first.point_box_m[0] - spec.approach_x_m, first.point_box_m[1] - spec.approach_y_m)
                     )
-                    result.seconds_per_push.append(time.perf_counter() - t0)
-                    if not reply.ok:
-                        result.failed.append(reply.reason)
-                        continue
-                    first = next((c for c in contacts[before:] if c.kind == "pusher_box"), None)
-                    if first is not None:
-                        result.approach_errors_m.append(math.hypot(first.point_box_m[0] - x, first.point_box_m[1] - y))
-                    if (i + 1) % 5 == 0:
-                        progress(f"{i + 1}/{pushes} pushes")
-                result.arm_box_contacts = len([c for c in contacts if c.kind == "arm_box"])
-            finally:
-                for p in reversed(procs):
-                    p.terminate()
-                    p.wait(20)
+                if (i + 1) % 5 == 0:
+                    progress(f"{i + 1}/{pushes} pushes")
+            result.arm_box_contacts = len([c for c in contacts if c.kind == "arm_box"])
     return result
+
+
+def _reset_somewhere(bus: Bus, rng: np.random.Generator, truths: list[ObjectPose]) -> None:
+    """Put the box at a random pose and wait for ground truth taken after it (bounded)."""
+    reply = bus.query(
+        topics.RESET_OBJECT,
+        ResetObjectRequest(
+            pose=SE2Pose(
+                x_m=float(rng.uniform(-0.1, 0.1)),
+                y_m=float(rng.uniform(-0.1, 0.05)),
+                yaw_rad=float(rng.uniform(-math.pi, math.pi)),
+            )
+        ),
+        timeout_s=10,
+    )
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and not (truths and truths[-1].stamp_ns > reply.stamp_ns):
+        time.sleep(0.02)

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -15,11 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lab_config import load_lab_config
 from protocols import topics
-from protocols.bus import Bus, BusEndpoints
 from protocols.messages import FrameRequest, ResetObjectRequest, SE2Pose
-from services.bench.bus_bench import free_port
+from services.bench.bench_lab import bench_lab, service_processes
 
 ADDRESS = "127.0.0.9"
 FACE_Y_M = -0.05 - 0.081 - 0.008  # box at y = -0.05, long side, pusher radius
@@ -100,15 +96,7 @@ def rtde_cycles(repeats: int) -> CycleTiming:
 
     cfg_sim = SimConfig()
     base = robot_base_in_table(cfg_sim)
-    with tempfile.TemporaryDirectory() as tmp:
-        port = free_port()
-        cfg_path = Path(tmp) / "bench.toml"
-        cfg_path.write_text(f"""
-[lab]
-lab_id = "bench"
-runs_dir = "{tmp}/runs"
-[bus]
-hub_endpoint = "tcp/127.0.0.1:{port}"
+    blocks = f"""
 [services.sim]
 real_time_factor_ratio = 0.0
 [services.sim.rtde]
@@ -117,59 +105,45 @@ host = "{ADDRESS}"
 start_y_m = -0.05
 [services.sim.camera]
 frame_rate_hz = 0.0
-""")
-        lab = load_lab_config(cfg_path)
-        with Bus(lab.lab.lab_id, "bench", BusEndpoints(listen=(lab.bus.hub_endpoint,))) as bus:
-            ready = threading.Event()
-            bus.subscribe(topics.HEARTBEAT, lambda m, k: ready.set() if m.state == "ok" else None, service="sim")
-            proc = subprocess.Popen(
-                [sys.executable, "-m", "services.sim", "--config", str(cfg_path)],
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
+"""
+    with bench_lab("bench", blocks) as (_, bus, cfg_path), service_processes(cfg_path, bus, "sim"):
+        receive = rtde_receive.RTDEReceiveInterface(ADDRESS)
+        control = rtde_control.RTDEControlInterface(ADDRESS)
+        control.setTcp(list(tcp_offset(cfg_sim)))
+        home = receive.getActualQ()
+        times = []
+
+        def frame() -> None:
+            bus.query(topics.RENDER_FRAME, FrameRequest(purpose="bench"), timeout_s=30)
+
+        def move_l(point: np.ndarray, speed: float, accel: float) -> None:
+            if not control.moveL(list(table_to_base_pose(point, base)), speed, accel):
+                raise RuntimeError("moveL refused")
+
+        for _ in range(repeats):
+            bus.query(
+                topics.RESET_OBJECT,
+                ResetObjectRequest(pose=SE2Pose(x_m=0.0, y_m=-0.05, yaw_rad=0.0)),
+                timeout_s=10,
             )
-            try:
-                if not ready.wait(60):
-                    raise RuntimeError("the sim did not start")
-                receive = rtde_receive.RTDEReceiveInterface(ADDRESS)
-                control = rtde_control.RTDEControlInterface(ADDRESS)
-                control.setTcp(list(tcp_offset(cfg_sim)))
-                home = receive.getActualQ()
-                times = []
-
-                def frame() -> None:
-                    bus.query(topics.RENDER_FRAME, FrameRequest(purpose="bench"), timeout_s=30)
-
-                def move_l(point: np.ndarray, speed: float, accel: float) -> None:
-                    if not control.moveL(list(table_to_base_pose(point, base)), speed, accel):
-                        raise RuntimeError("moveL refused")
-
-                for _ in range(repeats):
-                    bus.query(
-                        topics.RESET_OBJECT,
-                        ResetObjectRequest(pose=SE2Pose(x_m=0.0, y_m=-0.05, yaw_rad=0.0)),
-                        timeout_s=10,
-                    )
-                    control.moveJ(home)
-                    push = _push()
-                    above, start, target, retreat = push.waypoints_table()
-                    t0 = time.perf_counter()
-                    move_l(above, push.transit_speed_m_s, push.accel_m_s2)
-                    move_l(start, push.transit_speed_m_s, push.accel_m_s2)
-                    frame()
-                    move_l(
-                        np.array([push.contact_x_m, push.contact_y_m, push.height_m]),
-                        push.speed_m_s,
-                        push.accel_m_s2,
-                    )
-                    frame()
-                    move_l(target, push.speed_m_s, push.accel_m_s2)
-                    move_l(retreat, push.transit_speed_m_s, push.accel_m_s2)
-                    frame()
-                    times.append(time.perf_counter() - t0)
-                control.stopScript()
-                control.disconnect()
-                receive.disconnect()
-            finally:
-                proc.terminate()
-                proc.wait(20)
+            control.moveJ(home)
+            push = _push()
+            above, start, target, retreat = push.waypoints_table()
+            t0 = time.perf_counter()
+            move_l(above, push.transit_speed_m_s, push.accel_m_s2)
+            move_l(start, push.transit_speed_m_s, push.accel_m_s2)
+            frame()
+            move_l(
+                np.array([push.contact_x_m, push.contact_y_m, push.height_m]),
+                push.speed_m_s,
+                push.accel_m_s2,
+            )
+            frame()
+            move_l(target, push.speed_m_s, push.accel_m_s2)
+            move_l(retreat, push.transit_speed_m_s, push.accel_m_s2)
+            frame()
+            times.append(time.perf_counter() - t0)
+        control.stopScript()
+        control.disconnect()
+        receive.disconnect()
     return CycleTiming("through ur_rtde + bus (sim process, rtf 0)", times)
