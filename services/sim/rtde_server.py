@@ -193,52 +193,32 @@ class RtdeServer:
                     return
 
     def _dashboard_reply(self, command: str) -> tuple[str, bool]:
+        """The reply line to one dashboard command, and whether to close the connection after it."""
         hooks, ident = self.dashboard, self.identity
         cmd = command.lower()
-        if cmd == "polyscopeversion":
-            return f"URSoftware {ident.version_text} (pushlab sim)", False
-        if cmd == "get serial number":
-            return ident.serial_number, False
-        if cmd == "is in remote control":
-            return "true", False
+        safety = "PROTECTIVE_STOP" if hooks.protective_stopped() else "NORMAL"
+        running = hooks.program_running()
+        dynamic: dict[str, Callable[[], str]] = {
+            "polyscopeversion": lambda: f"URSoftware {ident.version_text} (pushlab sim)",
+            "get serial number": lambda: ident.serial_number,
+            "play": lambda: "Starting program" if running else "Failed to execute: play",
+            "safetymode": lambda: f"Safetymode: {safety}",
+            "safetystatus": lambda: f"Safetystatus: {safety}",
+            "programstate": lambda: "PLAYING rtde_control" if running else "STOPPED <unnamed>",
+            "running": lambda: f"Program running: {'true' if running else 'false'}",
+        }
         if cmd == "stop":
             hooks.stop_program()
             return "Stopped", False
-        if cmd == "play":
-            return ("Starting program" if hooks.program_running() else "Failed to execute: play"), False
-        if cmd == "pause":
-            return "Pausing program", False
         if cmd == "unlock protective stop":
             hooks.unlock_protective_stop()
             return "Protective stop releasing", False
-        if cmd == "close safety popup":
-            return "closing safety popup", False
-        if cmd in ("close popup", "close safety popup"):
-            return "closing popup", False
-        if cmd == "robotmode":
-            return "Robotmode: RUNNING", False
-        if cmd == "safetymode":
-            return f"Safetymode: {'PROTECTIVE_STOP' if hooks.protective_stopped() else 'NORMAL'}", False
-        if cmd == "safetystatus":
-            return f"Safetystatus: {'PROTECTIVE_STOP' if hooks.protective_stopped() else 'NORMAL'}", False
-        if cmd == "programstate":
-            return ("PLAYING rtde_control" if hooks.program_running() else "STOPPED <unnamed>"), False
-        if cmd == "running":
-            return f"Program running: {'true' if hooks.program_running() else 'false'}", False
-        if cmd == "power on":
-            return "Powering on", False
-        if cmd == "power off":
-            return "Powering off", False
-        if cmd == "brake release":
-            return "Brake releasing", False
+        if cmd in dynamic:
+            return dynamic[cmd](), False
+        if cmd in _DASHBOARD_FIXED_REPLIES:
+            return _DASHBOARD_FIXED_REPLIES[cmd], cmd == "quit"
         if cmd.startswith("load "):
             return f"Loading program: {command[5:]}", False
-        if cmd == "get loaded program":
-            return "Loaded program: <unnamed>", False
-        if cmd == "is program saved":
-            return "true <unnamed>", False
-        if cmd == "quit":
-            return "Disconnected", True
         return f"could not understand: '{command}'", False
 
     # --- script port ----------------------------------------------------------------------------------
@@ -257,6 +237,22 @@ class RtdeServer:
             for text in programs:
                 self.stats.programs_received += 1
                 self.on_program(parse_program(text))
+
+
+#: dashboard commands whose reply never changes (UR dashboard server reference)
+_DASHBOARD_FIXED_REPLIES = {
+    "is in remote control": "true",
+    "pause": "Pausing program",
+    "close popup": "closing popup",
+    "close safety popup": "closing safety popup",
+    "robotmode": "Robotmode: RUNNING",
+    "power on": "Powering on",
+    "power off": "Powering off",
+    "brake release": "Brake releasing",
+    "get loaded program": "Loaded program: <unnamed>",
+    "is program saved": "true <unnamed>",
+    "quit": "Disconnected",
+}
 
 
 class _RtdeSession:
