@@ -13,7 +13,7 @@ import socket
 import struct
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 from protocols import rtde_wire as wire
@@ -127,6 +127,18 @@ class RtdeServer:
             self._next_conn_id += 1
             self._spawn(self._guarded, handler, conn, self._next_conn_id, name=f"conn-{self._next_conn_id}")
 
+    def _received(self, conn: socket.socket) -> Iterator[bytes]:
+        """What a client sends, chunk by chunk, until it closes or the server stops (checked every 0.5 s)."""
+        conn.settimeout(0.5)
+        while not self._stop.is_set():
+            try:
+                data = conn.recv(65536)
+            except TimeoutError:
+                continue
+            if not data:
+                return
+            yield data
+
     def _guarded(self, handler: Callable[[socket.socket, int], None], conn: socket.socket, conn_id: int) -> None:
         try:
             handler(conn, conn_id)
@@ -147,14 +159,7 @@ class RtdeServer:
         self.stats.rtde_connections += 1
         session = _RtdeSession(self, conn, conn_id)
         reader = wire.PacketReader()
-        conn.settimeout(0.5)
-        while not self._stop.is_set():
-            try:
-                data = conn.recv(65536)
-            except TimeoutError:
-                continue
-            if not data:
-                break
+        for data in self._received(conn):
             for kind, payload in reader.feed(data):
                 session.handle(kind, payload)
         session.stop_streaming()
@@ -175,15 +180,8 @@ class RtdeServer:
     # --- dashboard ------------------------------------------------------------------------------------
     def _serve_dashboard(self, conn: socket.socket, conn_id: int) -> None:
         conn.sendall(b"Connected: Universal Robots Dashboard Server\n")
-        conn.settimeout(0.5)
         buf = b""
-        while not self._stop.is_set():
-            try:
-                data = conn.recv(4096)
-            except TimeoutError:
-                continue
-            if not data:
-                return
+        for data in self._received(conn):
             buf += data
             while b"\n" in buf:
                 line, buf = buf.split(b"\n", 1)
@@ -223,15 +221,8 @@ class RtdeServer:
 
     # --- script port ----------------------------------------------------------------------------------
     def _serve_script(self, conn: socket.socket, conn_id: int) -> None:
-        conn.settimeout(0.5)
         buffer = ""
-        while not self._stop.is_set():
-            try:
-                data = conn.recv(65536)
-            except TimeoutError:
-                continue
-            if not data:
-                return
+        for data in self._received(conn):
             buffer += data.decode(errors="replace")
             programs, buffer = split_programs(buffer)
             for text in programs:
