@@ -36,18 +36,17 @@ class CameraRenderer:
         cfg: SimConfig,
         model: mujoco.MjModel,
         publish: Callable[[CameraFrameHeader, bytes], None],
-        encoding: ImageEncoding = "png",
+        encoding: ImageEncoding | None = None,
     ) -> None:
         self.cfg = cfg
         self.model = model
         self.publish = publish
-        self.encoding = encoding
+        self.encoding = encoding or cfg.camera.encoding
         self._queue: queue.Queue[
             tuple[tuple[np.ndarray, np.ndarray, np.ndarray], int, threading.Event | None] | None
         ] = queue.Queue(maxsize=4)
         self._seq = 0
         self._last: tuple[int, int] = (-1, 0)
-        self._rng = np.random.default_rng(cfg.errors.seed + 1)
         self._thread = threading.Thread(target=self._run, name="camera", daemon=True)
         self.render_ms: list[float] = []
         self.error: BaseException | None = None
@@ -85,6 +84,7 @@ class CameraRenderer:
         width, height = round(cam.width_px * RENDER_MARGIN_RATIO), round(cam.height_px * RENDER_MARGIN_RATIO)
         renderer = mujoco.Renderer(self.model, height, width)
         data = mujoco.MjData(self.model)
+        cv2.setRNGSeed(self.cfg.errors.seed + 1)  # the pixel noise, from this thread's generator
         lens = LensModel.build(cam, (width, height), cam.fy_px, self.cfg.errors.lens_distortion_enabled)
         intrinsics = nominal_intrinsics(cam)
         while True:
@@ -100,7 +100,7 @@ class CameraRenderer:
             mujoco.mj_camlight(self.model, data)
             renderer.update_scene(data, camera="camera")
             ideal = renderer.render()
-            image = sensor_errors(lens.apply(ideal), self.cfg.errors, self._rng)
+            image = sensor_errors(lens.apply(ideal), self.cfg.errors)
             payload, encoding = self._encode(image)
             header = CameraFrameHeader(
                 stamp_ns=stamp_ns,
@@ -120,8 +120,13 @@ class CameraRenderer:
         renderer.close()
 
     def _encode(self, image: np.ndarray) -> tuple[bytes, ImageEncoding]:
+        bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if self.encoding in ("png", "jpeg") else None
         if self.encoding == "png":
-            ok, buf = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
             if ok:
                 return buf.tobytes(), "png"
+        if self.encoding == "jpeg":
+            ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, self.cfg.camera.jpeg_quality_percent])
+            if ok:
+                return buf.tobytes(), "jpeg"
         return np.ascontiguousarray(image).tobytes(), "rgb8"

@@ -8,6 +8,7 @@ import math
 import threading
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,6 +20,38 @@ from services.sim.robot_state import RobotState
 from services.sim.script_upload import ScriptProgram
 
 log = logging.getLogger("pushlab.sim.controller")
+
+
+@dataclass(frozen=True)
+class _StateIngredients:
+    """What one control tick saw, copied (cheap); the RobotState with its poses is made from it on demand."""
+
+    time_s: float
+    q_actual: np.ndarray
+    qd_actual: np.ndarray
+    target: np.ndarray
+    qd_target: np.ndarray
+    qdd_target: np.ndarray
+    tcp: np.ndarray
+    protective_stop: bool
+    program_running: bool
+
+    def state(self, dh: kin.DH) -> RobotState:
+        actual_pose = kin.matrix_to_pose(kin.forward(dh, self.q_actual, self.tcp))
+        target_pose = kin.matrix_to_pose(kin.forward(dh, self.target, self.tcp))
+        return RobotState(
+            timestamp_s=self.time_s,
+            actual_q=tuple(self.q_actual.tolist()),
+            actual_qd=tuple(self.qd_actual.tolist()),
+            target_q=tuple(self.target.tolist()),
+            target_qd=tuple(self.qd_target.tolist()),
+            target_qdd=tuple(self.qdd_target.tolist()),
+            actual_tcp_pose=tuple(actual_pose.tolist()),
+            target_tcp_pose=tuple(target_pose.tolist()),
+            tcp_offset=tuple(self.tcp.tolist()),
+            protective_stop=self.protective_stop,
+            program_running=self.program_running,
+        )
 
 
 class SimController:
@@ -40,7 +73,8 @@ class SimController:
         self._since_snapshot_s = 0.0
         self._target = np.array(q0, dtype=float)
         self._increment = np.zeros(6)
-        self._state = self._snapshot(np.zeros(6))
+        self._ingredients = self._take_ingredients(np.zeros(6))
+        self._state: RobotState | None = None
         #: called after a protective stop is released (the cell lets the arm move away from what it touched)
         self.on_unlock: Callable[[], None] = lambda: None
 
@@ -74,10 +108,17 @@ class SimController:
             self._target, self._increment = self.arm.q.copy(), np.zeros(6)
 
     def state(self) -> RobotState:
-        return self._state
+        """The state as of the last control tick. Its poses (forward kinematics) are computed when someone reads
+        it, once per tick: a reader at 125 Hz wall time costs the same at any real-time factor."""
+        ingredients = self._ingredients
+        state = self._state
+        if state is None or state.timestamp_s != ingredients.time_s:
+            state = ingredients.state(self.dh)
+            self._state = state
+        return state
 
     def program_running(self) -> bool:
-        return self._state.program_running
+        return self._ingredients.program_running
 
     # --- called by the physics loop once per control period ---------------------------------------------
     def cycle(
@@ -133,28 +174,22 @@ class SimController:
             self._target = start
             self._increment = (q_next - start) / steps
         self._since_snapshot_s += period_s
-        self._state = self._snapshot(self.arm.q)
+        self._ingredients = self._take_ingredients(self.arm.q)
 
-    def _snapshot(self, target: np.ndarray) -> RobotState:
-        tcp = self.arm.tcp
-        actual_pose = kin.matrix_to_pose(kin.forward(self.dh, self._q_actual, tcp))
-        target_pose = kin.matrix_to_pose(kin.forward(self.dh, target, tcp))
+    def _take_ingredients(self, target: np.ndarray) -> _StateIngredients:
         qdd = (self.arm.qd - self._prev_qd) / max(self._since_snapshot_s, 1e-6)
         self._since_snapshot_s = 0.0
         self._prev_qd = self.arm.qd.copy()
-        running = self.script is not None and self.script.running
-        return RobotState(
-            timestamp_s=self._time_s,
-            actual_q=tuple(self._q_actual.tolist()),
-            actual_qd=tuple(self._qd_actual.tolist()),
-            target_q=tuple(float(v) for v in target),
-            target_qd=tuple(float(v) for v in self.arm.qd),
-            target_qdd=tuple(float(v) for v in qdd),
-            actual_tcp_pose=tuple(actual_pose.tolist()),
-            target_tcp_pose=tuple(target_pose.tolist()),
-            tcp_offset=tuple(float(v) for v in tcp),
+        return _StateIngredients(
+            time_s=self._time_s,
+            q_actual=self._q_actual.copy(),
+            qd_actual=self._qd_actual.copy(),
+            target=np.array(target, dtype=float),
+            qd_target=self.arm.qd.copy(),
+            qdd_target=qdd,
+            tcp=self.arm.tcp.copy(),
             protective_stop=self.protective_stop,
-            program_running=running,
+            program_running=self.script is not None and self.script.running,
         )
 
     @property

@@ -37,12 +37,14 @@ class LensModel:
         return cv2.remap(ideal, self.map_x, self.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
-def sensor_errors(image: np.ndarray, errors: ErrorConfig, rng: np.random.Generator) -> np.ndarray:
-    """Optical blur and sensor noise of a real camera."""
+def sensor_errors(image: np.ndarray, errors: ErrorConfig) -> np.ndarray:
+    """Optical blur and sensor noise of a real camera. The noise comes from OpenCV's generator of the calling
+    thread (seed it with cv2.setRNGSeed): 4x faster than numpy's, which cost 19 of a frame's 39 ms."""
     out = image
     if errors.blur_sigma_px > 0:
         out = cv2.GaussianBlur(out, (0, 0), errors.blur_sigma_px)
     if errors.pixel_noise_std_levels > 0:
-        noise = rng.normal(0.0, errors.pixel_noise_std_levels, out.shape)
-        out = np.clip(out.astype(np.float32) + noise, 0, 255).astype(np.uint8)
+        noise = np.empty(out.shape, np.int16)
+        cv2.randn(noise, 0.0, errors.pixel_noise_std_levels)
+        out = cv2.add(out, noise, dtype=cv2.CV_8U)  # saturates at 0 and 255
     return out

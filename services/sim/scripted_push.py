@@ -80,7 +80,7 @@ class InProcessArm:
         tick = self._steps % self.steps_per_tick == 0
         q = self.controller.cycle(self.dt, ph.arm_q(), ph.arm_qd(), tick, self.steps_per_tick)
         ph.step(q, self.arm.qd)
-        if ph.pusher_box_contact():
+        if tick and ph.pusher_box_contact():  # once per control period, as the sim service checks
             self.contact_seen = True
             point = ph.pusher_box_contact_point()
             if point is not None:

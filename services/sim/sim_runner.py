@@ -92,6 +92,7 @@ class SimRunner:
         self.on_event = on_event
         self.on_contact = on_contact
         self._pusher_touching = False
+        self._ticks = 0
         self._arm_touching: set[str] = set()
         self.renderer = CameraRenderer(cfg, self.physics.model, publish_frame)
         self.controller.on_unlock = self._grant_release_grace
@@ -206,6 +207,8 @@ class SimRunner:
         q_target = ctl.cycle(dt, ph.arm_q(), ph.arm_qd(), control_tick, steps_per_tick)
         ph.step(q_target, ctl.arm.qd if not ctl.protective_stop else np.zeros(6))
         self.stats.steps += 1
+        if not control_tick:
+            return  # contacts are checked once per control period, as a real controller's safety system does
         self._watch_box_contacts()
         hits = ph.arm_collisions()
         if hits and not ctl.protective_stop and ph.time_s > self._grace_until_s:
@@ -214,8 +217,8 @@ class SimRunner:
             self.on_event("protective_stop", f"arm touched the world: {', '.join(sorted(set(hits)))}")
 
     def _watch_box_contacts(self) -> None:
-        """Evaluation: where the pusher starts touching the box, and any other arm part near it (checked every
-        10th step, with a 2 mm margin)."""
+        """Evaluation: where the pusher starts touching the box (each control period: 8 ms, 0.16 mm of a 2 cm/s
+        push), and any other arm part near it (every 3rd period, with a 2 mm margin)."""
         ph = self.physics
         touching = ph.pusher_box_contact()
         if touching and not self._pusher_touching:
@@ -223,7 +226,8 @@ class SimRunner:
             if point is not None:
                 self.on_contact("pusher_box", "pusher", point, ph.box_pose())
         self._pusher_touching = touching
-        if self.stats.steps % 10 == 0:
+        self._ticks += 1
+        if self._ticks % 3 == 0:
             near = set(ph.arm_box_contacts(margin_m=0.002))
             for geom in near - self._arm_touching:
                 self.on_contact("arm_box", geom, (0.0, 0.0), ph.box_pose())

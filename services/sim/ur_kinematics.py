@@ -213,6 +213,6 @@ def inverse_tracking(
     t34 = _inv_h(_dh_matrix(q2, 0.0, a2, ALPHA_RAD[1]) @ _dh_matrix(q3, 0.0, a3, ALPHA_RAD[2])) @ t14
     q4 = math.atan2(t34[1, 0], t34[0, 0])
     q = nearest_equivalent(np.array([q1, q2, q3, q4, q5, q6]), near, limit_rad)
-    if not np.allclose(forward(dh, q), t, atol=1e-6):
+    if not float(np.max(np.abs(forward(dh, q) - t))) <= 1e-6:  # np.allclose costs 3x this on the hot path
         return inverse_near(dh, target, near, tcp, limit_rad)
     return q

@@ -48,7 +48,7 @@ def test_a_requested_frame_arrives_with_its_intrinsics_and_shows_the_tags(sim):
 
     reply, header, data = wait_for(requested_frame, 20, "the requested frame")
     assert header.stamp_ns == reply.frame_stamp_ns
-    assert (header.width_px, header.height_px, header.encoding) == (640, 480, "png")
+    assert (header.width_px, header.height_px, header.encoding) == (640, 480, "jpeg")
     # the camera reports factory intrinsics: datasheet focal length, centred principal point, no distortion
     assert header.intrinsics.fx_px == 600.0 and header.intrinsics.cx_px == 320.0
     assert header.intrinsics.distortion == (0.0,) * 5
