@@ -120,7 +120,8 @@ class CameraRenderer:
         renderer.close()
 
     def _encode(self, image: np.ndarray) -> tuple[bytes, ImageEncoding]:
-        bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if self.encoding in ("png", "jpeg") else None
+        if self.encoding in ("png", "jpeg"):
+            bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
         if self.encoding == "png":
             ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
             if ok:

@@ -45,6 +45,6 @@ def sensor_errors(image: np.ndarray, errors: ErrorConfig) -> np.ndarray:
         out = cv2.GaussianBlur(out, (0, 0), errors.blur_sigma_px)
     if errors.pixel_noise_std_levels > 0:
         noise = np.empty(out.shape, np.int16)
-        cv2.randn(noise, 0.0, errors.pixel_noise_std_levels)
+        cv2.randn(noise, np.array([0.0]), np.array([errors.pixel_noise_std_levels]))
         out = cv2.add(out, noise, dtype=cv2.CV_8U)  # saturates at 0 and 255
     return out
