@@ -45,6 +45,8 @@ def sensor_errors(image: np.ndarray, errors: ErrorConfig) -> np.ndarray:
         out = cv2.GaussianBlur(out, (0, 0), errors.blur_sigma_px)
     if errors.pixel_noise_std_levels > 0:
         noise = np.empty(out.shape, np.int16)
-        cv2.randn(noise, np.array([0.0]), np.array([errors.pixel_noise_std_levels]))
+        channels = out.shape[2] if out.ndim == 3 else 1
+        # mean and std per channel: scalars would noise the first channel only
+        cv2.randn(noise, np.zeros(channels), np.full(channels, errors.pixel_noise_std_levels))
         out = cv2.add(out, noise, dtype=cv2.CV_8U)  # saturates at 0 and 255
     return out
