@@ -1,13 +1,19 @@
 """The push dataset on disk: the one definition its writer (the explorer) and its readers (the learner, reviews)
 share. One folder per dataset:
 
-    <dataset>/card.json                  what it is: format + version, protocol, object, config, counts
-    <dataset>/samples/part-<n>.parquet   one row per push, the columns of thesis 3.2.1 plus ids, stamps, zone
-    <dataset>/snapshots/<sample_id>_<when>.png   the three snapshots of each push (before, contact, after)
+    <dataset>/card.json                          what it is: format + version, protocol, object, config, counts
+    <dataset>/samples/part-<writer>-<n>.parquet  one row per push: the columns of thesis 3.2.1 plus ids, stamps
+    <dataset>/samples/journal-<writer>.jsonl     the newest rows of a running writer, not yet in a part
+    <dataset>/snapshots/<sample_id>_<when>.jpg   the three snapshots of each push (before, contact, after)
 
-Rows are appended in parts: each part is written to a temporary file, flushed to disk and renamed into place, so a
-crash loses at most the part being written and never leaves a half part behind. Reading checks the format name and
-version of the card and of every part and says what is wrong, naming the file.
+Each writer (one per robot of a farm) owns its parts and its journal, so several write one dataset without
+locks. A sample is written when its journal line is on disk (flushed and fsynced); every `part_size` samples the
+journal becomes a part (a temporary file, fsynced, renamed into place) and is emptied. A crash therefore loses no
+written sample: a torn last journal line is a sample never written, and rows of a journal that already reached a
+part are dropped when the writer opens again, so none is duplicated. Readers read the parts and the journals;
+pandas or pyarrow alone read the parts (`pandas.read_parquet("<dataset>/samples")`), which hold every sample once
+the writer has closed. Reading checks the format and version of the card and of every part and names the file
+that is wrong.
 """
 
 from __future__ import annotations
@@ -27,17 +33,25 @@ from protocols.json_files import read_json_object, validation_problem
 from protocols.messages import PushSample, PushSpec, SE2Pose
 
 FORMAT = "pushlab.push_dataset"
-VERSION = 1
+VERSION = 2
 CARD_FILE = "card.json"
 SAMPLES_DIR = "samples"
 SNAPSHOTS_DIR = "snapshots"
-_PART = re.compile(r"^part-(\d{6})\.parquet$")
+_PART = re.compile(r"^part-([a-z0-9][a-z0-9_]*)-(\d{6})\.parquet$")
+_JOURNAL = re.compile(r"^journal-([a-z0-9][a-z0-9_]*)\.jsonl$")
+WRITER_NAME = re.compile(r"^[a-z0-9][a-z0-9_]*$")
 
 SCHEMA = pa.schema(
     [
         pa.field("sample_id", pa.string(), nullable=False),
         pa.field("dataset", pa.string(), nullable=False),
-        pa.field("stamp_ns", pa.int64(), nullable=False),
+        pa.field("session", pa.string(), nullable=False),
+        pa.field("robot", pa.string(), nullable=False),
+        pa.field("stamp_ns", pa.int64(), nullable=False),  # P' localised
+        pa.field("start_stamp_ns", pa.int64(), nullable=False),  # P localised
+        pa.field("push_started_ns", pa.int64(), nullable=False),
+        pa.field("contact_ns", pa.int64(), nullable=False),
+        pa.field("push_finished_ns", pa.int64(), nullable=False),
         pa.field("protocol", pa.int8(), nullable=False),
         pa.field("object_variant", pa.string(), nullable=False),
         pa.field("zone", pa.string(), nullable=False),
@@ -55,6 +69,9 @@ SCHEMA = pa.schema(
         pa.field("result_x_m", pa.float64(), nullable=False),
         pa.field("result_y_m", pa.float64(), nullable=False),
         pa.field("result_yaw_rad", pa.float64(), nullable=False),
+        pa.field("rejections_count", pa.int32(), nullable=False),
+        pa.field("interventions_count", pa.int32(), nullable=False),
+        pa.field("localize_retries_count", pa.int32(), nullable=False),
         pa.field("snapshot_files", pa.list_(pa.string()), nullable=False),
     ],
     metadata={b"format": FORMAT.encode(), b"version": str(VERSION).encode()},
@@ -136,13 +153,29 @@ def part_files(folder: Path) -> list[Path]:
     return sorted(p for p in samples.iterdir() if _PART.match(p.name))
 
 
-def append_samples(folder: Path, samples: list[PushSample]) -> Path | None:
-    """Write `samples` as the next part (atomically); None if there is nothing to write."""
+def journal_files(folder: Path) -> list[Path]:
+    samples = folder / SAMPLES_DIR
+    if not samples.is_dir():
+        return []
+    return sorted(p for p in samples.iterdir() if _JOURNAL.match(p.name))
+
+
+def _check_writer(writer: str) -> str:
+    if not WRITER_NAME.match(writer):
+        raise ValueError(f"writer name {writer!r}: lower-case letters, digits and _ only")
+    return writer
+
+
+def _next_part(folder: Path, writer: str) -> Path:
+    numbers = [int(m.group(2)) for p in part_files(folder) if (m := _PART.match(p.name)) and m.group(1) == writer]
+    return folder / SAMPLES_DIR / f"part-{writer}-{max(numbers, default=-1) + 1:06d}.parquet"
+
+
+def append_samples(folder: Path, samples: list[PushSample], writer: str = "main") -> Path | None:
+    """Write `samples` as `writer`'s next part (atomically); None if there is nothing to write."""
     if not samples:
         return None
-    parts = part_files(folder)
-    number = int(_PART.match(parts[-1].name).group(1)) + 1 if parts else 0  # type: ignore[union-attr]
-    path = folder / SAMPLES_DIR / f"part-{number:06d}.parquet"
+    path = _next_part(folder, _check_writer(writer))
     path.parent.mkdir(parents=True, exist_ok=True)
     table = pa.Table.from_pylist([sample_row(s) for s in samples], schema=SCHEMA)
     tmp = path.with_suffix(".parquet.tmp")
@@ -151,8 +184,96 @@ def append_samples(folder: Path, samples: list[PushSample]) -> Path | None:
     return path
 
 
-def read_table(folder: Path) -> pa.Table:
-    """Every sample of the dataset as one Arrow table (the card and each part checked)."""
+def read_journal(path: Path) -> list[PushSample]:
+    """The complete lines of a journal; a torn last line (a crash while writing it) is not a sample."""
+    samples = []
+    try:
+        lines = path.read_bytes().split(b"\n")
+    except OSError as exc:
+        raise DatasetFormatError(f"{path}: cannot read this journal: {exc}") from None
+    for number, line in enumerate(lines[:-1], 1):  # the piece after the last newline was never finished
+        try:
+            samples.append(PushSample.model_validate_json(line))
+        except ValidationError as exc:
+            raise DatasetFormatError(f"{path}: line {number}: {validation_problem(exc)}") from None
+    return samples
+
+
+class DatasetWriter:
+    """Appends samples of one writer (one robot) to a dataset, crash-safely (see the module docstring). Opening
+    it again after a crash recovers the journal: samples already in a part are dropped, the rest kept."""
+
+    def __init__(self, folder: Path, writer: str, part_size: int = 50) -> None:
+        if part_size < 1:
+            raise ValueError(f"part_size must be at least 1, got {part_size}")
+        self.folder, self.writer, self.part_size = folder, _check_writer(writer), part_size
+        self.journal_path = folder / SAMPLES_DIR / f"journal-{writer}.jsonl"
+        self.journal_path.parent.mkdir(parents=True, exist_ok=True)
+        (folder / SNAPSHOTS_DIR).mkdir(parents=True, exist_ok=True)
+        in_parts = (
+            set(read_table(folder, journals=False).column("sample_id").to_pylist()) if part_files(folder) else set()
+        )
+        pending = read_journal(self.journal_path) if self.journal_path.exists() else []
+        self._pending = [s for s in pending if s.sample_id not in in_parts]
+        self.sample_ids = in_parts | {s.sample_id for s in self._pending}
+        self._rewrite_journal()  # drops a torn line and rows that reached a part
+        self._journal = open(self.journal_path, "ab")  # noqa: SIM115 (held open for the writer's life)
+
+    def _rewrite_journal(self) -> None:
+        data = b"".join(s.model_dump_json().encode() + b"\n" for s in self._pending)
+        _atomic_write(self.journal_path, data)
+
+    def write_snapshot(self, sample_id: str, moment: str, data: bytes, suffix: str) -> str:
+        """Store one snapshot image (atomically); returns its path relative to the dataset folder."""
+        name = f"{SNAPSHOTS_DIR}/{sample_id}_{moment}.{suffix}"
+        path = self.folder / name
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)  # the directory entry reaches disk with the journal's next fsync of its folder
+        return name
+
+    def add(self, sample: PushSample) -> None:
+        """Write one sample: on disk when this returns. A sample id already written is refused."""
+        if sample.sample_id in self.sample_ids:
+            raise ValueError(f"sample {sample.sample_id} is already in {self.folder}")
+        self._journal.write(sample.model_dump_json().encode() + b"\n")
+        self._journal.flush()
+        os.fsync(self._journal.fileno())
+        self._pending.append(sample)
+        self.sample_ids.add(sample.sample_id)
+        if len(self._pending) >= self.part_size:
+            self.flush_part()
+
+    def flush_part(self) -> Path | None:
+        """Move the journal's samples into a part now (also done every `part_size` samples and on close)."""
+        if not self._pending:
+            return None
+        path = append_samples(self.folder, self._pending, self.writer)
+        self._pending = []
+        self._journal.close()
+        self._rewrite_journal()
+        self._journal = open(self.journal_path, "ab")  # noqa: SIM115
+        return path
+
+    def close(self) -> None:
+        self.flush_part()
+        self._journal.close()
+        if self.journal_path.exists() and self.journal_path.stat().st_size == 0:
+            self.journal_path.unlink()
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_table(folder: Path, journals: bool = True) -> pa.Table:
+    """Every sample of the dataset as one Arrow table (the card and each part checked), with the rows of the
+    writers' journals that are not in a part yet unless `journals` is False."""
     read_card(folder)
     tables = []
     for path in part_files(folder):
@@ -164,7 +285,13 @@ def read_table(folder: Path) -> pa.Table:
             raise
         except (pa.ArrowException, OSError, ValueError) as exc:
             raise DatasetFormatError(f"{path}: cannot read this part: {exc}") from None
-    return pa.concat_tables(tables) if tables else SCHEMA.empty_table()
+    table = pa.concat_tables(tables) if tables else SCHEMA.empty_table()
+    if journals:
+        known = set(table.column("sample_id").to_pylist())
+        extra = [s for path in journal_files(folder) for s in read_journal(path) if s.sample_id not in known]
+        if extra:
+            table = pa.concat_tables([table, pa.Table.from_pylist([sample_row(s) for s in extra], schema=SCHEMA)])
+    return table
 
 
 def read_samples(folder: Path) -> list[PushSample]:

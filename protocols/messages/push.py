@@ -43,6 +43,10 @@ class PushRequest(Message):
     object_id: str = "box"
     object_pose: SE2Pose
     push: PushSpec
+    snapshots: bool = Field(default=False, description="trigger camera frames at Start and at contact (4.1.2)")
+    view_clear: bool = Field(
+        default=True, description="end where the arm cannot hide the box from the camera (else above Start)"
+    )
 
 
 class PushResult(Message):
@@ -54,17 +58,33 @@ class PushResult(Message):
     started_ns: int = Field(ge=0)
     contact_ns: int | None = Field(default=None, ge=0, description="pusher at the approach point (snapshot 2)")
     finished_ns: int = Field(ge=0)
+    snapshot_seqs: tuple[int, ...] = Field(
+        default=(), description="seq of each camera frame triggered (Start, contact) on sim/camera_frame"
+    )
+
+
+SNAPSHOT_MOMENTS = ("before", "contact", "after")
 
 
 class PushSample(Message):
-    """One recorded push: the push, the pose before and after (thesis 3.2.1), plus bookkeeping."""
+    """One recorded push: the push, the pose before and after (thesis 3.2.1), plus bookkeeping. `stamp_ns` is
+    when the result pose was localised."""
 
-    sample_id: str = Field(min_length=1)
+    sample_id: str = Field(min_length=1, max_length=120, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
     dataset: str = Field(min_length=1)
+    session: str = Field(default="", description="lab session that recorded it")
+    robot: str = Field(default="r0", min_length=1, description="which robot of a farm")
     protocol: int = Field(ge=1, le=4, description="exploration protocol of thesis table 3.1")
     object_variant: ObjectVariant
     zone: Zone
     push: PushSpec
     start_pose: SE2Pose
     result_pose: SE2Pose
-    snapshot_files: tuple[str, ...] = ()
+    start_stamp_ns: int = Field(default=0, ge=0, description="when P was localised")
+    push_started_ns: int = Field(default=0, ge=0)
+    contact_ns: int = Field(default=0, ge=0, description="pusher at the approach point; 0 if never seen")
+    push_finished_ns: int = Field(default=0, ge=0)
+    rejections_count: int = Field(default=0, ge=0, description="pushes rejected by the safety zone before this one")
+    interventions_count: int = Field(default=0, ge=0, description="box put back (emergency zone) before this push")
+    localize_retries_count: int = Field(default=0, ge=0, description="failed localisations retried for this push")
+    snapshot_files: tuple[str, ...] = Field(default=(), description="before, contact, after: paths in the dataset")

@@ -29,7 +29,7 @@ def _samples(n: int, rng: np.random.Generator) -> list[PushSample]:
             push=sample_push(rng, FOOTPRINT, (0.005, 0.03)),
             start_pose=SE2Pose.of(*rng.uniform(-0.1, 0.1, 2), rng.uniform(-3, 3)),
             result_pose=SE2Pose.of(*rng.uniform(-0.1, 0.1, 2), rng.uniform(-3, 3)),
-            snapshot_files=(f"snapshots/s{i:04d}_before.png",),
+            snapshot_files=(f"snapshots/s{i:04d}_before.jpg",),
         )
         for i in range(n)
     ]
@@ -44,7 +44,7 @@ def test_a_dataset_round_trips_in_parts(tmp_path):
     written = _samples(5, rng)
     ds.append_samples(folder, written[:3])
     ds.append_samples(folder, written[3:])
-    assert [p.name for p in ds.part_files(folder)] == ["part-000000.parquet", "part-000001.parquet"]
+    assert [p.name for p in ds.part_files(folder)] == ["part-main-000000.parquet", "part-main-000001.parquet"]
     assert ds.read_samples(folder) == written
     assert ds.read_card(folder).counts == {"samples": 5}
     assert ds.append_samples(folder, []) is None
@@ -61,7 +61,7 @@ def test_dataset_format_problems_name_the_file(tmp_path):
         ds.read_samples(folder)
     folder.mkdir()
     (folder / "card.json").write_text(json.dumps({"format": ds.FORMAT, "version": 99}))
-    with pytest.raises(ds.DatasetFormatError, match="version 99; this pushlab reads 1"):
+    with pytest.raises(ds.DatasetFormatError, match="version 99; this pushlab reads 2"):
         ds.read_card(folder)
     (folder / "card.json").write_text("{not json")
     with pytest.raises(ds.DatasetFormatError, match="cannot read it"):
@@ -70,7 +70,7 @@ def test_dataset_format_problems_name_the_file(tmp_path):
     ds.append_samples(folder, _samples(2, np.random.default_rng(1)))
     part = ds.part_files(folder)[0]
     part.write_bytes(part.read_bytes()[:100])
-    with pytest.raises(ds.DatasetFormatError, match=r"part-000000\.parquet: cannot read this part"):
+    with pytest.raises(ds.DatasetFormatError, match=r"part-main-000000\.parquet: cannot read this part"):
         ds.read_table(folder)
 
 
