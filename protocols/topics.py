@@ -24,6 +24,8 @@ from protocols.messages import (
     Message,
     ModelAnnouncement,
     ObjectPose,
+    ParkReply,
+    ParkRequest,
     Plan,
     PushRequest,
     PushResult,
@@ -119,6 +121,7 @@ BENCH_PONG = StreamTopic("bench_echo", "pong", BusProbe, description="bus benchm
 # --- queryables -------------------------------------------------------------------------------------
 EXECUTE_PUSH = QueryTopic("robot", "execute_push", PushRequest, PushResult, description="run one push")
 LOCALIZE = QueryTopic("camera", "localize", LocalizeRequest, ObjectPose, description="settled object pose")
+PARK_ARM = QueryTopic("robot", "park", ParkRequest, ParkReply, description="arm to its park point, clear of the view")
 
 STREAMS: tuple[StreamTopic, ...] = (
     HEARTBEAT,
@@ -142,7 +145,7 @@ RENDER_FRAME = QueryTopic("sim", "render_frame", FrameRequest, FrameReply, descr
 
 PLACE_BOARD = QueryTopic("sim", "place_board", BoardPlacement, BoardPlaced, description="calibration board")
 
-QUERIES: tuple[QueryTopic, ...] = (EXECUTE_PUSH, LOCALIZE, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD)
+QUERIES: tuple[QueryTopic, ...] = (EXECUTE_PUSH, LOCALIZE, PARK_ARM, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD)
 
 
 def all_streams() -> tuple[StreamTopic, ...]:

@@ -1,6 +1,6 @@
 """Every message type of the bus, importable from one place."""
 
-from protocols.messages.arm import ArmState
+from protocols.messages.arm import ArmState, ParkReply, ParkRequest
 from protocols.messages.base import Message, now_ns
 from protocols.messages.bench import BusProbe
 from protocols.messages.camera import CameraFrameHeader, CameraIntrinsics
@@ -37,6 +37,8 @@ __all__ = [
     "Message",
     "ModelAnnouncement",
     "ObjectPose",
+    "ParkReply",
+    "ParkRequest",
     "Plan",
     "Pose3D",
     "PushRequest",

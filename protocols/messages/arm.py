@@ -20,3 +20,14 @@ class ArmState(Message):
     protective_stop: bool
     program_running: bool
     steady: bool = True
+
+
+class ParkRequest(Message):
+    """Move the arm to its park point, clear of the table and of the camera's view of it."""
+
+    reason: str = ""
+
+
+class ParkReply(Message):
+    ok: bool
+    reason: str = ""

@@ -23,15 +23,35 @@ class RobotConfig(ServiceConfig):
     )
     arm_state_rate_hz: float = Field(default=10.0, gt=0, le=500, description="arm_state publish rate")
     table_margin_m: float = Field(default=0.02, ge=0, le=0.2, description="keep the pusher this far inside the edge")
-    setback_m: float = Field(default=0.03, gt=0, le=0.2, description="Start lies this far before the approach point")
+    setback_m: float = Field(
+        default=0.015,
+        gt=0,
+        le=0.2,
+        description="Start lies this far before the approach point: the push speed is reached within 0.2 mm at "
+        "accel_m_s2, and 1.5 cm covers localisation and pusher errors of a few mm",
+    )
     push_height_m: float = Field(default=0.025, gt=0, le=0.2, description="pusher tip centre above the table")
     retreat_height_m: float = Field(
         default=0.25, gt=0, le=1.0, description="above Start: clear camera view (4.1.1); UR5 reach 0.85 m"
     )
     transit_height_m: float = Field(default=0.22, gt=0, le=1.0, description="above the box (11.2 cm) and obstacles")
     push_speed_m_s: float = Field(default=0.02, gt=0, le=0.1, description="quasi-static: 1-3 cm/s")
-    transit_speed_m_s: float = Field(default=0.25, gt=0, le=1.0, description="UR5 datasheet: TCP up to 1 m/s")
+    transit_speed_m_s: float = Field(
+        default=0.5, gt=0, le=1.0, description="UR5 datasheet: TCP up to 1 m/s; half of it over the table"
+    )
     accel_m_s2: float = Field(default=1.0, gt=0, le=5.0)
+    occluder_radius_m: float = Field(
+        default=0.05, gt=0, le=0.5, description="arm above the tip as the camera sees it: UR5 wrist 75 mm + 1 cm"
+    )
+    occluder_height_m: float = Field(
+        default=0.45, gt=0, le=2.0, description="tip to above the wrist: 0.2 m pusher + UR5 wrists 0.1 + 0.1 m + margin"
+    )
+    view_clear_radii_m: tuple[float, ...] = Field(
+        default=(0.22, 0.3), min_length=1, max_length=8, description="where to look for a view-clear rest point"
+    )
+    park_point_m: tuple[float, float, float] = Field(
+        default=(0.0, 0.27, 0.3), description="table frame: beside the base, behind the table as the camera sees it"
+    )
     motion_timeout_s: float = Field(default=60.0, gt=0, le=600, description="longest one motion may take")
     protective_stop_unlock_delay_s: float = Field(
         default=5.0, ge=0, le=60, description="UR: a protective stop can be released 5 s after it happened"

@@ -7,10 +7,11 @@ import threading
 import time
 
 from protocols import topics
-from protocols.messages import ArmState, PushRequest, PushResult
+from protocols.bus import BusError
+from protocols.messages import ArmState, FrameRequest, ParkReply, ParkRequest, PushRequest, PushResult
 from services.robot.config import RobotConfig
 from services.robot.isolated_arm import IsolatedArm
-from services.robot.push_executor import PushExecutor
+from services.robot.push_executor import PushExecutor, PushRefused
 from services.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.robot")
@@ -37,6 +38,15 @@ def run(node: ServiceNode) -> None:
             log.warning("%s; retrying in %.1f s", exc, config.reconnect_period_s)
             if node.stop.wait(config.reconnect_period_s):
                 return
+
+    def snapshot(moment: str) -> int | None:
+        """Trigger a camera frame now (the sim renders the cell as it is); its seq, or None if none came."""
+        try:
+            return node.bus.query(topics.RENDER_FRAME, FrameRequest(purpose=f"snapshot {moment}"), timeout_s=2.0).seq
+        except BusError as exc:
+            log.warning("no %s snapshot: %s", moment, exc)
+            return None
+
     executor = PushExecutor(
         arm,
         cell,
@@ -44,6 +54,7 @@ def run(node: ServiceNode) -> None:
         lambda event, message, fields: node.event(
             "warning" if event == "push_failed" else "info", event, message, **fields
         ),
+        snapshot,
     )
     busy = threading.Lock()
 
@@ -51,8 +62,19 @@ def run(node: ServiceNode) -> None:
         with busy:
             return executor.execute(request)
 
+    def park(request: ParkRequest) -> ParkReply:
+        with busy:
+            try:
+                executor.park()
+            except (PushRefused, ConnectionError) as exc:
+                node.event("warning", "park_failed", str(exc)[:300])
+                return ParkReply(ok=False, reason=str(exc))
+            node.event("info", "parked", request.reason or "on request")
+            return ParkReply(ok=True)
+
     states = node.bus.publisher(topics.ARM_STATE)
     node.bus.serve(topics.EXECUTE_PUSH, execute, workers=1)
+    node.bus.serve(topics.PARK_ARM, park, workers=1)
     node.ready(f"arm at {config.arm_host}")
     period = 1.0 / config.arm_state_rate_hz
     was_stopped = False

@@ -1,16 +1,20 @@
 """Executes one push request on an ArmConnection: checks, optimistic pre-planning during the transit (thesis
-4.1.2), Start -> Target -> Retreat (thesis 4.1.1), events at start / contact / end / failure. No bus code."""
+4.1.2), Start -> Target -> Retreat (thesis 4.1.1), then to a rest point where the arm cannot hide the box from
+the camera; camera triggers at Start and at contact (the snapshots of 4.1.2); events at start / contact / end /
+failure. No bus code: the snapshot trigger is a callable."""
 
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from lab_config.cell import CellConfig
-from protocols.messages import PushRequest, PushResult, now_ns
+from protocols.messages import PushRequest, PushResult, SE2Pose, now_ns
 from services.robot.arm_connection import ArmConnection
+from services.robot.camera_view import view_clear_point
 from services.robot.config import RobotConfig
 from services.robot.push_path import (
     Point,
@@ -36,10 +40,13 @@ class PushExecutor:
     cell: CellConfig
     cfg: RobotConfig
     on_event: Callable[[str, str, dict[str, str]], None] = lambda event, message, fields: None
+    #: triggers a camera frame for a snapshot ("before", "contact") and returns its seq, or None if it failed
+    snapshot: Callable[[str], int | None] = lambda moment: None
 
     def execute(self, request: PushRequest) -> PushResult:
         started = now_ns()
         contact_ns: int | None = None
+        self._snapshots: list[int] = []
         try:
             wp = push_waypoints(request.object_pose, request.push, self.cell, self.cfg)
             problems = workspace_problems(wp, self.cell, self.cfg)
@@ -51,12 +58,20 @@ class PushExecutor:
                 raise PushRefused("the arm is protectively stopped")
             self._transit_with_preplanning(wp)
             self._move(wp.start, self.cfg.transit_speed_m_s, "descend to Start")
+            self._take_snapshot(request, "before")  # the arm stands at Start
             self.on_event("push_started", f"push {request.request_id} at Start", {"request_id": request.request_id})
-            contact_ns = self._push_through(wp, request.request_id)
+            contact_ns = self._push_through(wp, request)
             self._move(wp.retreat, self.cfg.transit_speed_m_s, "retreat")
+            if request.view_clear:
+                self._clear_the_view(wp, request)
             self.on_event("push_finished", f"push {request.request_id} done", {"request_id": request.request_id})
             return PushResult(
-                request_id=request.request_id, ok=True, started_ns=started, contact_ns=contact_ns, finished_ns=now_ns()
+                request_id=request.request_id,
+                ok=True,
+                started_ns=started,
+                contact_ns=contact_ns,
+                finished_ns=now_ns(),
+                snapshot_seqs=tuple(self._snapshots),
             )
         except (PushRefused, ConnectionError) as exc:
             reason = str(exc)
@@ -70,7 +85,18 @@ class PushExecutor:
                 started_ns=started,
                 contact_ns=contact_ns,
                 finished_ns=now_ns(),
+                snapshot_seqs=tuple(self._snapshots),
             )
+
+    def park(self) -> None:
+        """Lift to transit height and move to the park point (beside the base, clear of the camera's view)."""
+        self.arm.ensure_connected()
+        if self.arm.read().protective_stop:
+            raise PushRefused("the arm is protectively stopped")
+        here = base_to_table(self.arm.read().tcp_pose, self.cell)
+        if here[2] < self.cfg.transit_height_m - 0.005:
+            self._move((here[0], here[1], self.cfg.transit_height_m), self.cfg.transit_speed_m_s, "lift to transit")
+        self._move(self.cfg.park_point_m, self.cfg.transit_speed_m_s, "park")
 
     # --- steps --------------------------------------------------------------------------------------
     def _transit_with_preplanning(self, wp: PushWaypoints) -> None:
@@ -90,7 +116,37 @@ class PushExecutor:
         if unreachable:
             raise PushRefused(f"no inverse kinematics for {', '.join(unreachable)}")
 
-    def _push_through(self, wp: PushWaypoints, request_id: str) -> int | None:
+    def _take_snapshot(self, request: PushRequest, moment: str) -> None:
+        if request.snapshots:
+            seq = self.snapshot(moment)
+            if seq is not None:
+                self._snapshots.append(seq)
+
+    def _clear_the_view(self, wp: PushWaypoints, request: PushRequest) -> None:
+        """From above Start to the nearest rest point where the arm cannot hide the box's tag (judged at the pose
+        the box had plus the push: where it will be, near enough). At retreat height the move clears the box."""
+        line_x, line_y = math.cos(wp.direction_rad), math.sin(wp.direction_rad)
+        p = request.object_pose
+        moved = SE2Pose(
+            x_m=p.x_m + line_x * request.push.distance_m,
+            y_m=p.y_m + line_y * request.push.distance_m,
+            yaw_rad=p.yaw_rad,
+        )
+        half = (
+            self.cell.table.length_m / 2 - self.cfg.table_margin_m,
+            self.cell.table.width_m / 2 - self.cfg.table_margin_m,
+        )
+        rest = view_clear_point(
+            wp.retreat, [p, moved], self.cell, self.cfg.occluder_radius_m, self.cfg.occluder_height_m,
+            self.cfg.view_clear_radii_m, half,
+        )  # fmt: skip
+        if rest is None:
+            rest = self.cfg.park_point_m
+        if rest != wp.retreat:
+            self._move(rest, self.cfg.transit_speed_m_s, "move clear of the camera's view")
+
+    def _push_through(self, wp: PushWaypoints, request: PushRequest) -> int | None:
+        request_id = request.request_id
         target = table_to_base(wp.target, self.cell)
         if not self.arm.move_l(target, self.cfg.push_speed_m_s, self.cfg.accel_m_s2, asynchronous=True):
             raise PushRefused(self._why("push"))
@@ -111,6 +167,7 @@ class PushExecutor:
                     f"push {request_id}: pusher at the approach point",
                     {"request_id": request_id, "stamp_ns": str(contact_ns)},
                 )
+                self._take_snapshot(request, "contact")
             if self.arm.motion_done():
                 return contact_ns
             if time.monotonic() > deadline:

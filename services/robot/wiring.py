@@ -12,9 +12,13 @@ WIRING = NodeWiring(
             topics.EVENT,
             "per push",
             "`push_started`, `push_contact` (the snapshot-2 moment), `push_finished`, `push_failed`, "
-            "`protective_stop`, `arm_lost`, `arm_back`",
+            "`parked`, `park_failed`, `protective_stop`, `arm_lost`, `arm_back`",
         ),
     ),
-    serves=(Query(topics.EXECUTE_PUSH, "one push at a time; refusals say why"),),
+    serves=(
+        Query(topics.EXECUTE_PUSH, "one push at a time; refusals say why; ends where the arm cannot hide the box"),
+        Query(topics.PARK_ARM, "to the park point beside the base (a retry when the box was not seen)"),
+    ),
+    calls=(Query(topics.RENDER_FRAME, "camera triggers at Start and at contact when a push asks for snapshots"),),
     external=(External("connects (TCP)", "`<arm_host>`: 30004, 30003, 29999", "ur_rtde", "the sim or a real UR5"),),
 )

@@ -97,7 +97,8 @@ def _request(x=0.0, y=0.0):
 
 def test_a_push_goes_transit_start_target_retreat_and_stamps_the_contact():
     arm, events = KinematicArm(), []
-    result = PushExecutor(arm, CELL, CFG, lambda e, m, f: events.append(e)).execute(_request())
+    request = _request().model_copy(update={"view_clear": False})
+    result = PushExecutor(arm, CELL, CFG, lambda e, m, f: events.append(e)).execute(request)
     assert result.ok, result.reason
     assert result.started_ns <= result.contact_ns <= result.finished_ns
     heights = [(round(p[2], 3), a) for p, a in arm.moves]
@@ -110,6 +111,37 @@ def test_a_push_goes_transit_start_target_retreat_and_stamps_the_contact():
     assert events == ["push_started", "push_contact", "push_finished"]
     start, target = arm.moves[1][0], arm.moves[2][0]
     assert math.isclose(target[1] - start[1], CFG.setback_m + 0.03, abs_tol=1e-4)
+    assert result.snapshot_seqs == ()
+
+
+def test_a_push_from_the_camera_side_ends_where_the_arm_cannot_hide_the_tag():
+    from services.robot.camera_view import hides_tag
+
+    arm, moments = KinematicArm(), []
+
+    def snapshot(moment):
+        moments.append((moment, round(base_to_table(arm.read().tcp_pose, CELL)[2], 3)))
+        return 100 + len(moments)
+
+    request = _request(y=0.05).model_copy(update={"snapshots": True})
+    result = PushExecutor(arm, CELL, CFG, snapshot=snapshot).execute(request)
+    assert result.ok, result.reason
+    retreat, rest = arm.moves[3][0], arm.moves[4][0]
+    box_after = SE2Pose(x_m=0.0, y_m=0.08, yaw_rad=0.0)
+    assert hides_tag(retreat, CELL, box_after, CFG.occluder_radius_m, CFG.occluder_height_m)
+    assert not hides_tag(rest, CELL, box_after, CFG.occluder_radius_m, CFG.occluder_height_m)
+    assert round(rest[2], 3) == CFG.retreat_height_m and len(arm.moves) == 5
+    assert [m for m, _ in moments] == ["before", "contact"]
+    assert moments[0][1] == CFG.push_height_m  # the arm stands at Start
+    assert result.snapshot_seqs == (101, 102)
+
+
+def test_park_lifts_then_goes_to_the_park_point():
+    arm = KinematicArm()
+    arm.pose = table_to_base((0.1, -0.1, 0.03), CELL)
+    PushExecutor(arm, CELL, CFG).park()
+    assert [m[0][2] for m in arm.moves] == [pytest.approx(CFG.transit_height_m, abs=1e-4), CFG.park_point_m[2]]
+    assert arm.moves[-1][0] == tuple(round(v, 4) for v in CFG.park_point_m)
 
 
 def test_outside_the_table_is_refused_without_moving():
