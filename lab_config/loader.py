@@ -10,7 +10,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from lab_config.cell import CellConfig
-from lab_config.schema import BusSection, LabConfig, LabSection
+from lab_config.schema import BusSection, FarmSection, LabConfig, LabSection
 from services.launcher.config import LauncherConfig
 from services.registry import config_model_for, module_for
 from services.service_config import ServiceConfig
@@ -18,7 +18,7 @@ from services.service_config import ServiceConfig
 T = TypeVar("T", bound=BaseModel)
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.toml")
-_SECTIONS = {"lab", "bus", "cell", "launcher", "services"}
+_SECTIONS = {"lab", "bus", "cell", "launcher", "farm", "services"}
 
 
 class LabConfigError(ValueError):
@@ -48,6 +48,7 @@ def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
     bus = _validate(BusSection, raw.get("bus", {}), source, "bus")
     cell = _validate(CellConfig, raw.get("cell", {}), source, "cell")
     launcher = _validate(LauncherConfig, raw.get("launcher", {}), source, "launcher")
+    farm = _validate(FarmSection, raw.get("farm", {}), source, "farm")
     blocks = raw.get("services", {})
     if not isinstance(blocks, dict):
         raise LabConfigError(f"{source}: services: must be a table of [services.<name>] blocks")
@@ -66,7 +67,14 @@ def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
         modules[name] = module
     _check_together(source, cell, launcher, services)
     return LabConfig(
-        source=source, lab=lab, bus=bus, cell=cell, launcher=launcher, services=services, service_modules=modules
+        source=source,
+        lab=lab,
+        bus=bus,
+        cell=cell,
+        launcher=launcher,
+        farm=farm,
+        services=services,
+        service_modules=modules,
     )
 
 

@@ -29,6 +29,35 @@ class BusSection(ConfigBlock):
         return None if value is None else check_endpoint(value)
 
 
+class FarmSection(ConfigBlock):
+    """Several simulated robots exploring into one dataset (`pushlab explore`): robot i runs its own lab (lab id
+    `<lab_id>-r<i>`, hub port + i) with its sim on its own loopback address (the ur_rtde ports are fixed)."""
+
+    robots_count: int = Field(default=1, ge=1, le=32, description="sim + robot + camera + explorer per robot")
+    first_robot_address: str = Field(default="127.0.0.2", description="robot i binds this address + i")
+    router_endpoint: str | None = Field(
+        default=None,
+        description="a Zenoh router the robots' hubs connect to (robots on several machines meet there); off by "
+        "default: on one machine each robot's lab is complete on its own hub",
+    )
+
+    @field_validator("first_robot_address")
+    @classmethod
+    def _address(cls, value: str) -> str:
+        import ipaddress
+
+        try:
+            ipaddress.IPv4Address(value)
+        except ValueError:
+            raise ValueError(f"{value!r} is not an IPv4 address") from None
+        return value
+
+    @field_validator("router_endpoint")
+    @classmethod
+    def _router(cls, value: str | None) -> str | None:
+        return None if value is None else check_endpoint(value)
+
+
 class LabConfig(BaseModel):
     """A validated lab session file. `services` keeps file order: that is the start order."""
 
@@ -39,6 +68,7 @@ class LabConfig(BaseModel):
     bus: BusSection = BusSection()
     cell: CellConfig = CellConfig()
     launcher: LauncherConfig = LauncherConfig()
+    farm: FarmSection = FarmSection()
     services: dict[str, ServiceConfig]
     service_modules: dict[str, str]
 

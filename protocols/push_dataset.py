@@ -301,6 +301,18 @@ def read_samples(folder: Path) -> list[PushSample]:
         raise DatasetFormatError(f"{folder}: a sample is invalid: {validation_problem(exc)}") from None
 
 
+def sample_counts(table: pa.Table) -> dict[str, int]:
+    """What a dataset's card counts, from its rows: samples, per zone, per robot, rejections, interventions,
+    localisation retries."""
+    counts = {"samples": table.num_rows}
+    for column, prefix in (("zone", "zone_"), ("robot", "robot_")):
+        for value in table.column(column).to_pylist():
+            counts[prefix + value] = counts.get(prefix + value, 0) + 1
+    for column in ("rejections_count", "interventions_count", "localize_retries_count"):
+        counts[column.removesuffix("_count")] = int(sum(table.column(column).to_pylist()))
+    return counts
+
+
 def content_hash(table: pa.Table) -> str:
     """sha256 of the rows in sample-id order: names the data a model was trained on, whatever the part layout."""
     digest = hashlib.sha256()

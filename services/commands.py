@@ -19,6 +19,7 @@ import services
 GROUPS = {
     "logs": "review session MCAP files",
     "bench": "benchmarks that print figures next to a baseline of the same run, ending in a goal line",
+    "report": "figures (PNG) and tables from recorded data",
 }
 
 

@@ -15,6 +15,7 @@ SERVICE_MODULES: dict[str, str] = {
     "sim": "services.sim",
     "robot": "services.robot",
     "camera": "services.camera",
+    "explorer": "services.explorer",
 }
 
 

@@ -59,7 +59,9 @@ class PushResult(Message):
     contact_ns: int | None = Field(default=None, ge=0, description="pusher at the approach point (snapshot 2)")
     finished_ns: int = Field(ge=0)
     snapshot_seqs: tuple[int, ...] = Field(
-        default=(), description="seq of each camera frame triggered (Start, contact) on sim/camera_frame"
+        default=(),
+        max_length=2,
+        description="seq on sim/camera_frame of the frames triggered at Start and at contact; -1: that trigger failed",
     )
 
 

@@ -70,9 +70,16 @@ class BusFrameSource:
         return Frame(header.stamp_ns, header.seq, decode_frame(header, data), header.intrinsics)
 
     def trigger(self) -> None:
+        """Ask for a frame unless one asked for is still on its way (triggers never pile up)."""
+        if not self._trigger_lock.acquire(blocking=False):
+            return
+
         def ask() -> None:
-            with self._trigger_lock, contextlib.suppress(BusError):  # untriggerable: frames still stream
-                self.bus.query(topics.RENDER_FRAME, FrameRequest(purpose="localize"), timeout_s=5.0)
+            try:
+                with contextlib.suppress(BusError):  # untriggerable: frames still stream
+                    self.bus.query(topics.RENDER_FRAME, FrameRequest(purpose="localize"), timeout_s=5.0)
+            finally:
+                self._trigger_lock.release()
 
         threading.Thread(target=ask, daemon=True).start()
 

@@ -41,18 +41,24 @@ def run(node: ServiceNode) -> None:
     fresh = threading.Condition(lock)
     poses = node.bus.publisher(topics.OBJECT_POSE)
 
+    localizing = threading.Event()
+
     def localize(request: LocalizeRequest) -> ObjectPose:
         deadline = time.monotonic() + request.settle_timeout_s
         with lock:
             localizer.restart_settling()
             latest.clear()
-        while time.monotonic() < deadline:
-            source.trigger()
-            with lock:
-                fresh.wait(timeout=min(FRAME_WAIT_S, max(deadline - time.monotonic(), 0.01)))
-                pose = latest.get("pose")
-                if pose is not None and pose.settled:
-                    return pose
+        localizing.set()
+        try:
+            while time.monotonic() < deadline:
+                source.trigger()
+                with lock:
+                    fresh.wait(timeout=min(FRAME_WAIT_S, max(deadline - time.monotonic(), 0.01)))
+                    pose = latest.get("pose")
+                    if pose is not None and pose.settled:
+                        return pose
+        finally:
+            localizing.clear()
         why = (
             ""
             if localizer.placed or not config.use_bundle
@@ -68,6 +74,8 @@ def run(node: ServiceNode) -> None:
             frame = source.next_frame(FRAME_WAIT_S)
             if frame is None:
                 continue
+            if localizing.is_set():
+                source.trigger()  # the next frame renders while this one is detected
             frames += 1
             with lock:
                 result = localizer.process(frame.rgb, frame.intrinsics)

@@ -53,13 +53,15 @@ def run_lab(
     console: Console | None = None,
     echo_logs: bool = True,
     stop: threading.Event | None = None,
+    handle_signals: bool = True,
 ) -> tuple[LabSession, int]:
     """Run until Ctrl-C / SIGTERM, `duration_s`, or `stop` is set; return the session and an exit code
     (0 clean, 1 if a service failed for good)."""
     console = console or Console()
     session = new_session(lab)
     stop = stop or threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    signals = (signal.SIGINT, signal.SIGTERM) if handle_signals else ()  # off: a lab of a farm, run on a thread
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in signals}
     node = LauncherNode(lab)
     try:
         with CombinedLog(session.logs_dir / "combined.log", console, echo_logs) as combined:

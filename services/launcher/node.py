@@ -19,7 +19,8 @@ class LauncherNode:
         listen: tuple[str, ...] = (lab.bus.hub_endpoint,)
         if lab.bus.remote_listen_endpoint:
             listen += (lab.bus.remote_listen_endpoint,)
-        self.bus = Bus(lab.lab.lab_id, SERVICE_NAME, BusEndpoints(listen=listen), wiring=WIRING)
+        connect = (lab.farm.router_endpoint,) if lab.farm.router_endpoint else ()
+        self.bus = Bus(lab.lab.lab_id, SERVICE_NAME, BusEndpoints(listen=listen, connect=connect), wiring=WIRING)
         self.heartbeats = HeartbeatBook()
         self.period_s = lab.launcher.status_period_s
         self._seq = 0

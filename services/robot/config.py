@@ -39,7 +39,9 @@ class RobotConfig(ServiceConfig):
     transit_speed_m_s: float = Field(
         default=0.5, gt=0, le=1.0, description="UR5 datasheet: TCP up to 1 m/s; half of it over the table"
     )
-    accel_m_s2: float = Field(default=1.0, gt=0, le=5.0)
+    accel_m_s2: float = Field(
+        default=2.0, gt=0, le=5.0, description="URScript's movel default is 1.2; transits of 0.2 m are accel-bound"
+    )
     occluder_radius_m: float = Field(
         default=0.05, gt=0, le=0.5, description="arm above the tip as the camera sees it: UR5 wrist 75 mm + 1 cm"
     )

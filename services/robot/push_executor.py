@@ -9,6 +9,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 from lab_config.cell import CellConfig
@@ -28,6 +29,7 @@ from services.robot.push_path import (
 
 log = logging.getLogger("pushlab.robot.push")
 POLL_S = 0.004
+SNAPSHOT_WAIT_S = 3.0
 
 
 class PushRefused(Exception):
@@ -43,10 +45,13 @@ class PushExecutor:
     #: triggers a camera frame for a snapshot ("before", "contact") and returns its seq, or None if it failed
     snapshot: Callable[[str], int | None] = lambda moment: None
 
+    def __post_init__(self) -> None:
+        self._triggers = ThreadPoolExecutor(max_workers=2, thread_name_prefix="snapshot")
+
     def execute(self, request: PushRequest) -> PushResult:
         started = now_ns()
         contact_ns: int | None = None
-        self._snapshots: list[int] = []
+        self._snapshots: list[Future[int | None]] = []
         try:
             wp = push_waypoints(request.object_pose, request.push, self.cell, self.cfg)
             problems = workspace_problems(wp, self.cell, self.cfg)
@@ -71,7 +76,7 @@ class PushExecutor:
                 started_ns=started,
                 contact_ns=contact_ns,
                 finished_ns=now_ns(),
-                snapshot_seqs=tuple(self._snapshots),
+                snapshot_seqs=self._snapshot_seqs(),
             )
         except (PushRefused, ConnectionError) as exc:
             reason = str(exc)
@@ -85,7 +90,7 @@ class PushExecutor:
                 started_ns=started,
                 contact_ns=contact_ns,
                 finished_ns=now_ns(),
-                snapshot_seqs=tuple(self._snapshots),
+                snapshot_seqs=self._snapshot_seqs(),
             )
 
     def park(self) -> None:
@@ -117,10 +122,22 @@ class PushExecutor:
             raise PushRefused(f"no inverse kinematics for {', '.join(unreachable)}")
 
     def _take_snapshot(self, request: PushRequest, moment: str) -> None:
+        """Trigger a frame without waiting for it: the sim copies the cell's state when the trigger arrives, well
+        before the next motion command takes effect, and the arm goes on meanwhile."""
         if request.snapshots:
-            seq = self.snapshot(moment)
-            if seq is not None:
-                self._snapshots.append(seq)
+            self._snapshots.append(self._triggers.submit(self.snapshot, moment))
+
+    def _snapshot_seqs(self) -> tuple[int, ...]:
+        seqs = []
+        for future in self._snapshots:
+            try:
+                seq = future.result(timeout=SNAPSHOT_WAIT_S)
+            except (TimeoutError, Exception) as exc:  # a trigger that failed is a missing snapshot, not a failed push
+                log.warning("snapshot trigger: %s", exc)
+                seq = None
+            seqs.append(-1 if seq is None else seq)
+        self._snapshots = []
+        return tuple(seqs)
 
     def _clear_the_view(self, wp: PushWaypoints, request: PushRequest) -> None:
         """From above Start to the nearest rest point where the arm cannot hide the box's tag (judged at the pose

@@ -81,7 +81,9 @@ class CameraSensorConfig(_Block):
     distortion: tuple[float, float, float, float, float] = Field(
         default=(0.06, -0.12, 0.0008, -0.0006, 0.04), description="OpenCV k1 k2 p1 p2 k3 of the real lens"
     )
-    frame_rate_hz: float = Field(default=5.0, ge=0, le=60, description="0 = only on request")
+    frame_rate_hz: float = Field(
+        default=5.0, ge=0, le=60, description="frames per wall-clock second (at any real-time factor); 0 = on request"
+    )
     encoding: Literal["jpeg", "png", "rgb8"] = Field(
         default="jpeg",
         description="as the camera delivers frames: the Kinect v2 (thesis 4) sends its colour stream JPEG-compressed; "
@@ -134,7 +136,7 @@ class RtdeConfig(_Block):
 
 class SimConfig(ServiceConfig):
     real_time_factor_ratio: float = Field(
-        default=1.0, ge=0, le=1000, description="1 = real time, N = faster, 0 = flat out"
+        default=1.0, ge=0, le=1000, description="1 = real time, N = faster, 0 = flat out while the arm moves"
     )
     physics_timestep_s: float = Field(default=0.002, gt=0, le=0.01, description="facts sheet: 2 ms")
     contact: ContactConfig = ContactConfig()

@@ -168,6 +168,10 @@ class CellPhysics:
         m = self.model
         return [f"{m.geom(int(a)).name}-{m.geom(int(b)).name}" for a, b in geoms[hit]]
 
+    def pusher_tip_height_m(self) -> float:
+        """Height of the pusher tip's centre above the table top."""
+        return float(self.data.geom_xpos[self.pusher_geom, 2])  # the world origin is on the table top
+
     def pusher_box_contact(self) -> bool:
         d = self.data
         if d.ncon == 0:

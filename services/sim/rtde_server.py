@@ -57,6 +57,10 @@ class ControllerPort(Protocol):
         """A program arrived on the script port: run it from the next control cycle."""
         ...
 
+    def wait_until(self, sim_time_s: float, timeout_s: float) -> None:
+        """Return once the controller's clock reaches `sim_time_s`, or after `timeout_s` wall seconds."""
+        ...
+
     def stop_program(self) -> None: ...
 
     def program_running(self) -> bool: ...
@@ -263,6 +267,10 @@ _DASHBOARD_FIXED_REPLIES = {
 }
 
 
+#: the fastest the RTDE stream goes in wall time, whatever the sim's speed (a UR e-Series streams at 500 Hz)
+MAX_STREAM_HZ = 125.0
+
+
 class _RtdeSession:
     """One RTDE connection: setup replies in order, then a stream of output data packages."""
 
@@ -364,9 +372,15 @@ class _RtdeSession:
             self.stream_thread.join(timeout=1.0)
 
     def _stream(self) -> None:
+        """One package per `1 / frequency` of the controller's clock, as a real controller sends one per control
+        cycle: at real time that is the requested rate, in a sim running N times faster N times that (so a
+        command's acknowledgement takes a control cycle, not 8 ms of wall time), capped at MAX_STREAM_HZ of wall
+        time; and never slower than the requested rate of wall time (a stalled stream crashes the client)."""
         recipe = self.output
         assert recipe is not None
         period = 1.0 / self.frequency_hz
+        min_gap = 1.0 / MAX_STREAM_HZ
+        controller = self.server.controller
         next_t = time.monotonic()
         last_sent = next_t
         regs = self.server.registers
@@ -388,11 +402,14 @@ class _RtdeSession:
                 self.server.stats.note_gap(now - last_sent)
                 last_sent = now
                 next_t += period
-                delay = next_t - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                elif delay < -10 * period:
-                    next_t = time.monotonic()  # fell far behind: do not burst to catch up
+                if next_t < now - 10 * period:
+                    next_t = now  # fell far behind: do not burst to catch up
+                controller.wait_until(state.timestamp_s + period, max(0.0, next_t - now))
+                gap = time.monotonic() - last_sent
+                if gap < min_gap:
+                    time.sleep(min_gap - gap)
+                if time.monotonic() < next_t:  # the controller's clock got there first: pace by it from here
+                    next_t = time.monotonic()
         except OSError:
             return
 

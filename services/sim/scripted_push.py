@@ -88,18 +88,18 @@ class InProcessArm:
                 self.last_contact_box_m = point
         self._steps += 1
 
-    def run(self, max_s: float = 30.0) -> None:
+    def run(self, max_s: float = 30.0, settle_s: float = 0.2) -> None:
         dt = self.dt
         limit = self._steps + int(max_s / dt)
         while self.arm.busy and self._steps < limit:
             self.step_once()
-        for _ in range(self.steps_per_tick + int(0.2 / dt)):  # finish the last segment, then settle
+        for _ in range(self.steps_per_tick + int(settle_s / dt)):  # finish the last segment, then settle
             self.step_once()
 
-    def move_l(self, point_table: np.ndarray, speed: float, accel: float) -> None:
+    def move_l(self, point_table: np.ndarray, speed: float, accel: float, settle_s: float = 0.2) -> None:
         pose = np.array(tool_down_pose_in_base(tuple(point_table), self.base, self.base_height_m))
         self.arm.start(LinearMove(self.arm.dh, self.arm.tcp, self.arm.q, pose, speed, accel, self.arm.limit_rad))
-        self.run()
+        self.run(settle_s=settle_s)
 
     def move_j(self, q: np.ndarray, speed: float = 1.05, accel: float = 1.4) -> None:
         self.arm.start(JointMove(self.arm.q, q, speed, accel))

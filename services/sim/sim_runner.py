@@ -93,6 +93,8 @@ class SimRunner:
         self.on_contact = on_contact
         self._pusher_touching = False
         self._ticks = 0
+        #: other arm parts can come near the box only while the pusher tip is lower than this (tool down)
+        self._near_box_height_m = cell.box.height_m + 0.15
         self._arm_touching: set[str] = set()
         self.renderer = CameraRenderer(cfg, self.physics.model, publish_frame)
         self.controller.on_unlock = self._grant_release_grace
@@ -183,19 +185,29 @@ class SimRunner:
         next_frame = 0.0
         rtf = self.cfg.real_time_factor_ratio
         wall0, sim0 = time.monotonic(), self.physics.time_s
+        paced_wall, paced_sim = wall0, sim0  # pacing restarts where the speed changes (flat out <-> idle)
+        was_idle = idle = False
         try:
             while not self._stop.is_set():
                 with self._lock:
                     self._apply_reset()
                     self._step(dt, self.stats.steps % steps_per_cycle == 0, steps_per_cycle)
                     t = self.physics.time_s
-                    if t >= next_frame:
+                    now = time.monotonic()
+                    if now >= next_frame:  # the camera streams on the wall clock, as a device does
                         self.renderer.request(self.physics.data, time.time_ns())
-                        next_frame = t + frame_period
+                        next_frame = now + frame_period
+                    if self.stats.steps % steps_per_cycle == 1:  # once per control period
+                        idle = rtf <= 0 and self.controller.steady and self._pending_reset is None
                 self.stats.sim_time_s = t - sim0
-                self.stats.wall_time_s = time.monotonic() - wall0
-                if rtf > 0:
-                    ahead = self.stats.sim_time_s / rtf - self.stats.wall_time_s
+                self.stats.wall_time_s = now - wall0
+                if idle != was_idle:
+                    paced_wall, paced_sim, was_idle = now, t, idle
+                # flat out (rtf 0) only while the arm moves: an idle cell runs at real time and leaves the CPU
+                # to the processes that are waiting on it (camera, explorer)
+                pace = rtf if rtf > 0 else (1.0 if idle else 0.0)
+                if pace > 0:
+                    ahead = (t - paced_sim) / pace - (now - paced_wall)
                     if ahead > 0.0005:
                         time.sleep(ahead)
         except Exception:
@@ -218,7 +230,7 @@ class SimRunner:
 
     def _watch_box_contacts(self) -> None:
         """Evaluation: where the pusher starts touching the box (each control period: 8 ms, 0.16 mm of a 2 cm/s
-        push), and any other arm part near it (every 3rd period, with a 2 mm margin)."""
+        push), and any other arm part near it (every 3rd period while the tip is low, with a 2 mm margin)."""
         ph = self.physics
         touching = ph.pusher_box_contact()
         if touching and not self._pusher_touching:
@@ -227,7 +239,7 @@ class SimRunner:
                 self.on_contact("pusher_box", "pusher", point, ph.box_pose())
         self._pusher_touching = touching
         self._ticks += 1
-        if self._ticks % 3 == 0:
+        if self._ticks % 3 == 0 and ph.pusher_tip_height_m() < self._near_box_height_m:
             near = set(ph.arm_box_contacts(margin_m=0.002))
             for geom in near - self._arm_touching:
                 self.on_contact("arm_box", geom, (0.0, 0.0), ph.box_pose())

@@ -23,7 +23,7 @@ UNIT_SUFFIXES = (
     "_levels",
 )
 #: numbers that are names, not quantities
-IDENTIFIERS = ("seed", "_port", "_id")
+IDENTIFIERS = ("seed", "_port", "_id", "protocol")  # protocol: a row of thesis table 3.1
 
 
 def test_default_config_loads_with_the_recorder_enabled():

@@ -1,0 +1,107 @@
+"""The labs of an exploration run: one complete lab per robot (sim, robot, camera, explorer, recorder) derived
+from one lab_config file, written as files the launcher and the services read. Robot i gets lab id
+`<lab_id>-r<i>` (the plain lab id when there is one robot), the hub port + i, its sim on the farm's first
+address + i, and its share of the pushes."""
+
+from __future__ import annotations
+
+import copy
+import ipaddress
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from lab_config import LabConfig, load_lab_config
+
+
+@dataclass(frozen=True)
+class RobotLab:
+    robot_id: str
+    lab: LabConfig
+    path: Path
+
+
+def shares(total: int, robots: int) -> list[int]:
+    """`total` pushes split over `robots` as evenly as whole pushes allow (the first ones take the rest)."""
+    base, rest = divmod(total, robots)
+    return [base + (1 if i < rest else 0) for i in range(robots)]
+
+
+def _with_port_offset(endpoint: str, offset: int) -> str:
+    head, port = endpoint.rsplit(":", 1)
+    return f"{head}:{int(port) + offset}"
+
+
+def robot_raw_config(
+    raw: dict[str, Any],
+    lab: LabConfig,
+    index: int,
+    robots: int,
+    *,
+    dataset_dir: Path,
+    pushes: int,
+    protocol: int | None,
+    real_time_factor: float | None,
+    seed: int,
+) -> dict[str, Any]:
+    out = copy.deepcopy(raw)
+    robot_id = f"r{index}"
+    address = str(ipaddress.IPv4Address(lab.farm.first_robot_address) + index)
+    out["lab"]["lab_id"] = lab.lab.lab_id if robots == 1 else f"{lab.lab.lab_id}-{robot_id}"
+    out.setdefault("bus", {})["hub_endpoint"] = _with_port_offset(lab.bus.hub_endpoint, index)
+    if index:  # one remote endpoint per machine: robot 0's hub offers it
+        out["bus"].pop("remote_listen_endpoint", None)
+    services = out.setdefault("services", {})
+    for name in ("sim", "robot", "camera"):
+        if name not in services or not services[name].get("enabled", True):
+            raise ValueError(f"{lab.source}: exploring needs [services.{name}] enabled")
+    services["sim"].setdefault("rtde", {})["host"] = address
+    services["robot"]["arm_host"] = address
+    if real_time_factor is not None:
+        services["sim"]["real_time_factor_ratio"] = real_time_factor
+    # no periodic frames: the pushes trigger five a push (snapshots, localisation), live enough for a monitor, and
+    # a periodic frame would be rendered and detected while the arm moves, on the sim's critical path
+    services["sim"].setdefault("camera", {})["frame_rate_hz"] = 0.0
+    explorer = services.setdefault("explorer", {})
+    explorer.update(
+        enabled=True, dataset_dir=str(dataset_dir), robot_id=robot_id, pushes_count=pushes, seed=seed + index
+    )
+    if protocol is not None:
+        explorer["protocol"] = protocol
+    return out
+
+
+def write_robot_labs(
+    lab: LabConfig,
+    folder: Path,
+    pushes_per_robot: list[int],
+    *,
+    dataset_dir: Path,
+    protocol: int | None = None,
+    real_time_factor: float | None = None,
+    seed: int = 1,
+) -> list[RobotLab]:
+    """Write one lab_config per robot into `folder` and load each back (a bad derivation fails here, named)."""
+    raw = tomllib.loads(Path(lab.source).read_text())
+    folder.mkdir(parents=True, exist_ok=True)
+    labs = []
+    robots = len(pushes_per_robot)
+    for i, pushes in enumerate(pushes_per_robot):
+        derived = robot_raw_config(
+            raw,
+            lab,
+            i,
+            robots,
+            dataset_dir=dataset_dir.resolve(),
+            pushes=pushes,
+            protocol=protocol,
+            real_time_factor=real_time_factor,
+            seed=seed,
+        )
+        path = folder / f"lab-r{i}.toml"
+        path.write_text(tomli_w.dumps(derived))
+        labs.append(RobotLab(f"r{i}", load_lab_config(path), path))
+    return labs

@@ -1,0 +1,190 @@
+"""Explorer bus wiring: the exploration link over the bus (camera, robot, sim queries; frames in; samples out),
+the dataset writer, and the loop that runs until this robot's pushes are done or the service is stopped."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import logging
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from pathlib import Path
+from typing import TypeVar
+
+import cv2
+import numpy as np
+
+from protocols import push_dataset, topics
+from protocols.bus import Bus, BusError
+from protocols.messages import (
+    CameraFrameHeader,
+    LocalizeRequest,
+    ObjectPose,
+    ParkRequest,
+    PushRequest,
+    PushResult,
+    PushSample,
+    ResetObjectRequest,
+    now_ns,
+)
+from services.explorer.config import ExplorerConfig
+from services.explorer.exploration import LinkError, PushExplorer
+from services.service_node import ServiceNode
+
+log = logging.getLogger("pushlab.explorer")
+FRAME_WAIT_S = 1.0
+FRAMES_KEPT = 32
+SUFFIX = {"jpeg": "jpg", "png": "png"}
+T = TypeVar("T")
+
+
+class BusLink:
+    """The lab as the explorer reaches it: queries with timeouts, the newest frames kept by seq."""
+
+    def __init__(self, bus: Bus, park_timeout_s: float) -> None:
+        self.bus = bus
+        self.park_timeout_s = park_timeout_s
+        self._frames: OrderedDict[int, tuple[CameraFrameHeader, bytes]] = OrderedDict()
+        self._arrived = threading.Condition()
+        bus.subscribe_frames(topics.CAMERA_FRAME, self._on_frame)
+        self._samples = bus.publisher(topics.PUSH_SAMPLE)
+
+    def _on_frame(self, header: CameraFrameHeader, data: bytes, key: str) -> None:
+        with self._arrived:
+            self._frames[header.seq] = (header, data)
+            while len(self._frames) > FRAMES_KEPT:
+                self._frames.popitem(last=False)
+            self._arrived.notify_all()
+
+    def _query(self, what: str, call: Callable[[], T]) -> T:
+        try:
+            return call()
+        except BusError as exc:
+            raise LinkError(f"{what}: {exc}") from None
+
+    def localize(self, timeout_s: float) -> ObjectPose:
+        request = LocalizeRequest(settle_timeout_s=timeout_s)
+        return self._query("localize", lambda: self.bus.query(topics.LOCALIZE, request, timeout_s=timeout_s + 2.0))
+
+    def execute(self, request: PushRequest, timeout_s: float) -> PushResult:
+        return self._query("push", lambda: self.bus.query(topics.EXECUTE_PUSH, request, timeout_s=timeout_s))
+
+    def reset_box(self, reason: str) -> None:
+        self._query(
+            "reset", lambda: self.bus.query(topics.RESET_OBJECT, ResetObjectRequest(reason=reason), timeout_s=10.0)
+        )
+
+    def park(self, reason: str) -> bool:
+        try:
+            return self.bus.query(topics.PARK_ARM, ParkRequest(reason=reason), timeout_s=self.park_timeout_s).ok
+        except BusError as exc:
+            log.warning("park: %s", exc)
+            return False
+
+    def fetch_frame(self, seq: int, after_ns: int) -> tuple[bytes, str] | None:
+        return self._wait_for(lambda h: h.seq == seq and h.stamp_ns >= after_ns)
+
+    def frame_at(self, stamp_ns: int) -> tuple[bytes, str] | None:
+        return self._wait_for(lambda h: h.stamp_ns == stamp_ns)
+
+    def _wait_for(self, wanted: Callable[[CameraFrameHeader], bool]) -> tuple[bytes, str] | None:
+        deadline = time.monotonic() + FRAME_WAIT_S
+        with self._arrived:
+            while True:
+                frame = next((f for f in reversed(self._frames.values()) if wanted(f[0])), None)
+                if frame is not None:
+                    break
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._arrived.wait(left)
+        header, data = frame
+        suffix = SUFFIX.get(header.encoding)
+        if suffix is not None:
+            return data, suffix
+        from services.camera.frame_sources import decode_frame  # raw pixels: store a PNG
+
+        ok, png = cv2.imencode(".png", cv2.cvtColor(decode_frame(header, data), cv2.COLOR_RGB2BGR))
+        return (np.asarray(png).tobytes(), "png") if ok else None
+
+    def publish(self, sample: PushSample) -> None:
+        try:
+            self._samples.put(sample)
+        except BusError as exc:
+            raise LinkError(f"publish: {exc}") from None
+
+
+def open_dataset(config: ExplorerConfig, node: ServiceNode) -> push_dataset.DatasetWriter:
+    """The dataset folder with its card (created if new, checked if it exists) and this robot's writer."""
+    folder = Path(config.dataset_dir)
+    cell = node.lab.cell
+    if (folder / push_dataset.CARD_FILE).exists():
+        card = push_dataset.read_card(folder)
+        if (card.protocol, card.object_variant) != (config.protocol, cell.box.variant):
+            raise ValueError(
+                f"{folder}: holds protocol {card.protocol} / object {card.object_variant}; this explorer collects "
+                f"protocol {config.protocol} / object {cell.box.variant}: use another dataset_dir"
+            )
+    else:
+        push_dataset.write_card(
+            folder,
+            push_dataset.DatasetCard(
+                name=folder.name,
+                protocol=config.protocol,
+                object_variant=cell.box.variant,
+                created_ns=now_ns(),
+                config={
+                    "software_version": importlib.metadata.version("pushlab"),
+                    "lab_id": node.lab.lab.lab_id,
+                    "explorer": config.model_dump(mode="json"),
+                    "box": cell.box.model_dump(mode="json"),
+                    "zones": cell.zones.model_dump(mode="json"),
+                },
+            ),
+        )
+    return push_dataset.DatasetWriter(folder, config.robot_id, config.part_size_count)
+
+
+def update_card_counts(folder: Path) -> None:
+    card = push_dataset.read_card(folder)
+    counts = push_dataset.sample_counts(push_dataset.read_table(folder))
+    push_dataset.write_card(folder, card.model_copy(update={"counts": counts}))
+
+
+def run(node: ServiceNode) -> None:
+    config = node.config
+    assert isinstance(config, ExplorerConfig)
+    link = BusLink(node.bus, park_timeout_s=config.push_timeout_s + 10.0)
+    writer = open_dataset(config, node)
+
+    def on_event(level: str, event: str, message: str) -> None:
+        node.event("warning" if level == "warning" else "info", event, message)
+
+    explorer = PushExplorer(config, node.lab.cell, link, writer, node.session.session_id, on_event)
+    node.ready(f"{explorer.written}/{config.pushes_count} samples in {config.dataset_dir}")
+    parts = len(push_dataset.part_files(writer.folder))
+    try:
+        if not explorer.done:
+            link.park("explorer starting: wait for any push of a previous explorer, then clear the view")
+        while not node.stop.is_set() and not explorer.done:
+            try:
+                explorer.step()
+            except (LinkError, ValueError) as exc:
+                node.set_health("degraded", str(exc)[:300])
+                node.event("warning", "exploration_paused", str(exc)[:300])
+                explorer.last_pose = None
+                node.stop.wait(config.recover_period_s)
+                continue
+            node.set_health("ok", f"{explorer.written}/{config.pushes_count} samples, {explorer.failed_pushes} failed")
+            if len(push_dataset.part_files(writer.folder)) != parts:
+                parts = len(push_dataset.part_files(writer.folder))
+                update_card_counts(writer.folder)
+        if explorer.done:
+            writer.flush_part()
+            update_card_counts(writer.folder)
+            node.event("info", "exploration_done", f"{explorer.written} samples in {config.dataset_dir}")
+            node.set_health("ok", f"done: {explorer.written}/{config.pushes_count} samples")
+            node.stop.wait()
+    finally:
+        writer.close()
