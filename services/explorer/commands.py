@@ -96,9 +96,54 @@ def _report(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _bench_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--pushes", type=whole_number(10, 100_000), default=150, help="one robot's pushes")
+    p.add_argument("--farm-pushes", type=whole_number(10, 100_000), default=200, help="the farm's pushes")
+    p.add_argument("--floor-pushes", type=whole_number(5, 100_000), default=60, help="in-process pushes")
+    p.add_argument("--robots", type=whole_number(1, 8), default=2, help="farm size (1: no farm run)")
+
+
+def _bench(args: argparse.Namespace, console: Console) -> int:
+    from services.explorer import explore_bench as eb
+
+    result = eb.run_explore_bench(
+        args.pushes, args.farm_pushes, args.floor_pushes, args.robots, console,
+        progress=lambda s: console.print(f"[dim]{s}[/]"),
+    )  # fmt: skip
+    table = Table(title="exploration: pushes per wall-clock hour (start-up excluded), this machine")
+    for col in ("mode", "pushes", "pushes/h", "s/push"):
+        table.add_column(col, justify="right")
+    rows = [("in-process floor (no bus, RTDE or processes)", len(result.floor.seconds_per_sample),
+             result.floor.pushes_per_hour)]  # fmt: skip
+    rows.append(("full pipeline, 1 robot (all processes, MCAP)", result.one.samples, result.one.pushes_per_hour))
+    if result.farm is not None:
+        rows.append((f"full pipeline, farm of {result.robots}", result.farm.samples, result.farm.pushes_per_hour))
+    for name, n, rate in rows:
+        table.add_row(name, str(n), f"{rate:,.0f}", f"{3600 / rate:.3f}" if rate else "-")
+    console.print(table)
+    console.print(
+        f"pipeline / floor: {result.floor_ratio:.2f}x slower; farm / one robot: {result.farm_speedup:.2f}x; "
+        f"MCAP recorded: {result.recorded_bytes / 1e6:.0f} MB; floor interventions {result.floor.interventions}; "
+        f"thesis: about 450 pushes per hour on the real robot"
+    )
+    farm = f", a farm of {result.robots} >= {eb.GOAL_FARM_SPEEDUP:g}x one robot" if result.farm else ""
+    console.print(
+        f"goal (one robot >= {eb.GOAL_PUSHES_PER_HOUR:,.0f} pushes/h, <= {eb.GOAL_FLOOR_RATIO:g}x the in-process "
+        f"floor{farm}): {'met' if result.goals_met() else 'NOT met'}"
+    )
+    return 0 if result.goals_met() else 1
+
+
 COMMANDS = (
     Command(
         "explore", "autonomous push exploration into a dataset (one robot or a farm)", _explore, _explore_arguments
     ),
     Command("explore", "figures 5.1-5.3 of the thesis from a push dataset", _report, _report_arguments, group="report"),
+    Command(
+        "explore",
+        "exploration pushes per hour: full pipeline vs in-process floor, one robot and a farm",
+        _bench,
+        _bench_arguments,
+        group="bench",
+    ),
 )

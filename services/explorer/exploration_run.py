@@ -91,6 +91,7 @@ def plan_robot_labs(
     protocol: int | None = None,
     real_time_factor: float | None = None,
     seed: int = 1,
+    runs_dir: Path | None = None,
 ) -> tuple[list[RobotLab], int]:
     """Each robot's lab file, with a quota that brings the dataset to `pushes` samples (a dataset that already
     has some is continued). Returns the labs and how many samples the dataset had."""
@@ -99,7 +100,14 @@ def plan_robot_labs(
     extra = shares(max(0, pushes - have), robots)
     quotas = [counts.get(f"robot_r{i}", 0) + extra[i] for i in range(robots)]
     labs = write_robot_labs(
-        lab, work_dir, quotas, dataset_dir=dataset, protocol=protocol, real_time_factor=real_time_factor, seed=seed
+        lab,
+        work_dir,
+        quotas,
+        dataset_dir=dataset,
+        protocol=protocol,
+        real_time_factor=real_time_factor,
+        seed=seed,
+        runs_dir=runs_dir,
     )
     return labs, have
 

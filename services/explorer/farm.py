@@ -46,11 +46,14 @@ def robot_raw_config(
     protocol: int | None,
     real_time_factor: float | None,
     seed: int,
+    runs_dir: Path | None = None,
 ) -> dict[str, Any]:
     out = copy.deepcopy(raw)
     robot_id = f"r{index}"
     address = str(ipaddress.IPv4Address(lab.farm.first_robot_address) + index)
     out["lab"]["lab_id"] = lab.lab.lab_id if robots == 1 else f"{lab.lab.lab_id}-{robot_id}"
+    if runs_dir is not None:
+        out["lab"]["runs_dir"] = str(runs_dir)
     out.setdefault("bus", {})["hub_endpoint"] = _with_port_offset(lab.bus.hub_endpoint, index)
     if index:  # one remote endpoint per machine: robot 0's hub offers it
         out["bus"].pop("remote_listen_endpoint", None)
@@ -83,6 +86,7 @@ def write_robot_labs(
     protocol: int | None = None,
     real_time_factor: float | None = None,
     seed: int = 1,
+    runs_dir: Path | None = None,
 ) -> list[RobotLab]:
     """Write one lab_config per robot into `folder` and load each back (a bad derivation fails here, named)."""
     raw = tomllib.loads(Path(lab.source).read_text())
@@ -100,6 +104,7 @@ def write_robot_labs(
             protocol=protocol,
             real_time_factor=real_time_factor,
             seed=seed,
+            runs_dir=runs_dir,
         )
         path = folder / f"lab-r{i}.toml"
         path.write_text(tomli_w.dumps(derived))

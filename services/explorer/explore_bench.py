@@ -1,0 +1,82 @@
+"""`pushlab bench explore`: pushes per wall-clock hour of the full exploration pipeline (launcher, recorder, sim,
+robot through ur_rtde, camera, explorer; snapshots, localisation, MCAP recording) for one robot and for a farm,
+next to the in-process floor measured in the same run (`in_process_floor.py`)."""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from rich.console import Console
+
+from lab_config import DEFAULT_CONFIG, LabConfig, load_lab_config
+from services.explorer.exploration_run import ExploreOutcome, plan_robot_labs, run_exploration
+from services.explorer.in_process_floor import FloorResult, run_floor
+
+GOAL_PUSHES_PER_HOUR = 10_000.0
+GOAL_FLOOR_RATIO = 1.5
+GOAL_FARM_SPEEDUP = 1.5
+
+
+@dataclass
+class ExploreBench:
+    floor: FloorResult
+    one: ExploreOutcome
+    farm: ExploreOutcome | None
+    robots: int
+    recorded_bytes: int
+
+    @property
+    def floor_ratio(self) -> float:
+        return self.floor.pushes_per_hour / self.one.pushes_per_hour if self.one.pushes_per_hour else float("inf")
+
+    @property
+    def farm_speedup(self) -> float:
+        if self.farm is None or not self.one.pushes_per_hour:
+            return 0.0
+        return self.farm.pushes_per_hour / self.one.pushes_per_hour
+
+    def goals_met(self) -> bool:
+        return (
+            self.one.pushes_per_hour >= GOAL_PUSHES_PER_HOUR
+            and self.floor_ratio <= GOAL_FLOOR_RATIO
+            and (self.farm is None or self.farm_speedup >= GOAL_FARM_SPEEDUP)
+        )
+
+
+def _pipeline(
+    lab: LabConfig, work: Path, name: str, pushes: int, robots: int, console: Console, runs: Path
+) -> ExploreOutcome:
+    dataset = work / name
+    labs, _ = plan_robot_labs(lab, dataset, pushes, robots, work / f"{name}-labs", real_time_factor=0.0, runs_dir=runs)
+    outcome = run_exploration(labs, dataset, pushes, console, timeout_s=pushes * 5.0 + 120.0)
+    if outcome.samples < pushes:
+        raise RuntimeError(f"{name}: only {outcome.samples}/{pushes} samples (sessions: {outcome.sessions})")
+    return outcome
+
+
+def run_explore_bench(
+    pushes: int,
+    farm_pushes: int,
+    floor_pushes: int,
+    robots: int,
+    console: Console,
+    progress: Callable[[str], None] = print,
+    config: Path = DEFAULT_CONFIG,
+) -> ExploreBench:
+    lab = load_lab_config(config)
+    with tempfile.TemporaryDirectory(prefix="pushlab-explore-bench-") as tmp:
+        work = Path(tmp)
+        runs = work / "runs"
+        progress(f"in-process floor: {floor_pushes} pushes")
+        floor = run_floor(lab, work / "floor", floor_pushes)
+        progress(f"full pipeline, one robot: {pushes} pushes")
+        one = _pipeline(lab, work, "one", pushes, 1, console, runs)
+        farm = None
+        if robots > 1:
+            progress(f"full pipeline, a farm of {robots}: {farm_pushes} pushes")
+            farm = _pipeline(lab, work, "farm", farm_pushes, robots, console, runs)
+        recorded = sum(p.stat().st_size for p in runs.rglob("*.mcap"))
+    return ExploreBench(floor, one, farm, robots, recorded)
