@@ -18,6 +18,9 @@ from services.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.camera")
 FRAME_WAIT_S = 0.5
+#: while localising, trigger again when no frame with the box came this long after the last (a frame takes ~20 ms;
+#: a trigger can be lost to one still in flight from before the request)
+RETRIGGER_S = 0.1
 
 
 def run(node: ServiceNode) -> None:
@@ -53,7 +56,7 @@ def run(node: ServiceNode) -> None:
             while time.monotonic() < deadline:
                 source.trigger()
                 with lock:
-                    fresh.wait(timeout=min(FRAME_WAIT_S, max(deadline - time.monotonic(), 0.01)))
+                    fresh.wait(timeout=min(RETRIGGER_S, max(deadline - time.monotonic(), 0.01)))
                     pose = latest.get("pose")
                     if pose is not None and pose.settled:
                         return pose

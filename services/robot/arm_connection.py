@@ -38,6 +38,9 @@ class ArmConnection(Protocol):
     def motion_done(self) -> bool:
         """True when no (asynchronous) motion is running."""
 
+    def watch(self) -> tuple[ArmReading, bool]:
+        """`read()` and `motion_done()` in one call: what a loop watching a motion polls."""
+
     def ik_has_solution(self, pose: list[float]) -> bool: ...
 
     def stop(self, decel_m_s2: float) -> None: ...

@@ -70,7 +70,14 @@ class IsolatedArm:
             self._drop_worker(kill=False)
 
     def read(self) -> ArmReading:
-        v = self._call("read")
+        return self._reading(self._call("read"))
+
+    def watch(self) -> tuple[ArmReading, bool]:
+        reading, done = self._call("watch")
+        return self._reading(reading), bool(done)
+
+    @staticmethod
+    def _reading(v: dict[str, Any]) -> ArmReading:
         return ArmReading(
             joint_positions_rad=tuple(v["joint_positions_rad"]),
             joint_velocities_rad_s=tuple(v["joint_velocities_rad_s"]),

@@ -170,7 +170,7 @@ class PushExecutor:
         contact_ns = None
         deadline = time.monotonic() + self.cfg.motion_timeout_s
         while True:
-            reading = self.arm.read()
+            reading, done = self.arm.watch()
             if reading.protective_stop:
                 raise PushRefused("protective stop during the push")
             if (
@@ -185,7 +185,7 @@ class PushExecutor:
                     {"request_id": request_id, "stamp_ns": str(contact_ns)},
                 )
                 self._take_snapshot(request, "contact")
-            if self.arm.motion_done():
+            if done:
                 return contact_ns
             if time.monotonic() > deadline:
                 self.arm.stop(2.0)
@@ -201,8 +201,11 @@ class PushExecutor:
 
     def _wait_motion(self, what: str) -> None:
         deadline = time.monotonic() + self.cfg.motion_timeout_s
-        while not self.arm.motion_done():
-            if self.arm.read().protective_stop:
+        while True:
+            reading, done = self.arm.watch()
+            if done:
+                return
+            if reading.protective_stop:
                 raise PushRefused(f"protective stop during {what}")
             if time.monotonic() > deadline:
                 self.arm.stop(2.0)

@@ -112,6 +112,9 @@ class UrRtdeArm:
             raise ConnectionError(f"the RTDE control connection to {self.host} is closed")
         return bool(self.control.getAsyncOperationProgress() < 0)
 
+    def watch(self) -> tuple[ArmReading, bool]:
+        return self.read(), self.motion_done()
+
     def ik_has_solution(self, pose: list[float]) -> bool:
         assert self.control is not None
         return bool(self.control.getInverseKinematicsHasSolution(pose))

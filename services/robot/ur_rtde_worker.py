@@ -17,7 +17,7 @@ from services.robot.ur_rtde_arm import UrRtdeArm
 
 #: the ArmConnection methods the robot may call through the pipe
 CALLS = frozenset(
-    {"connect", "close", "ensure_connected", "read", "move_l", "motion_done", "ik_has_solution", "stop",
+    {"connect", "close", "ensure_connected", "read", "move_l", "motion_done", "watch", "ik_has_solution", "stop",
      "unlock_protective_stop"}
 )  # fmt: skip
 
@@ -32,6 +32,8 @@ def answer(arm: UrRtdeArm, line: bytes) -> dict[str, Any]:
         value = getattr(arm, call)(*request.get("args", []))
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
             value = dataclasses.asdict(value)
+        elif call == "watch":
+            value = [dataclasses.asdict(value[0]), value[1]]
         return {"value": value}
     except (ConnectionError, RuntimeError, AssertionError) as exc:  # ur_rtde reports a lost link as RuntimeError
         return {"error": str(exc) or type(exc).__name__}

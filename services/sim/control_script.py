@@ -170,20 +170,33 @@ class ControlScript:
         return float(self.regs.input_double[i + self.program.float_offset])
 
     def _out_int(self, i: int, value: int) -> None:
-        self.regs.output_int[i + self.program.int_offset] = int(value)
+        j = i + self.program.int_offset
+        if self.regs.output_int[j] != int(value):
+            self.regs.output_int[j] = int(value)
+            self._outputs_changed = True
 
     def _out_doubles(self, values: np.ndarray) -> None:
         o = self.program.float_offset
-        self.regs.output_double[o : o + 6] = [float(v) for v in values]
+        new = [float(v) for v in values]
+        if self.regs.output_double[o : o + 6] != new:
+            self.regs.output_double[o : o + 6] = new
+            self._outputs_changed = True
 
     def _write_progress(self, value: int) -> None:
         self._out_int(2, self.progress.word(value))
 
     # --- one control cycle ----------------------------------------------------------------------------
     def cycle(self) -> None:
-        """Run one pass of the script's main loop; call once per control period, after the arm stepped."""
+        """Run one pass of the script's main loop; call once per control period, after the arm stepped. A pass
+        that changed an output register has the RTDE streams send now."""
         if not self.running:
             return
+        self._outputs_changed = False
+        self._cycle()
+        if self._outputs_changed:
+            self.regs.note_outputs()
+
+    def _cycle(self) -> None:
         with self.regs.lock:
             try:
                 self._track_async()

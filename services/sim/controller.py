@@ -66,7 +66,6 @@ class SimController:
         self._pending: ScriptProgram | None = None
         self._stop_requested = False
         self._lock = threading.Lock()
-        self._ticked = threading.Condition()
         self._q_actual = np.array(q0, dtype=float)
         self._qd_actual = np.zeros(6)
         self._time_s = 0.0
@@ -142,16 +141,7 @@ class SimController:
             if not self.protective_stop:
                 self._target = self._target + self._increment
             self._time_s += dt_s
-            target = self._target
-        if control_tick:
-            with self._ticked:
-                self._ticked.notify_all()
-        return target
-
-    def wait_until(self, sim_time_s: float, timeout_s: float) -> None:
-        """Return once the last control tick's state is at least `sim_time_s` old, or after `timeout_s`."""
-        with self._ticked:
-            self._ticked.wait_for(lambda: self._ingredients.time_s >= sim_time_s - 1e-9, timeout_s)
+            return self._target
 
     def _control_tick(self, period_s: float, steps: int) -> None:
         if self._stop_requested and self.script is not None:

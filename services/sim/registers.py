@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 
 from protocols.rtde_wire import REGISTER_COUNT
 
@@ -21,6 +22,17 @@ class RegisterStore:
         #: for each input int register, the input double registers written by the last data package that wrote
         #: it: tells a command's arguments from stale values (a package carries only its recipe's fields)
         self.command_doubles: dict[int, frozenset[int]] = {}
+        #: bumped when the script changes an output register: the RTDE streams send at once (a command's
+        #: acknowledgement, a motion's end) instead of at their next period
+        self.output_version = 0
+        self.outputs_changed = threading.Condition()
+        #: called when a client's data package wrote input registers (a command): the sim wakes its idle loop
+        self.on_input: Callable[[], None] = lambda: None
+
+    def note_outputs(self) -> None:
+        with self.outputs_changed:
+            self.output_version += 1
+            self.outputs_changed.notify_all()
 
     def table(self, direction: str, kind: str) -> list:
         return getattr(self, f"{direction}_{kind}")

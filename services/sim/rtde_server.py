@@ -57,10 +57,6 @@ class ControllerPort(Protocol):
         """A program arrived on the script port: run it from the next control cycle."""
         ...
 
-    def wait_until(self, sim_time_s: float, timeout_s: float) -> None:
-        """Return once the controller's clock reaches `sim_time_s`, or after `timeout_s` wall seconds."""
-        ...
-
     def stop_program(self) -> None: ...
 
     def program_running(self) -> bool: ...
@@ -267,8 +263,8 @@ _DASHBOARD_FIXED_REPLIES = {
 }
 
 
-#: the fastest the RTDE stream goes in wall time, whatever the sim's speed (a UR e-Series streams at 500 Hz)
-MAX_STREAM_HZ = 125.0
+#: the fastest the RTDE stream goes in wall time when output registers change in quick succession
+MAX_STREAM_HZ = 1000.0
 
 
 class _RtdeSession:
@@ -358,6 +354,7 @@ class _RtdeSession:
                         doubles.append(reg[2])
             for i in ints:
                 regs.command_doubles[i] = frozenset(doubles)
+        regs.on_input()
 
     # --- streaming ----------------------------------------------------------------------------------
     def start_streaming(self) -> None:
@@ -372,15 +369,14 @@ class _RtdeSession:
             self.stream_thread.join(timeout=1.0)
 
     def _stream(self) -> None:
-        """One package per `1 / frequency` of the controller's clock, as a real controller sends one per control
-        cycle: at real time that is the requested rate, in a sim running N times faster N times that (so a
-        command's acknowledgement takes a control cycle, not 8 ms of wall time), capped at MAX_STREAM_HZ of wall
-        time; and never slower than the requested rate of wall time (a stalled stream crashes the client)."""
+        """Output data packages at the requested rate of wall time, and at once (at most MAX_STREAM_HZ) when the
+        script changes an output register: a command's acknowledgement or a motion's end reaches the client in
+        well under a period, at any real-time factor, without streaming faster. A stalled stream would crash the
+        client: the period is kept whatever happens to the controller."""
         recipe = self.output
         assert recipe is not None
         period = 1.0 / self.frequency_hz
         min_gap = 1.0 / MAX_STREAM_HZ
-        controller = self.server.controller
         next_t = time.monotonic()
         last_sent = next_t
         regs = self.server.registers
@@ -391,6 +387,7 @@ class _RtdeSession:
         values: list[object] = [None] * len(recipe.names)
         try:
             while self.streaming.is_set() and not self.server._stop.is_set():
+                version = regs.output_version
                 state = self.server.controller.state()
                 for i, get in state_fields:
                     values[i] = get(state)
@@ -404,12 +401,14 @@ class _RtdeSession:
                 next_t += period
                 if next_t < now - 10 * period:
                     next_t = now  # fell far behind: do not burst to catch up
-                controller.wait_until(state.timestamp_s + period, max(0.0, next_t - now))
+                with regs.outputs_changed:
+                    if regs.output_version == version:
+                        regs.outputs_changed.wait(max(0.0, next_t - now))  # a change notifies; else the period
                 gap = time.monotonic() - last_sent
                 if gap < min_gap:
                     time.sleep(min_gap - gap)
-                if time.monotonic() < next_t:  # the controller's clock got there first: pace by it from here
-                    next_t = time.monotonic()
+                if regs.output_version != version:
+                    next_t = time.monotonic()  # an early package: the next period counts from it
         except OSError:
             return
 

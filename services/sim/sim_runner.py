@@ -107,6 +107,9 @@ class SimRunner:
         self._reset_done = threading.Condition(self._lock)
         self._grace_until_s = -1.0
         self._thread = threading.Thread(target=self._physics_loop, name="physics", daemon=True)
+        #: a client's command wakes an idle cell at once (its next control cycle sees it, not one 8 ms away)
+        self._wake = threading.Event()
+        self.controller.registers.on_input = self._wake.set
 
     # --- lifecycle ------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -189,16 +192,16 @@ class SimRunner:
         was_idle = idle = False
         try:
             while not self._stop.is_set():
-                with self._lock:
+                with self._lock:  # one control period at a time: the controller's tick, then its physics steps
                     self._apply_reset()
-                    self._step(dt, self.stats.steps % steps_per_cycle == 0, steps_per_cycle)
+                    for k in range(steps_per_cycle):
+                        self._step(dt, k == 0, steps_per_cycle)
                     t = self.physics.time_s
                     now = time.monotonic()
                     if now >= next_frame:  # the camera streams on the wall clock, as a device does
                         self.renderer.request(self.physics.data, time.time_ns())
                         next_frame = now + frame_period
-                    if self.stats.steps % steps_per_cycle == 1:  # once per control period
-                        idle = rtf <= 0 and self.controller.steady and self._pending_reset is None
+                    idle = rtf <= 0 and self.controller.steady and self._pending_reset is None
                 self.stats.sim_time_s = t - sim0
                 self.stats.wall_time_s = now - wall0
                 if idle != was_idle:
@@ -209,7 +212,11 @@ class SimRunner:
                 if pace > 0:
                     ahead = (t - paced_sim) / pace - (now - paced_wall)
                     if ahead > 0.0005:
-                        time.sleep(ahead)
+                        if not idle:
+                            time.sleep(ahead)
+                        elif self._wake.wait(ahead):  # a command arrived: on to its control cycle now
+                            self._wake.clear()
+                            paced_wall, paced_sim = time.monotonic(), t - self.control_period_s
         except Exception:
             log.exception("physics loop failed")
             raise

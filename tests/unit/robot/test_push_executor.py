@@ -71,6 +71,10 @@ class KinematicArm:
             return True
         return False
 
+    def watch(self):
+        reading = self.read()
+        return reading, self.motion_done()
+
     def ik_has_solution(self, pose):
         return not any(abs(base_to_table(pose, CELL)[2] - z) < 1e-9 for z in self.unreachable)
 
