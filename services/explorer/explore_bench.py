@@ -4,9 +4,11 @@ next to the in-process floor measured in the same run (`in_process_floor.py`).""
 
 from __future__ import annotations
 
+import multiprocessing
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
+from multiprocessing import Queue
 from pathlib import Path
 
 from rich.console import Console
@@ -57,6 +59,27 @@ def _pipeline(
     return outcome
 
 
+def _floor_child(config: str, dataset: str, pushes: int, results: Queue) -> None:
+    results.put(run_floor(load_lab_config(config), Path(dataset), pushes))
+
+
+def _floor_in_child(config: Path, dataset: Path, pushes: int) -> FloorResult:
+    """The floor runs in a fresh process: the renderer (EGL, llvmpipe threads) it leaves behind slowed the
+    pipeline measured after it in the same process by a fifth."""
+    ctx = multiprocessing.get_context("spawn")
+    results = ctx.Queue()
+    child = ctx.Process(target=_floor_child, args=(str(config), str(dataset), pushes, results), daemon=True)
+    child.start()
+    try:
+        result = results.get(timeout=pushes * 10.0 + 120.0)
+    finally:
+        child.join(timeout=30)
+        if child.is_alive():
+            child.kill()
+    assert isinstance(result, FloorResult)
+    return result
+
+
 def run_explore_bench(
     pushes: int,
     farm_pushes: int,
@@ -70,8 +93,8 @@ def run_explore_bench(
     with tempfile.TemporaryDirectory(prefix="pushlab-explore-bench-") as tmp:
         work = Path(tmp)
         runs = work / "runs"
-        progress(f"in-process floor: {floor_pushes} pushes")
-        floor = run_floor(lab, work / "floor", floor_pushes)
+        progress(f"in-process floor: {floor_pushes} pushes (in a process of its own)")
+        floor = _floor_in_child(config, work / "floor", floor_pushes)
         progress(f"full pipeline, one robot: {pushes} pushes")
         one = _pipeline(lab, work, "one", pushes, 1, console, runs)
         farm = None

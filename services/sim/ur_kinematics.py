@@ -5,6 +5,7 @@ Poses are UR style: (x, y, z, rx, ry, rz) with a rotation vector (axis * angle),
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -91,12 +92,47 @@ def dh_offset(dh: DH, i: int) -> Mat:
     return _dh_matrix(0.0, dh.d[i], dh.a[i], ALPHA_RAD[i])
 
 
-def forward(dh: DH, q: Mat | tuple[float, ...], tcp: Mat | tuple[float, ...] | None = None) -> Mat:
-    """4x4 pose of the TCP (flange if `tcp` is None) in the base frame."""
+def forward_chain(dh: DH, q: Mat | tuple[float, ...], tcp: Mat | tuple[float, ...] | None = None) -> Mat:
+    """`forward` as the product of the six DH transforms: the definition, kept as the reference `forward` is
+    tested against."""
     t = np.eye(4)
     for i in range(6):
         t = t @ _dh_matrix(float(q[i]), dh.d[i], dh.a[i], ALPHA_RAD[i])
     return t if tcp is None else t @ pose_to_matrix(tcp)
+
+
+def forward(dh: DH, q: Mat | tuple[float, ...], tcp: Mat | tuple[float, ...] | None = None) -> Mat:
+    """4x4 pose of the TCP (flange if `tcp` is None) in the base frame: the closed form of the DH chain of a UR
+    arm (joints 2-4 parallel, so only q2+q3 and q2+q3+q4 appear), 5 us instead of the chain's 25 us; equal to
+    `forward_chain` to 1e-15 (tests/unit/sim/test_ur_kinematics.py). The sim runs it at every control tick."""
+    q1, q2, q3, q4, q5, q6 = (float(v) for v in q[:6])
+    s1, c1, s5, c5, s6, c6 = math.sin(q1), math.cos(q1), math.sin(q5), math.cos(q5), math.sin(q6), math.cos(q6)
+    s2, c2, s23, c23 = math.sin(q2), math.cos(q2), math.sin(q2 + q3), math.cos(q2 + q3)
+    s234, c234 = math.sin(q2 + q3 + q4), math.cos(q2 + q3 + q4)
+    d1, a2, a3, d4, d5, d6 = dh.d1, dh.a2, dh.a3, dh.d4, dh.d5, dh.d6
+    u, w = s1 * s5 + c234 * c1 * c5, c1 * s5 - c234 * c5 * s1
+    t = np.array(
+        [
+            [c6 * u - s234 * c1 * s6, -s6 * u - s234 * c1 * c6, c5 * s1 - c234 * c1 * s5,
+             d6 * (c5 * s1 - c234 * c1 * s5) + d4 * s1 + d5 * s234 * c1 + a2 * c1 * c2 + a3 * c1 * c23],
+            [-c6 * w - s234 * s1 * s6, s6 * w - s234 * c6 * s1, -c1 * c5 - c234 * s1 * s5,
+             -d6 * (c1 * c5 + c234 * s1 * s5) - d4 * c1 + d5 * s234 * s1 + a2 * c2 * s1 + a3 * c23 * s1],
+            [c234 * s6 + s234 * c5 * c6, c234 * c6 - s234 * c5 * s6, -s234 * s5,
+             d1 - d6 * s234 * s5 + a3 * s23 + a2 * s2 - d5 * c234],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )  # fmt: skip
+    return t if tcp is None else t @ _tcp_matrix(tuple(float(v) for v in tcp))
+
+
+@functools.lru_cache(maxsize=16)
+def _tcp_matrix(tcp: tuple[float, ...]) -> Mat:
+    return pose_to_matrix(tcp)
+
+
+@functools.lru_cache(maxsize=16)
+def _tcp_inverse(tcp: tuple[float, ...]) -> Mat:
+    return _inv_h(pose_to_matrix(tcp))
 
 
 def inverse_all(dh: DH, target: Mat, tcp: Mat | tuple[float, ...] | None = None) -> list[Mat]:
@@ -173,10 +209,11 @@ def _ang(a: float, b: float) -> float:
 
 
 def _inv_h(t: Mat) -> Mat:
-    out = np.eye(4)
+    out = np.empty((4, 4))
     r = t[:3, :3].T
     out[:3, :3] = r
     out[:3, 3] = -r @ t[:3, 3]
+    out[3] = (0.0, 0.0, 0.0, 1.0)
     return out
 
 
@@ -185,7 +222,7 @@ def inverse_tracking(
 ) -> Mat | None:
     """IK for a target close to the pose at `near` (a motion's next step): at each branch point take the
     candidate nearest `near`, so only one of the eight solutions is computed. Falls back to `inverse_near`."""
-    t = target if tcp is None else target @ _inv_h(pose_to_matrix(tcp))
+    t = target if tcp is None else target @ _tcp_inverse(tuple(float(v) for v in tcp))
     d1, a2, a3, d4, d6 = dh.d1, dh.a2, dh.a3, dh.d4, dh.d6
     p05 = t @ np.array([0.0, 0.0, -d6, 1.0])
     r = math.hypot(p05[0], p05[1])

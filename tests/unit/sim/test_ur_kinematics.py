@@ -8,8 +8,10 @@ from services.sim import ur_kinematics as kin
 
 def test_forward_kinematics_matches_universal_robots_reference():
     # rtde-server-facts.md: q = [0, -pi/2, 0, -pi/2, 0, 0] -> flange (0, -0.19145, 1.00106), rv (0, -2.2214, 2.2214)
-    pose = kin.matrix_to_pose(kin.forward(kin.UR5, [0, -math.pi / 2, 0, -math.pi / 2, 0, 0]))
-    assert pose == pytest.approx([0, -0.19145, 1.00106, 0, -2.2214, 2.2214], abs=1e-4)
+    t = kin.forward(kin.UR5, [0, -math.pi / 2, 0, -math.pi / 2, 0, 0])
+    assert t[:3, 3] == pytest.approx([0, -0.19145, 1.00106], abs=1e-4)
+    # a rotation by pi: rv and -rv are the same rotation, and which one comes out is a tie; compare rotations
+    assert t[:3, :3] == pytest.approx(kin.rotvec_to_matrix((0, -2.2214, 2.2214)), abs=1e-4)
 
 
 @pytest.mark.parametrize("dh", [kin.UR5, kin.UR5E], ids=["ur5", "ur5e"])
@@ -46,3 +48,13 @@ def test_nearest_equivalent_respects_limits():
     q = kin.nearest_equivalent(np.array([3.0, 0, 0, 0, 0, -3.0]), np.array([-3.2, 0, 0, 0, 0, 9.0]))
     assert q[0] == pytest.approx(3.0 - 2 * math.pi)
     assert abs(q[5]) <= 2 * math.pi
+
+
+@pytest.mark.parametrize("dh", [kin.UR5, kin.UR5E])
+def test_closed_form_forward_equals_the_dh_chain(dh):
+    rng = np.random.default_rng(5)
+    tcp = (0.01, -0.02, 0.2, 0.1, -0.2, 0.3)
+    for _ in range(500):
+        q = rng.uniform(-2 * np.pi, 2 * np.pi, 6)
+        assert np.abs(kin.forward(dh, q) - kin.forward_chain(dh, q)).max() < 1e-12
+        assert np.abs(kin.forward(dh, q, tcp) - kin.forward_chain(dh, q, tcp)).max() < 1e-12
