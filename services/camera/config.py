@@ -29,6 +29,13 @@ class CameraServiceConfig(ServiceConfig):
     pupil_quad_decimate_ratio: float = Field(
         default=2.0, ge=1, le=8, description="pupil-apriltags decimation: 2 ~80 Hz, 1 ~20 Hz (bench localize)"
     )
+    live_rate_hz: float = Field(
+        default=5.0,
+        gt=0,
+        le=1000,
+        description="between localisations, estimate at most this many frames per second (the live pose stream); "
+        "while localising, every frame",
+    )
     pose_filter_weight_ratio: float = Field(default=0.5, ge=0, lt=1, description="low-pass weight of the old pose")
     settle_count: int = Field(default=3, ge=1, le=100, description="consecutive estimates that must agree")
     settle_position_tolerance_m: float = Field(default=0.001, gt=0, le=0.1)

@@ -71,7 +71,9 @@ def run(node: ServiceNode) -> None:
 
     node.bus.serve(topics.LOCALIZE, localize, workers=1)
     node.ready(f"{config.frame_source} frames, {config.detector} detector")
-    frames = 0
+    frames = skipped = 0
+    live_period_s = 1.0 / config.live_rate_hz
+    last_live_s = -live_period_s
     try:
         while not node.stop.is_set():
             frame = source.next_frame(FRAME_WAIT_S)
@@ -79,6 +81,11 @@ def run(node: ServiceNode) -> None:
                 continue
             if localizing.is_set():
                 source.trigger()  # the next frame renders while this one is detected
+            elif time.monotonic() - last_live_s < live_period_s:
+                skipped += 1  # between localisations the live pose stream runs at live_rate_hz at most
+                continue
+            else:
+                last_live_s = time.monotonic()
             frames += 1
             with lock:
                 result = localizer.process(frame.rgb, frame.intrinsics)
@@ -95,6 +102,10 @@ def run(node: ServiceNode) -> None:
                 latest["pose"] = pose
                 fresh.notify_all()
             poses.put(pose)
-            node.set_health("ok", f"{frames} frames, bundle tags {result.bundle_tags}, quality {result.quality:.2f}")
+            node.set_health(
+                "ok",
+                f"{frames} frames ({skipped} skipped between localisations), bundle tags {result.bundle_tags}, "
+                f"quality {result.quality:.2f}",
+            )
     finally:
         source.close()
