@@ -146,6 +146,20 @@ def open_dataset(config: ExplorerConfig, node: ServiceNode) -> push_dataset.Data
     return push_dataset.DatasetWriter(folder, config.robot_id, config.part_size_count)
 
 
+def republish_last_sample(writer: push_dataset.DatasetWriter, robot_id: str, link: BusLink) -> None:
+    """This robot's newest written sample once more: a kill between writing a sample and publishing it would
+    otherwise leave it out of the session log (the log's readers take the last copy of an id)."""
+    mine = sorted(s for s in writer.sample_ids if s.startswith(f"{robot_id}-"))
+    if not mine:
+        return
+    last = next((s for s in push_dataset.read_samples(writer.folder) if s.sample_id == mine[-1]), None)
+    if last is not None:
+        try:
+            link.publish(last)
+        except LinkError as exc:
+            log.warning("could not publish %s again: %s", last.sample_id, exc)
+
+
 def update_card_counts(folder: Path) -> None:
     card = push_dataset.read_card(folder)
     counts = push_dataset.sample_counts(push_dataset.read_table(folder))
@@ -165,6 +179,7 @@ def run(node: ServiceNode) -> None:
     node.ready(f"{explorer.written}/{config.pushes_count} samples in {config.dataset_dir}")
     parts = len(push_dataset.part_files(writer.folder))
     try:
+        republish_last_sample(writer, config.robot_id, link)
         if not explorer.done:
             link.park("explorer starting: wait for any push of a previous explorer, then clear the view")
         while not node.stop.is_set() and not explorer.done:
@@ -174,7 +189,8 @@ def run(node: ServiceNode) -> None:
                 node.set_health("degraded", str(exc)[:300])
                 node.event("warning", "exploration_paused", str(exc)[:300])
                 explorer.last_pose = None
-                node.stop.wait(config.recover_period_s)
+                if not node.stop.wait(config.recover_period_s):
+                    link.park(f"recovering: {exc}"[:200])  # waits for a robot that came back, clears the view
                 continue
             node.set_health("ok", f"{explorer.written}/{config.pushes_count} samples, {explorer.failed_pushes} failed")
             if len(push_dataset.part_files(writer.folder)) != parts:

@@ -1,0 +1,44 @@
+"""The labs of an exploration run: one per robot, each on its own address, hub port and lab id, sharing pushes."""
+
+from __future__ import annotations
+
+import pytest
+
+from lab_config import load_lab_config
+from services.explorer.farm import shares, write_robot_labs
+from services.service_processes import lab_file_text
+
+SECTIONS = """
+[farm]
+first_robot_address = "127.0.0.40"
+[services.recorder]
+[services.sim]
+[services.robot]
+[services.camera]
+"""
+
+
+@pytest.mark.parametrize(("total", "robots", "expected"), [(10, 1, [10]), (10, 3, [4, 3, 3]), (1, 2, [1, 0])])
+def test_shares(total, robots, expected):
+    assert shares(total, robots) == expected
+
+
+def test_each_robot_gets_its_own_lab(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_text(lab_file_text(tmp_path, "farmtest", SECTIONS, hub_port=17000))
+    labs = write_robot_labs(load_lab_config(path), tmp_path / "labs", [3, 2], dataset_dir=tmp_path / "d", seed=5)
+    assert [r.lab.lab.lab_id for r in labs] == ["farmtest-r0", "farmtest-r1"]
+    assert [r.lab.bus.hub_endpoint for r in labs] == ["tcp/127.0.0.1:17000", "tcp/127.0.0.1:17001"]
+    for i, r in enumerate(labs):
+        sim, robot, explorer = (r.lab.services[n] for n in ("sim", "robot", "explorer"))
+        assert sim.rtde.host == robot.arm_host == f"127.0.0.{40 + i}"  # type: ignore[attr-defined]
+        assert explorer.enabled and explorer.robot_id == f"r{i}" and explorer.seed == 5 + i  # type: ignore[attr-defined]
+        assert sim.camera.frame_rate_hz == 0.0  # type: ignore[attr-defined]
+    assert [r.lab.services["explorer"].pushes_count for r in labs] == [3, 2]  # type: ignore[attr-defined]
+
+
+def test_a_lab_without_a_robot_cannot_explore(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_text(lab_file_text(tmp_path, "farmtest", "[services.sim]\n[services.camera]\n"))
+    with pytest.raises(ValueError, match=r"exploring needs \[services.robot\] enabled"):
+        write_robot_labs(load_lab_config(path), tmp_path / "labs", [1], dataset_dir=tmp_path / "d")
