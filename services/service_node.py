@@ -28,8 +28,10 @@ HUB_WAIT_S = 5.0
 
 
 def service_endpoints(lab: LabConfig) -> BusEndpoints:
-    """A service is a loopback peer that connects to the lab's hub (the launcher)."""
-    return BusEndpoints(connect=(lab.bus.hub_endpoint,))
+    """A service is a loopback peer that connects to the lab's hub (the launcher), and to the farm's router when
+    there is one (Zenoh peers do not forward for each other: each publisher must reach the router itself)."""
+    router = (lab.farm.router_endpoint,) if lab.farm.router_endpoint else ()
+    return BusEndpoints(connect=(lab.bus.hub_endpoint, *router))
 
 
 class ServiceNode:

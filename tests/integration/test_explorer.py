@@ -20,7 +20,7 @@ from protocols.mcap_log import read_bus_messages
 from protocols.messages import LogEvent, PushSample, ServiceStatus
 from services.explorer.exploration_run import ExploreOutcome, plan_robot_labs, run_exploration
 from services.explorer.farm import RobotLab
-from services.service_processes import lab_file_text
+from services.service_processes import free_port, lab_file_text
 
 
 def _lab_file(tmp_path: Path, address: str) -> Path:
@@ -159,9 +159,18 @@ def test_kill_9_mid_push_loses_no_sample_and_duplicates_none(tmp_path, service, 
     assert max(s.restarts for s in statuses if s.service == service) >= 1, f"{service} was not restarted"
 
 
-def test_two_robots_feed_one_dataset(tmp_path):
-    labs, dataset = _explore(tmp_path, "127.0.0.36", 8, robots=2)
-    outcome = run_exploration(labs, dataset, 8, Console(quiet=True), timeout_s=200, show_progress=False)
+def test_two_robots_feed_one_dataset_and_meet_at_a_router(tmp_path):
+    """Each robot's hub connects to the farm's router: a monitor there sees both robots' samples."""
+    router_endpoint = f"tcp/127.0.0.1:{free_port()}"
+    path = _lab_file(tmp_path, "127.0.0.36")
+    path.write_text(path.read_text().replace("[farm]\n", f'[farm]\nrouter_endpoint = "{router_endpoint}"\n'))
+    dataset = tmp_path / "dataset"
+    labs, _ = plan_robot_labs(load_lab_config(path), dataset, 8, 2, tmp_path / "labs")
+    seen: set[str] = set()
+    with Bus("farm", "router", BusEndpoints(listen=(router_endpoint,), mode="router")) as router:
+        router.subscribe_raw("pushlab/*/explorer/push_sample", lambda key, payload: seen.add(key.split("/")[1]))
+        outcome = run_exploration(labs, dataset, 8, Console(quiet=True), timeout_s=200, show_progress=False)
+    assert seen == {"exptest-r0", "exptest-r1"}, seen
     assert outcome.samples == 8 and len(outcome.sessions) == 2
     _check_dataset(dataset, outcome, 8, robots=("r0", "r1"))
     counts = push_dataset.read_card(dataset).counts
