@@ -30,6 +30,7 @@ def _explore_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _explore(args: argparse.Namespace, console: Console) -> int:
+    from protocols.push_dataset import DatasetFormatError
     from services.explorer.exploration_run import plan_robot_labs, run_exploration
 
     lab = load_lab_config(args.config)
@@ -47,7 +48,7 @@ def _explore(args: argparse.Namespace, console: Console) -> int:
             real_time_factor=args.real_time_factor,
             seed=args.seed,
         )
-    except ValueError as exc:
+    except (ValueError, DatasetFormatError) as exc:
         print_error(console, str(exc), "explore")
         return 2
     if have >= args.pushes:

@@ -95,6 +95,15 @@ def plan_robot_labs(
 ) -> tuple[list[RobotLab], int]:
     """Each robot's lab file, with a quota that brings the dataset to `pushes` samples (a dataset that already
     has some is continued). Returns the labs and how many samples the dataset had."""
+    if (dataset / push_dataset.CARD_FILE).exists():
+        card = push_dataset.read_card(dataset)
+        explorer = lab.services.get("explorer")
+        wanted = protocol or getattr(explorer, "protocol", 2)
+        if (card.protocol, card.object_variant) != (wanted, lab.cell.box.variant):
+            raise ValueError(
+                f"{dataset} holds protocol {card.protocol} / object {card.object_variant} samples; this lab explores "
+                f"protocol {wanted} / object {lab.cell.box.variant}: give another --out"
+            )
     counts = _robot_counts(dataset)
     have = counts.get("samples", 0)
     extra = shares(max(0, pushes - have), robots)

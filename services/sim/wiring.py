@@ -7,7 +7,11 @@ WIRING = NodeWiring(
     service="sim",
     summary="MuJoCo UR5 cell: RTDE shim for ur_rtde, rendered camera frames, ground truth for evaluation",
     publishes=(
-        Stream(topics.CAMERA_FRAME, "camera.frame_rate_hz", "header + JPEG bytes (camera.encoding), on the wall clock; also one per render request"),
+        Stream(
+            topics.CAMERA_FRAME,
+            "camera.frame_rate_hz",
+            "header + JPEG bytes (camera.encoding), on the wall clock; also one per render request",
+        ),
         Stream(topics.GROUND_TRUTH_POSE, "ground_truth_rate_hz", "evaluation only, never for learning"),
         Stream(topics.CONTACT_REPORT, "per contact", "evaluation only: first pusher contact, other arm parts near"),
         Stream(topics.EVENT, "on change", "`protective_stop`, `object_reset`"),

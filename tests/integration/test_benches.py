@@ -66,3 +66,20 @@ def test_bench_fuzz_keeps_a_running_lab_up_and_counts_every_rejection():
     assert "200 answered 'bad request'" in text  # 40 x 5 queryables
     assert "push after the fuzz" in text and "problem:" not in text
     assert text.strip().splitlines()[-1].endswith(": met"), text[-3000:]
+
+
+def test_bench_explore_prints_the_floor_one_robot_a_farm_and_a_verdict():
+    out = subprocess.run(
+        [PYTHON, "-m", "services.cli", "bench", "explore", "--pushes", "10", "--farm-pushes", "10",
+         "--floor-pushes", "5", "--robots", "2"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=400,
+        env={**os.environ, "COLUMNS": "200"},
+    )  # fmt: skip
+    assert out.returncode in (0, 1), out.stdout + out.stderr  # 1: a goal not met (timings are not judged here)
+    text = out.stdout
+    assert "in-process floor" in text and "full pipeline, 1 robot" in text and "full pipeline, farm of 2" in text
+    assert "pipeline / floor:" in text and "farm / one robot:" in text
+    assert text.strip().splitlines()[-1].startswith("goal (one robot >= 10,000 pushes/h")

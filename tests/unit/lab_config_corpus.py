@@ -53,6 +53,11 @@ CORPUS = (
     BadConfig("a misspelt field", "[services.robot]\npush_hieght_m = 0.03", "services.robot.push_hieght_m", "unknown field"),
     BadConfig("a section nobody knows", "[extras]\na = 1", "unknown section [extras]", "sections:"),
     BadConfig("markup in a value", "[services.recorder]\nflush_period_s = '[/bold]'", "services.recorder.flush_period_s", "'[/bold]'"),
+    BadConfig("a farm robot at a host name", "[farm]\nfirst_robot_address = 'robots'", "farm.first_robot_address", "not an IPv4 address"),
+    BadConfig("a farm of 100 robots", "[farm]\nrobots_count = 100", "farm.robots_count", "less than or equal to 32"),
+    BadConfig("exploration protocol 5", "[services.explorer]\nprotocol = 5", "services.explorer.protocol", "less than or equal to 4"),
+    BadConfig("protocol 3 (object B) with box A", "[services.explorer]\nprotocol = 3", "services.explorer.protocol", "pushes object B; [cell.box] is A"),
+    BadConfig("a robot id that cannot name a file", "[services.explorer]\nrobot_id = 'R 0'", "services.explorer.robot_id", "lower-case letters"),
 )  # fmt: skip
 
 

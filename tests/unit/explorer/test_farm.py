@@ -42,3 +42,21 @@ def test_a_lab_without_a_robot_cannot_explore(tmp_path):
     path.write_text(lab_file_text(tmp_path, "farmtest", "[services.sim]\n[services.camera]\n"))
     with pytest.raises(ValueError, match=r"exploring needs \[services.robot\] enabled"):
         write_robot_labs(load_lab_config(path), tmp_path / "labs", [1], dataset_dir=tmp_path / "d")
+
+
+def test_explore_refuses_to_continue_a_dataset_of_another_protocol(tmp_path, capsys):
+    from protocols import push_dataset as ds
+    from services.cli import main
+
+    ds.write_card(tmp_path / "d", ds.DatasetCard(name="d", protocol=1, object_variant="A", created_ns=0))
+    path = tmp_path / "lab.toml"
+    path.write_text(lab_file_text(tmp_path, "farmtest", SECTIONS))
+    assert main(["explore", str(path), "--pushes", "5", "--out", str(tmp_path / "d"), "--protocol", "2"]) == 2
+    assert "holds protocol 1 / object A samples" in capsys.readouterr().out
+
+
+def test_report_on_a_folder_that_is_no_dataset_names_it(tmp_path, capsys):
+    from services.cli import main
+
+    assert main(["report", "explore", str(tmp_path)]) == 2
+    assert "card.json" in capsys.readouterr().out
