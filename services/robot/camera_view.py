@@ -59,6 +59,36 @@ def hides_tag(tip: Point, cell: CellConfig, box: SE2Pose, occluder_radius_m: flo
     return any(segment_distance(bottom, top, a, b) < occluder_radius_m for a, b in tag_sight_lines(cell, box))
 
 
+def view_clear_points(
+    preferred: Point,
+    boxes: list[SE2Pose],
+    cell: CellConfig,
+    occluder_radius_m: float,
+    occluder_height_m: float,
+    reach_radii_m: tuple[float, ...],
+    half_extent_m: tuple[float, float],
+) -> list[Point]:
+    """Rest points from which the arm cannot hide the tag of the box at any of `boxes` (where it was, where it
+    may be now), nearest to `preferred` first: `preferred` alone if it is clear, else points at its height on
+    circles of `reach_radii_m` around the last box pose, every 15 deg, within `half_extent_m` of the table
+    centre. Empty if there is none (a cell whose camera sees the box through the whole workspace)."""
+
+    def hides(p: Point) -> bool:
+        return any(hides_tag(p, cell, b, occluder_radius_m, occluder_height_m) for b in boxes)
+
+    if not hides(preferred):
+        return [preferred]
+    box = boxes[-1]
+    found = []
+    for radius in reach_radii_m:
+        for k in range(24):
+            a = k * math.pi / 12
+            p = (box.x_m + radius * math.cos(a), box.y_m + radius * math.sin(a), preferred[2])
+            if abs(p[0]) <= half_extent_m[0] and abs(p[1]) <= half_extent_m[1] and not hides(p):
+                found.append(p)
+    return sorted(found, key=lambda p: math.dist(p, preferred))
+
+
 def view_clear_point(
     preferred: Point,
     boxes: list[SE2Pose],
@@ -68,28 +98,8 @@ def view_clear_point(
     reach_radii_m: tuple[float, ...],
     half_extent_m: tuple[float, float],
 ) -> Point | None:
-    """`preferred` if the arm resting there cannot hide the tag of the box at any of `boxes` (where it was, where
-    it may be now), else the nearest candidate that cannot: points at `preferred`'s height on circles of
-    `reach_radii_m` around the last box pose, every 15 deg, within `half_extent_m` of the table centre. None if
-    there is none (a cell whose camera sees the box through the whole workspace)."""
-
-    def hides(p: Point) -> bool:
-        return any(hides_tag(p, cell, b, occluder_radius_m, occluder_height_m) for b in boxes)
-
-    if not hides(preferred):
-        return preferred
-    box = boxes[-1]
-    best: Point | None = None
-    best_d = math.inf
-    for radius in reach_radii_m:
-        for k in range(24):
-            a = k * math.pi / 12
-            p = (box.x_m + radius * math.cos(a), box.y_m + radius * math.sin(a), preferred[2])
-            if abs(p[0]) > half_extent_m[0] or abs(p[1]) > half_extent_m[1]:
-                continue
-            if hides(p):
-                continue
-            d = math.dist(p, preferred)
-            if d < best_d:
-                best, best_d = p, d
-    return best
+    """The nearest of `view_clear_points`, or None."""
+    points = view_clear_points(
+        preferred, boxes, cell, occluder_radius_m, occluder_height_m, reach_radii_m, half_extent_m
+    )
+    return points[0] if points else None

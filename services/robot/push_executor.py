@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from lab_config.cell import CellConfig
 from protocols.messages import PushRequest, PushResult, SE2Pose, now_ns
 from services.robot.arm_connection import ArmConnection
-from services.robot.camera_view import view_clear_point
+from services.robot.camera_view import view_clear_points
 from services.robot.config import RobotConfig
 from services.robot.push_path import (
     Point,
@@ -30,6 +30,8 @@ from services.robot.push_path import (
 log = logging.getLogger("pushlab.robot.push")
 POLL_S = 0.004
 SNAPSHOT_WAIT_S = 3.0
+#: view-clear rest points tried (each needs the controller's inverse kinematics) before the park point
+MAX_REST_CANDIDATES = 4
 
 
 class PushRefused(Exception):
@@ -141,7 +143,9 @@ class PushExecutor:
 
     def _clear_the_view(self, wp: PushWaypoints, request: PushRequest) -> None:
         """From above Start to the nearest rest point where the arm cannot hide the box's tag (judged at the pose
-        the box had plus the push: where it will be, near enough). At retreat height the move clears the box."""
+        the box had and that pose moved by the push). At retreat height the move clears the box. Candidates the
+        controller has no inverse kinematics for are skipped; a move that fails anyway leaves the push valid (it
+        is done): the arm is made safe where it is and the explorer parks it if the camera cannot see the box."""
         line_x, line_y = math.cos(wp.direction_rad), math.sin(wp.direction_rad)
         p = request.object_pose
         moved = SE2Pose(
@@ -153,14 +157,25 @@ class PushExecutor:
             self.cell.table.length_m / 2 - self.cfg.table_margin_m,
             self.cell.table.width_m / 2 - self.cfg.table_margin_m,
         )
-        rest = view_clear_point(
+        candidates = view_clear_points(
             wp.retreat, [p, moved], self.cell, self.cfg.occluder_radius_m, self.cfg.occluder_height_m,
             self.cfg.view_clear_radii_m, half,
         )  # fmt: skip
-        if rest is None:
-            rest = self.cfg.park_point_m
-        if rest != wp.retreat:
-            self._move(rest, self.cfg.transit_speed_m_s, "move clear of the camera's view")
+        if candidates[:1] == [wp.retreat]:
+            return
+        for rest in [*candidates[:MAX_REST_CANDIDATES], self.cfg.park_point_m]:
+            if not self.arm.ik_has_solution(table_to_base(rest, self.cell)):
+                continue
+            try:
+                self._move(rest, self.cfg.transit_speed_m_s, "move clear of the camera's view")
+                return
+            except PushRefused as exc:
+                self.on_event(
+                    "view_not_cleared", f"push {request.request_id}: {exc}", {"request_id": request.request_id}
+                )
+                self._make_safe()
+                return
+        self.on_event("view_not_cleared", f"push {request.request_id}: no reachable view-clear rest point", {})
 
     def _push_through(self, wp: PushWaypoints, request: PushRequest) -> int | None:
         request_id = request.request_id

@@ -12,7 +12,7 @@ WIRING = NodeWiring(
             topics.EVENT,
             "per push",
             "`push_started`, `push_contact` (the snapshot-2 moment), `push_finished`, `push_failed`, "
-            "`parked`, `park_failed`, `protective_stop`, `arm_lost`, `arm_back`",
+            "`view_not_cleared`, `parked`, `park_failed`, `protective_stop`, `arm_lost`, `arm_back`",
         ),
     ),
     serves=(

@@ -181,3 +181,11 @@ def test_a_protective_stop_is_reported_released_and_the_arm_lifted():
     assert arm.unlocked == 1
     assert events[-1] == "push_failed"
     assert arm.moves[-1][0][2] == CFG.transit_height_m
+
+
+def test_a_failed_move_clear_of_the_view_leaves_the_push_valid():
+    arm, events = KinematicArm(stop_after_moves=4), []  # the 5th move (clear of the view) is refused
+    result = PushExecutor(arm, CELL, CFG, lambda e, m, f: events.append(e)).execute(_request(y=0.05))
+    assert result.ok, result.reason
+    assert "view_not_cleared" in events and events[-1] == "push_finished"
+    assert arm.unlocked == 1  # the protective stop was released: the arm is safe where it is
