@@ -107,7 +107,11 @@ class IsolatedArm:
     def _call(self, name: str, *args: Any, timeout_s: float | None = None) -> Any:
         with self._lock:
             if not self._alive():
+                died = self._proc is not None  # it ended by itself since the last call: say how
+                code = self._drop_worker(kill=False) if died else None
                 if name not in ("connect", "ensure_connected"):
+                    if died:
+                        raise ConnectionError(f"{name}: the ur_rtde client process died ({_exit_text(code)})")
                     raise ConnectionError(f"{name}: no connection to the arm at {self.host} (reconnecting)")
                 self._start_worker()
             return self._exchange(name, args, self.call_timeout_s if timeout_s is None else timeout_s)
