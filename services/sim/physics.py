@@ -62,6 +62,7 @@ class CellPhysics:
         self._pair = m.pair("pusher_box").id
         self._last_touch_s = -np.inf
         self._in_push = False
+        self._field_at: np.ndarray | None = None  # box pose at the last friction-field update
         self.push_draw = self._apply_draw(self.noise.next_push())
         self.set_arm(np.array(cell.robot.home_joint_positions_rad))
         self.reset_box(cell.box.start_pose)
@@ -117,9 +118,14 @@ class CellPhysics:
         self._update_friction_field()
         return draw
 
-    def _update_friction_field(self) -> None:
-        """Each support point's friction from the table's field where it stands, times this push's factor."""
+    def _update_friction_field(self, force: bool = True) -> None:
+        """Each support point's friction from the table's field where it stands, times this push's factor. The
+        periodic update (`force` False) is skipped while the box has not moved: the same feet, the same values."""
         d = self.data
+        where = d.qpos[self.box_qpos]
+        if not force and self._field_at is not None and np.array_equal(where, self._field_at):
+            return
+        self._field_at = where.copy()
         points = d.geom_xpos[self.foot_geoms, :2]
         factors = self.noise.field.factor(points) * self._table_factor
         self.model.geom_friction[self.foot_geoms, 0] = self.sim.contact.table_friction_ratio * factors
@@ -139,7 +145,7 @@ class CellPhysics:
         mujoco.mj_step(self.model, self.data)
         self._steps += 1
         if self._steps % FIELD_UPDATE_STEPS == 0:
-            self._update_friction_field()
+            self._update_friction_field(force=False)
             self._track_pushes()
 
     @property
