@@ -30,6 +30,7 @@ from services.robot.push_path import (
 log = logging.getLogger("pushlab.robot.push")
 POLL_S = 0.004
 SNAPSHOT_WAIT_S = 3.0
+SNAPSHOT_TRIGGERS = ("before", "contact")
 #: view-clear rest points tried (each needs the controller's inverse kinematics) before the park point
 MAX_REST_CANDIDATES = 4
 
@@ -130,6 +131,9 @@ class PushExecutor:
             self._snapshots.append(self._triggers.submit(self.snapshot, moment))
 
     def _snapshot_seqs(self) -> tuple[int, ...]:
+        """One seq per moment of the request's snapshots (Start, contact): -1 for a trigger that failed, and for
+        a contact the watch did not see (a push can end between two polls when the stream's packets of the
+        motion's end and of the arm's state come apart)."""
         seqs = []
         for future in self._snapshots:
             try:
@@ -139,7 +143,7 @@ class PushExecutor:
                 seq = None
             seqs.append(-1 if seq is None else seq)
         self._snapshots = []
-        return tuple(seqs)
+        return tuple(seqs + [-1] * (len(SNAPSHOT_TRIGGERS) - len(seqs))) if seqs else ()
 
     def _clear_the_view(self, wp: PushWaypoints, request: PushRequest) -> None:
         """From above Start to the nearest rest point where the arm cannot hide the box's tag (judged at the pose

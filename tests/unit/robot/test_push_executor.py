@@ -189,3 +189,17 @@ def test_a_failed_move_clear_of_the_view_leaves_the_push_valid():
     assert result.ok, result.reason
     assert "view_not_cleared" in events and events[-1] == "push_finished"
     assert arm.unlocked == 1  # the protective stop was released: the arm is safe where it is
+
+
+def test_a_contact_the_watch_missed_is_a_missing_contact_snapshot_not_a_lost_before():
+    class EndsAtOnce(KinematicArm):
+        def watch(self):  # the motion's end arrives before any state past the approach point
+            reading = self.read()
+            self.pose, self._async_to = list(self._async_to or self.pose), None
+            return reading, True
+
+    arm = EndsAtOnce()
+    request = _request().model_copy(update={"snapshots": True, "view_clear": False})
+    result = PushExecutor(arm, CELL, CFG, snapshot=lambda moment: 7).execute(request)
+    assert result.ok and result.contact_ns is None
+    assert result.snapshot_seqs == (7, -1)
