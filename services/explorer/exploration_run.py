@@ -9,6 +9,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -79,6 +80,20 @@ def _journal(path: Path) -> list[PushSample]:
         return push_dataset.read_journal(path)
     except push_dataset.DatasetFormatError:
         return []  # being rewritten this instant: next poll
+
+
+def _steady_window(history: list[tuple[float, int, list[int]]]) -> dict[str, Any]:
+    """Samples and wall time while every robot was producing: from the first poll at which each robot had
+    written a sample (start-up excluded) to the first at which one had written its last (a robot running on
+    alone after another finished is not the farm's rate). For one robot: its first sample to its last."""
+    if not history:
+        return {"steady_samples": 0, "steady_s": 0.0}
+    finals = history[-1][2]
+    begun = next((h for h in history if all(c > 0 for c in h[2])), None)
+    ended = next((h for h in history if any(c >= f for c, f in zip(h[2], finals, strict=True))), None)
+    if begun is None or ended is None or ended[0] <= begun[0]:
+        return {"steady_samples": 0, "steady_s": 0.0}
+    return {"steady_samples": ended[1] - begun[1], "steady_s": ended[0] - begun[0]}
 
 
 def plan_robot_labs(
@@ -152,6 +167,7 @@ def run_exploration(
     start_count = _robot_counts(dataset).get("samples", 0)
     counts: dict[str, int] = {}
     watch = DatasetProgress(dataset)
+    history: list[tuple[float, int, list[int]]] = []
     try:
         for t in threads:
             t.start()
@@ -171,6 +187,7 @@ def run_exploration(
                 counts = watch.counts() if (dataset / push_dataset.CARD_FILE).exists() else {}
                 n = counts.get("samples", 0)
                 now = time.monotonic()
+                history.append((now, n, [counts.get(f"robot_{r.robot_id}", 0) for r in labs]))
                 if first_sample_at is None and n > start_count:
                     first_sample_at, first_count = now, n
                 if n > last_count:
@@ -204,8 +221,7 @@ def run_exploration(
     return ExploreOutcome(
         samples=n,
         wanted=pushes,
-        steady_samples=max(0, last_count - first_count),
-        steady_s=last_sample_at - first_sample_at if first_sample_at is not None else 0.0,
+        **_steady_window(history),
         counts=counts,
         sessions=[d for d, _ in results],
         exit_codes=[c for _, c in results],

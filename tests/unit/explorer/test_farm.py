@@ -60,3 +60,15 @@ def test_report_on_a_folder_that_is_no_dataset_names_it(tmp_path, capsys):
 
     assert main(["report", "explore", str(tmp_path)]) == 2
     assert "card.json" in capsys.readouterr().out
+
+
+def test_the_farm_rate_counts_only_while_every_robot_produces():
+    from services.explorer.exploration_run import _steady_window
+
+    history = [  # (wall s, total, per robot); r1 starts late, r0 finishes first
+        (0.0, 0, [0, 0]), (1.0, 2, [2, 0]), (2.0, 4, [3, 1]), (4.0, 10, [6, 4]), (5.0, 12, [7, 5]), (6.0, 14, [7, 7]),
+    ]  # fmt: skip
+    assert _steady_window(history) == {"steady_samples": 8, "steady_s": 3.0}  # 2.0 s -> 5.0 s, 4 -> 12
+    one = [(0.0, 0, [0]), (1.0, 1, [1]), (3.0, 5, [5])]
+    assert _steady_window(one) == {"steady_samples": 4, "steady_s": 2.0}
+    assert _steady_window([]) == {"steady_samples": 0, "steady_s": 0.0}
