@@ -215,6 +215,7 @@ class DatasetWriter:
         )
         pending = read_journal(self.journal_path) if self.journal_path.exists() else []
         self._pending = [s for s in pending if s.sample_id not in in_parts]
+        self.parts_written = 0  # by this writer since it opened
         self.sample_ids = in_parts | {s.sample_id for s in self._pending}
         self._rewrite_journal()  # drops a torn line and rows that reached a part
         self._journal = open(self.journal_path, "ab")  # noqa: SIM115 (held open for the writer's life)
@@ -252,6 +253,7 @@ class DatasetWriter:
         if not self._pending:
             return None
         path = append_samples(self.folder, self._pending, self.writer)
+        self.parts_written += 1
         self._pending = []
         self._journal.close()
         self._rewrite_journal()
@@ -310,6 +312,13 @@ def sample_counts(table: pa.Table) -> dict[str, int]:
             counts[prefix + value] = counts.get(prefix + value, 0) + 1
     for column in ("rejections_count", "interventions_count", "localize_retries_count"):
         counts[column.removesuffix("_count")] = int(sum(table.column(column).to_pylist()))
+    return counts
+
+
+def refresh_card_counts(folder: Path) -> dict[str, int]:
+    """Recount the card's counts from the rows (parts and journals) and write the card again; the counts."""
+    counts = sample_counts(read_table(folder))
+    write_card(folder, read_card(folder).model_copy(update={"counts": counts}))
     return counts
 
 

@@ -84,12 +84,12 @@ def _journal(path: Path) -> list[PushSample]:
 
 def _steady_window(history: list[tuple[float, int, list[int]]]) -> dict[str, Any]:
     """Samples and wall time while every robot was producing: from the first poll at which each robot had
-    written a sample (start-up excluded) to the first at which one had written its last (a robot running on
+    written a new sample (start-up excluded) to the first at which one had written its last (a robot running on
     alone after another finished is not the farm's rate). For one robot: its first sample to its last."""
     if not history:
         return {"steady_samples": 0, "steady_s": 0.0}
-    finals = history[-1][2]
-    begun = next((h for h in history if all(c > 0 for c in h[2])), None)
+    first, finals = history[0][2], history[-1][2]  # a continued dataset starts above 0
+    begun = next((h for h in history if all(c > c0 for c, c0 in zip(h[2], first, strict=True))), None)
     ended = next((h for h in history if any(c >= f for c, f in zip(h[2], finals, strict=True))), None)
     if begun is None or ended is None or ended[0] <= begun[0]:
         return {"steady_samples": 0, "steady_s": 0.0}
@@ -161,9 +161,6 @@ def run_exploration(
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     threads = [threading.Thread(target=one_lab, args=(r,), name=f"lab-{r.robot_id}", daemon=True) for r in labs]
     started = time.monotonic()
-    first_sample_at: float | None = None
-    first_count = last_count = 0
-    last_sample_at = started
     start_count = _robot_counts(dataset).get("samples", 0)
     counts: dict[str, int] = {}
     watch = DatasetProgress(dataset)
@@ -188,13 +185,8 @@ def run_exploration(
                 n = counts.get("samples", 0)
                 now = time.monotonic()
                 history.append((now, n, [counts.get(f"robot_{r.robot_id}", 0) for r in labs]))
-                if first_sample_at is None and n > start_count:
-                    first_sample_at, first_count = now, n
-                if n > last_count:
-                    last_sample_at, last_count = now, n
-                rate = ""
-                if first_sample_at is not None and last_sample_at > first_sample_at:
-                    rate = f"{(last_count - first_count) * 3600 / (last_sample_at - first_sample_at):,.0f}/h"
+                steady = _steady_window(history)
+                rate = f"{steady['steady_samples'] * 3600 / steady['steady_s']:,.0f}/h" if steady["steady_s"] else ""
                 zones = (
                     f"inner {counts.get('zone_inner', 0)} safety {counts.get('zone_safety', 0)} | "
                     f"interventions {counts.get('interventions', 0)} rejections {counts.get('rejections', 0)}"
@@ -214,9 +206,7 @@ def run_exploration(
         for s, handler in previous.items():
             signal.signal(s, handler)
     if (dataset / push_dataset.CARD_FILE).exists():
-        counts = push_dataset.sample_counts(push_dataset.read_table(dataset))
-        card = push_dataset.read_card(dataset)
-        push_dataset.write_card(dataset, card.model_copy(update={"counts": counts}))
+        counts = push_dataset.refresh_card_counts(dataset)
     n = counts.get("samples", 0)
     return ExploreOutcome(
         samples=n,

@@ -5,7 +5,6 @@ rule, and the same dataset writer. What the full pipeline costs beyond this is t
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,11 +14,11 @@ import numpy as np
 
 from lab_config import LabConfig
 from protocols import push_dataset
-from protocols.messages import ObjectPose, PushSample, SE2Pose, now_ns
+from protocols.messages import ObjectPose, PushSample, now_ns
 from services.camera.config import CameraServiceConfig
 from services.explorer.config import ExplorerConfig
 from services.explorer.push_sampler import draw_push
-from services.robot.camera_view import view_clear_point
+from services.robot.camera_view import rest_points_after_push
 from services.robot.config import RobotConfig
 from services.robot.push_path import push_waypoints, workspace_problems
 from services.sim.config import SimConfig
@@ -58,7 +57,7 @@ def run_floor(
     push_dataset.write_card(
         dataset,
         push_dataset.DatasetCard(
-            name=dataset.name, protocol=explorer.protocol, object_variant="A", created_ns=now_ns()
+            name=dataset.name, protocol=explorer.protocol, object_variant=cell.box.variant, created_ns=now_ns()
         ),
     )
     result = FloorResult()
@@ -112,19 +111,10 @@ def run_floor(
             contact = rc.frame()[1]
             move(wp.target, robot_cfg.push_speed_m_s)
             move(wp.retreat, robot_cfg.transit_speed_m_s)
-            moved = SE2Pose(
-                x_m=pose.pose.x_m + math.cos(wp.direction_rad) * zoned.push.distance_m,
-                y_m=pose.pose.y_m + math.sin(wp.direction_rad) * zoned.push.distance_m,
-                yaw_rad=pose.pose.yaw_rad,
+            rests = rest_points_after_push(
+                wp.retreat, pose.pose, wp.direction_rad, zoned.push.distance_m, cell, robot_cfg
             )
-            half = (
-                cell.table.length_m / 2 - robot_cfg.table_margin_m,
-                cell.table.width_m / 2 - robot_cfg.table_margin_m,
-            )
-            rest = view_clear_point(
-                wp.retreat, [pose.pose, moved], cell, robot_cfg.occluder_radius_m, robot_cfg.occluder_height_m,
-                robot_cfg.view_clear_radii_m, half,
-            ) or robot_cfg.park_point_m  # fmt: skip
+            rest = rests[0] if rests else robot_cfg.park_point_m
             if rest != wp.retreat:
                 move(rest, robot_cfg.transit_speed_m_s)
             after, after_data = localize()

@@ -160,12 +160,6 @@ def republish_last_sample(writer: push_dataset.DatasetWriter, robot_id: str, lin
             log.warning("could not publish %s again: %s", last.sample_id, exc)
 
 
-def update_card_counts(folder: Path) -> None:
-    card = push_dataset.read_card(folder)
-    counts = push_dataset.sample_counts(push_dataset.read_table(folder))
-    push_dataset.write_card(folder, card.model_copy(update={"counts": counts}))
-
-
 def run(node: ServiceNode) -> None:
     config = node.config
     assert isinstance(config, ExplorerConfig)
@@ -177,7 +171,7 @@ def run(node: ServiceNode) -> None:
 
     explorer = PushExplorer(config, node.lab.cell, link, writer, node.session.session_id, on_event)
     node.ready(f"{explorer.written}/{config.pushes_count} samples in {config.dataset_dir}")
-    parts = len(push_dataset.part_files(writer.folder))
+    parts = 0
     try:
         republish_last_sample(writer, config.robot_id, link)
         if not explorer.done:
@@ -193,12 +187,12 @@ def run(node: ServiceNode) -> None:
                     link.park(f"recovering: {exc}"[:200])  # waits for a robot that came back, clears the view
                 continue
             node.set_health("ok", f"{explorer.written}/{config.pushes_count} samples, {explorer.failed_pushes} failed")
-            if len(push_dataset.part_files(writer.folder)) != parts:
-                parts = len(push_dataset.part_files(writer.folder))
-                update_card_counts(writer.folder)
+            if writer.parts_written != parts:  # a new part: the card's counts follow
+                parts = writer.parts_written
+                push_dataset.refresh_card_counts(writer.folder)
         if explorer.done:
             writer.flush_part()
-            update_card_counts(writer.folder)
+            push_dataset.refresh_card_counts(writer.folder)
             node.event("info", "exploration_done", f"{explorer.written} samples in {config.dataset_dir}")
             node.set_health("ok", f"done: {explorer.written}/{config.pushes_count} samples")
             node.stop.wait()

@@ -12,6 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from lab_config.cell import BoxConfig, ZonesConfig
 from protocols import push_dataset
@@ -47,6 +48,14 @@ def write_explore_report(dataset: Path, out: Path | None = None) -> tuple[list[P
     return figures, counts
 
 
+def _save(fig: Figure, title: str, path: Path) -> Path:
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def _pushes_on_outline(col: dict[str, np.ndarray], box: BoxConfig, title: str, path: Path) -> Path:
     """Figure 5.1: every executed push as an arrow from its approach point along its direction, on the outline,
     and the counts per side."""
@@ -79,11 +88,7 @@ def _pushes_on_outline(col: dict[str, np.ndarray], box: BoxConfig, title: str, p
     bars.bar(names, [sides.count(s) for s in names], color="tab:blue")
     bars.set_ylabel("pushes")
     bars.set_title("pushes per side", fontsize=9)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, title, path)
 
 
 def _positions_and_orientations(col: dict[str, np.ndarray], zones: ZonesConfig, title: str, path: Path) -> Path:
@@ -109,11 +114,7 @@ def _positions_and_orientations(col: dict[str, np.ndarray], zones: ZonesConfig, 
     hist.set_xlabel("box yaw before the push [deg]")
     hist.set_ylabel("pushes")
     hist.set_title("orientation", fontsize=9)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, title, path)
 
 
 def _direction_vs_distance(col: dict[str, np.ndarray], title: str, path: Path) -> Path:
@@ -134,8 +135,4 @@ def _direction_vs_distance(col: dict[str, np.ndarray], title: str, path: Path) -
     moved.set_xlabel("push distance [cm]")
     moved.set_title("what the pushes did to the box", fontsize=9)
     moved.legend(fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, title, path)

@@ -14,6 +14,7 @@ import numpy as np
 
 from lab_config.cell import CellConfig
 from protocols.messages import SE2Pose
+from services.robot.config import RobotConfig
 
 Point = tuple[float, float, float]
 
@@ -89,17 +90,17 @@ def view_clear_points(
     return sorted(found, key=lambda p: math.dist(p, preferred))
 
 
-def view_clear_point(
-    preferred: Point,
-    boxes: list[SE2Pose],
-    cell: CellConfig,
-    occluder_radius_m: float,
-    occluder_height_m: float,
-    reach_radii_m: tuple[float, ...],
-    half_extent_m: tuple[float, float],
-) -> Point | None:
-    """The nearest of `view_clear_points`, or None."""
-    points = view_clear_points(
-        preferred, boxes, cell, occluder_radius_m, occluder_height_m, reach_radii_m, half_extent_m
+def rest_points_after_push(
+    retreat: Point, start: SE2Pose, direction_rad: float, distance_m: float, cell: CellConfig, cfg: RobotConfig
+) -> list[Point]:
+    """`view_clear_points` for a push that ended above Start: the box judged where it was and where the push may
+    have moved it (its pose shifted by the push distance along the push), within the robot's table margin."""
+    moved = SE2Pose(
+        x_m=start.x_m + math.cos(direction_rad) * distance_m,
+        y_m=start.y_m + math.sin(direction_rad) * distance_m,
+        yaw_rad=start.yaw_rad,
     )
-    return points[0] if points else None
+    half = (cell.table.length_m / 2 - cfg.table_margin_m, cell.table.width_m / 2 - cfg.table_margin_m)
+    return view_clear_points(
+        retreat, [start, moved], cell, cfg.occluder_radius_m, cfg.occluder_height_m, cfg.view_clear_radii_m, half
+    )

@@ -6,16 +6,15 @@ failure. No bus code: the snapshot trigger is a callable."""
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 from lab_config.cell import CellConfig
-from protocols.messages import PushRequest, PushResult, SE2Pose, now_ns
+from protocols.messages import PushRequest, PushResult, now_ns
 from services.robot.arm_connection import ArmConnection
-from services.robot.camera_view import view_clear_points
+from services.robot.camera_view import rest_points_after_push
 from services.robot.config import RobotConfig
 from services.robot.push_path import (
     Point,
@@ -138,7 +137,7 @@ class PushExecutor:
         for future in self._snapshots:
             try:
                 seq = future.result(timeout=SNAPSHOT_WAIT_S)
-            except (TimeoutError, Exception) as exc:  # a trigger that failed is a missing snapshot, not a failed push
+            except Exception as exc:  # a trigger that failed (or timed out) is a missing snapshot, not a failed push
                 log.warning("snapshot trigger: %s", exc)
                 seq = None
             seqs.append(-1 if seq is None else seq)
@@ -150,21 +149,10 @@ class PushExecutor:
         the box had and that pose moved by the push). At retreat height the move clears the box. Candidates the
         controller has no inverse kinematics for are skipped; a move that fails anyway leaves the push valid (it
         is done): the arm is made safe where it is and the explorer parks it if the camera cannot see the box."""
-        line_x, line_y = math.cos(wp.direction_rad), math.sin(wp.direction_rad)
         p = request.object_pose
-        moved = SE2Pose(
-            x_m=p.x_m + line_x * request.push.distance_m,
-            y_m=p.y_m + line_y * request.push.distance_m,
-            yaw_rad=p.yaw_rad,
+        candidates = rest_points_after_push(
+            wp.retreat, p, wp.direction_rad, request.push.distance_m, self.cell, self.cfg
         )
-        half = (
-            self.cell.table.length_m / 2 - self.cfg.table_margin_m,
-            self.cell.table.width_m / 2 - self.cfg.table_margin_m,
-        )
-        candidates = view_clear_points(
-            wp.retreat, [p, moved], self.cell, self.cfg.occluder_radius_m, self.cfg.occluder_height_m,
-            self.cfg.view_clear_radii_m, half,
-        )  # fmt: skip
         if candidates[:1] == [wp.retreat]:
             return
         for rest in [*candidates[:MAX_REST_CANDIDATES], self.cfg.park_point_m]:

@@ -7,7 +7,7 @@ import pytest
 
 from lab_config.cell import CellConfig
 from protocols.messages import SE2Pose
-from services.robot.camera_view import hides_tag, segment_distance, view_clear_point
+from services.robot.camera_view import hides_tag, segment_distance, view_clear_points
 from services.robot.config import RobotConfig
 
 CELL, CFG = CellConfig(), RobotConfig()
@@ -33,15 +33,16 @@ def test_an_arm_between_camera_and_box_hides_the_tag_and_a_clear_point_is_found(
     tag = np.array([0.0, 0.0, CELL.box_tag_height_m])
     on_the_line = tuple(camera + 0.8 * (tag - camera))  # on the sight line, near the box
     assert hides_tag(on_the_line, CELL, box, CFG.occluder_radius_m, CFG.occluder_height_m)
-    rest = view_clear_point(
+    rests = view_clear_points(
         on_the_line, [box], CELL, CFG.occluder_radius_m, CFG.occluder_height_m, CFG.view_clear_radii_m, (0.43, 0.33)
     )
-    assert rest is not None and rest[2] == on_the_line[2]
+    rest = rests[0]
+    assert rest[2] == on_the_line[2]
     assert not hides_tag(rest, CELL, box, CFG.occluder_radius_m, CFG.occluder_height_m)
     behind = (0.0, 0.2, 0.25)  # beyond the box as the camera sees it: already clear, kept
-    assert view_clear_point(behind, [box], CELL, 0.05, 0.45, (0.22,), (0.43, 0.33)) == behind
+    assert view_clear_points(behind, [box], CELL, 0.05, 0.45, (0.22,), (0.43, 0.33)) == [behind]
 
 
 def test_a_camera_that_sees_nothing_past_any_rest_point_gives_none():
     box = SE2Pose.of(0.0, 0.0, 0.0)
-    assert view_clear_point((0.0, -0.1, 0.25), [box], CELL, 5.0, 0.45, (0.22,), (0.43, 0.33)) is None
+    assert view_clear_points((0.0, -0.1, 0.25), [box], CELL, 5.0, 0.45, (0.22,), (0.43, 0.33)) == []

@@ -72,3 +72,24 @@ def test_the_farm_rate_counts_only_while_every_robot_produces():
     one = [(0.0, 0, [0]), (1.0, 1, [1]), (3.0, 5, [5])]
     assert _steady_window(one) == {"steady_samples": 4, "steady_s": 2.0}
     assert _steady_window([]) == {"steady_samples": 0, "steady_s": 0.0}
+
+
+@pytest.mark.parametrize("argument", [["--pushes", "nan"], ["--pushes", "0"], ["--real-time-factor", "inf"]])
+def test_explore_refuses_bad_numbers(tmp_path, argument, capsys):
+    from services.cli import main
+
+    args = ["explore", "--out", str(tmp_path / "d"), "--pushes", "5", *argument]
+    with pytest.raises(SystemExit) as exit_:
+        main(args)
+    assert exit_.value.code == 2
+
+
+def test_explore_names_a_corrupt_dataset_it_was_asked_to_continue(tmp_path, capsys):
+    from services.cli import main
+
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "card.json").write_text("{not json")
+    path = tmp_path / "lab.toml"
+    path.write_text(lab_file_text(tmp_path, "farmtest", SECTIONS))
+    assert main(["explore", str(path), "--pushes", "5", "--out", str(tmp_path / "d")]) == 2
+    assert "card.json" in capsys.readouterr().out
