@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import queue
 import threading
 import time
@@ -16,10 +17,11 @@ import numpy as np
 from protocols.messages import CameraFrameHeader
 from protocols.messages.camera import CameraIntrinsics, ImageEncoding
 from services.sim.config import CameraSensorConfig, SimConfig
-from services.sim.lens_model import LensModel, sensor_errors
+from services.sim.lens_model import LensModel, SensorErrors
 
 log = logging.getLogger("pushlab.sim.camera")
 RENDER_MARGIN_RATIO = 1.1  # the ideal image covers 10 % more than the lens sees: no black corners
+RENDER_THREADS_COUNT = 1  # rasteriser and image-maths threads of the renderer (see `_loop`)
 
 
 def nominal_intrinsics(cam: CameraSensorConfig) -> CameraIntrinsics:
@@ -82,10 +84,16 @@ class CameraRenderer:
     def _loop(self) -> None:
         cam = self.cfg.camera
         width, height = round(cam.width_px * RENDER_MARGIN_RATIO), round(cam.height_px * RENDER_MARGIN_RATIO)
+        # one thread each for Mesa's software rasteriser and OpenCV: measured for a 704 x 528 frame, llvmpipe's two
+        # threads cost 7.8 ms of CPU for a 6.1 ms render, one thread 6.0 ms for 6.0 ms; OpenCV's remap and blur
+        # likewise. A frame's latency is unchanged and the CPU goes to the processes waiting on it (a farm).
+        # An LP_NUM_THREADS set by the user wins.
+        os.environ.setdefault("LP_NUM_THREADS", str(RENDER_THREADS_COUNT))
+        cv2.setNumThreads(RENDER_THREADS_COUNT)
         renderer = mujoco.Renderer(self.model, height, width)
         data = mujoco.MjData(self.model)
-        cv2.setRNGSeed(self.cfg.errors.seed + 1)  # the pixel noise, from this thread's generator
         lens = LensModel.build(cam, (width, height), cam.fy_px, self.cfg.errors.lens_distortion_enabled)
+        sensor = SensorErrors((cam.height_px, cam.width_px, 3), self.cfg.errors, self.cfg.errors.seed + 1)
         intrinsics = nominal_intrinsics(cam)
         while True:
             item = self._queue.get()
@@ -100,7 +108,7 @@ class CameraRenderer:
             mujoco.mj_camlight(self.model, data)
             renderer.update_scene(data, camera="camera")
             ideal = renderer.render()
-            image = sensor_errors(lens.apply(ideal), self.cfg.errors)
+            image = sensor.apply(lens.apply(ideal))
             payload, encoding = self._encode(image)
             header = CameraFrameHeader(
                 stamp_ns=stamp_ns,

@@ -37,16 +37,46 @@ class LensModel:
         return cv2.remap(ideal, self.map_x, self.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
-def sensor_errors(image: np.ndarray, errors: ErrorConfig) -> np.ndarray:
-    """Optical blur and sensor noise of a real camera. The noise comes from OpenCV's generator of the calling
-    thread (seed it with cv2.setRNGSeed): 4x faster than numpy's, which cost 19 of a frame's 39 ms."""
-    out = image
-    if errors.blur_sigma_px > 0:
-        out = cv2.GaussianBlur(out, (0, 0), errors.blur_sigma_px)
-    if errors.pixel_noise_std_levels > 0:
-        noise = np.empty(out.shape, np.int16)
-        channels = out.shape[2] if out.ndim == 3 else 1
-        # mean and std per channel: scalars would noise the first channel only
-        cv2.randn(noise, np.zeros(channels), np.full(channels, errors.pixel_noise_std_levels))
-        out = cv2.add(out, noise, dtype=cv2.CV_8U)  # saturates at 0 and 255
-    return out
+#: noise fields drawn at start; each frame adds one of them at a random offset (see `SensorErrors`)
+NOISE_BANK_COUNT = 8
+NOISE_BANK_MARGIN_PX = 48
+
+
+class SensorErrors:
+    """Optical blur and Gaussian sensor noise of a real camera, per frame.
+
+    Drawing a fresh noise image per frame cost 4.6 ms of a frame's 13 ms (OpenCV's generator; numpy's is 4x
+    slower). Instead `NOISE_BANK_COUNT` fields a little larger than the frame are drawn once, and each frame adds
+    a window of a randomly chosen one at a random offset: every pixel's noise is still Gaussian with the
+    configured std and independent of its neighbours, and two frames repeat a pixel's value only when the same
+    field and offset come up (1 in 8 x 49^2 = 19,208). Adding a window costs 0.3 ms."""
+
+    def __init__(self, shape: tuple[int, ...], errors: ErrorConfig, seed: int) -> None:
+        self.errors = errors
+        self._rng = np.random.default_rng(seed)
+        self._bank: list[np.ndarray] = []
+        if errors.pixel_noise_std_levels > 0:
+            h, w = shape[0], shape[1]
+            channels = shape[2] if len(shape) == 3 else 1
+            cv2.setRNGSeed(seed)
+            for _ in range(NOISE_BANK_COUNT):
+                field = np.empty((h + NOISE_BANK_MARGIN_PX, w + NOISE_BANK_MARGIN_PX, *shape[2:]), np.int16)
+                # mean and std per channel: scalars would noise the first channel only
+                cv2.randn(field, np.zeros(channels), np.full(channels, errors.pixel_noise_std_levels))
+                self._bank.append(field)
+        self.shape = shape
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        if image.shape != self.shape:
+            raise ValueError(f"frame of shape {image.shape}, the sensor model was built for {self.shape}")
+        out = image
+        if self.errors.blur_sigma_px > 0:
+            out = cv2.GaussianBlur(out, (0, 0), self.errors.blur_sigma_px)
+        if self._bank:
+            k, dy, dx = (
+                int(v)
+                for v in self._rng.integers(0, (len(self._bank), NOISE_BANK_MARGIN_PX + 1, NOISE_BANK_MARGIN_PX + 1))
+            )
+            noise = self._bank[k][dy : dy + self.shape[0], dx : dx + self.shape[1]]
+            out = cv2.add(out, noise, dtype=cv2.CV_8U)  # saturates at 0 and 255
+        return out

@@ -40,6 +40,11 @@ class CellPhysics:
         self.arm_dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in JOINT_NAMES])
         self.pos_act = np.array([m.actuator(f"{j}_pos").id for j in JOINT_NAMES])
         self.vel_act = np.array([m.actuator(f"{j}_vel").id for j in JOINT_NAMES])
+        # the same indices as slices where they are contiguous (they are in the generated world): the hot path
+        # reads and writes them every physics step, and a slice costs a third of an index array
+        self._qpos_at, self._qvel_at = _contiguous(self.arm_qpos), _contiguous(self.arm_dof)
+        self._pos_ctrl_at, self._vel_ctrl_at = _contiguous(self.pos_act), _contiguous(self.vel_act)
+        self._contact_memo = (-1, False)  # (step, pusher touches box) of the last check
         self.box_qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in BOX_JOINTS])
         self.box_dof = np.array([m.jnt_dofadr[m.joint(n).id] for n in BOX_JOINTS])
         self.box_body = m.body("box").id
@@ -88,6 +93,7 @@ class CellPhysics:
         self.data.ctrl[self.pos_act] = q
         self.data.ctrl[self.vel_act] = 0.0
         mujoco.mj_forward(self.model, self.data)
+        self._contact_memo = (-1, False)
 
     # --- support points and process noise ---------------------------------------------------------------
     def _init_supports(self) -> None:
@@ -140,8 +146,8 @@ class CellPhysics:
 
     # --- stepping ---------------------------------------------------------------------------------
     def step(self, q_target: np.ndarray, qd_target: np.ndarray) -> None:
-        self.data.ctrl[self.pos_act] = q_target
-        self.data.ctrl[self.vel_act] = qd_target
+        self.data.ctrl[self._pos_ctrl_at] = q_target
+        self.data.ctrl[self._vel_ctrl_at] = qd_target
         mujoco.mj_step(self.model, self.data)
         self._steps += 1
         if self._steps % FIELD_UPDATE_STEPS == 0:
@@ -153,10 +159,10 @@ class CellPhysics:
         return float(self.data.time)
 
     def arm_q(self) -> np.ndarray:
-        return self.data.qpos[self.arm_qpos].copy()
+        return self.data.qpos[self._qpos_at].copy()
 
     def arm_qd(self) -> np.ndarray:
-        return self.data.qvel[self.arm_dof].copy()
+        return self.data.qvel[self._qvel_at].copy()
 
     # --- contacts ---------------------------------------------------------------------------------
     def arm_collisions(self) -> list[str]:
@@ -179,6 +185,15 @@ class CellPhysics:
         return float(self.data.geom_xpos[self.pusher_geom, 2])  # the world origin is on the table top
 
     def pusher_box_contact(self) -> bool:
+        """Whether the pusher touches the box now (computed once per physics step: the push tracker and the
+        contact watcher both ask at each control tick)."""
+        if self._contact_memo[0] == self._steps:
+            return self._contact_memo[1]
+        touching = self._pusher_touches_box()
+        self._contact_memo = (self._steps, touching)
+        return touching
+
+    def _pusher_touches_box(self) -> bool:
         d = self.data
         if d.ncon == 0:
             return False
@@ -221,6 +236,7 @@ class CellPhysics:
         d.qpos[self.foot_qpos] = 0.0
         d.qvel[self.foot_dof] = 0.0
         mujoco.mj_forward(self.model, d)
+        self._contact_memo = (-1, False)
         self._update_friction_field()
 
     def warning_counts(self) -> dict[str, int]:
@@ -230,3 +246,10 @@ class CellPhysics:
             if n:
                 out[mujoco.mjtWarning(i).name] = n
         return out
+
+
+def _contiguous(indices: np.ndarray) -> slice | np.ndarray:
+    """`indices` as a slice when they are consecutive, else unchanged."""
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices

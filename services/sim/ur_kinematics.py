@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,27 +102,30 @@ def forward_chain(dh: DH, q: Mat | tuple[float, ...], tcp: Mat | tuple[float, ..
     return t if tcp is None else t @ pose_to_matrix(tcp)
 
 
-def forward(dh: DH, q: Mat | tuple[float, ...], tcp: Mat | tuple[float, ...] | None = None) -> Mat:
-    """4x4 pose of the TCP (flange if `tcp` is None) in the base frame: the closed form of the DH chain of a UR
-    arm (joints 2-4 parallel, so only q2+q3 and q2+q3+q4 appear), 5 us instead of the chain's 25 us; equal to
-    `forward_chain` to 1e-15 (tests/unit/sim/test_ur_kinematics.py). The sim runs it at every control tick."""
-    q1, q2, q3, q4, q5, q6 = (float(v) for v in q[:6])
+def _forward_rows(dh: DH, q: Sequence[float]) -> list[list[float]]:
+    """The top three rows of the flange pose (floats): the closed form of the DH chain of a UR arm (joints 2-4
+    parallel, so only q2+q3 and q2+q3+q4 appear)."""
+    q1, q2, q3, q4, q5, q6 = q[:6]
     s1, c1, s5, c5, s6, c6 = math.sin(q1), math.cos(q1), math.sin(q5), math.cos(q5), math.sin(q6), math.cos(q6)
     s2, c2, s23, c23 = math.sin(q2), math.cos(q2), math.sin(q2 + q3), math.cos(q2 + q3)
     s234, c234 = math.sin(q2 + q3 + q4), math.cos(q2 + q3 + q4)
     d1, a2, a3, d4, d5, d6 = dh.d1, dh.a2, dh.a3, dh.d4, dh.d5, dh.d6
     u, w = s1 * s5 + c234 * c1 * c5, c1 * s5 - c234 * c5 * s1
-    t = np.array(
-        [
-            [c6 * u - s234 * c1 * s6, -s6 * u - s234 * c1 * c6, c5 * s1 - c234 * c1 * s5,
-             d6 * (c5 * s1 - c234 * c1 * s5) + d4 * s1 + d5 * s234 * c1 + a2 * c1 * c2 + a3 * c1 * c23],
-            [-c6 * w - s234 * s1 * s6, s6 * w - s234 * c6 * s1, -c1 * c5 - c234 * s1 * s5,
-             -d6 * (c1 * c5 + c234 * s1 * s5) - d4 * c1 + d5 * s234 * s1 + a2 * c2 * s1 + a3 * c23 * s1],
-            [c234 * s6 + s234 * c5 * c6, c234 * c6 - s234 * c5 * s6, -s234 * s5,
-             d1 - d6 * s234 * s5 + a3 * s23 + a2 * s2 - d5 * c234],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )  # fmt: skip
+    return [
+        [c6 * u - s234 * c1 * s6, -s6 * u - s234 * c1 * c6, c5 * s1 - c234 * c1 * s5,
+         d6 * (c5 * s1 - c234 * c1 * s5) + d4 * s1 + d5 * s234 * c1 + a2 * c1 * c2 + a3 * c1 * c23],
+        [-c6 * w - s234 * s1 * s6, s6 * w - s234 * c6 * s1, -c1 * c5 - c234 * s1 * s5,
+         -d6 * (c1 * c5 + c234 * s1 * s5) - d4 * c1 + d5 * s234 * s1 + a2 * c2 * s1 + a3 * c23 * s1],
+        [c234 * s6 + s234 * c5 * c6, c234 * c6 - s234 * c5 * s6, -s234 * s5,
+         d1 - d6 * s234 * s5 + a3 * s23 + a2 * s2 - d5 * c234],
+    ]  # fmt: skip
+
+
+def forward(dh: DH, q: Mat | tuple[float, ...], tcp: Mat | tuple[float, ...] | None = None) -> Mat:
+    """4x4 pose of the TCP (flange if `tcp` is None) in the base frame, in closed form: 5 us instead of the DH
+    chain's 25 us; equal to `forward_chain` to 1e-15 (tests/unit/sim/test_ur_kinematics.py). The sim runs it at
+    every control tick."""
+    t = np.array([*_forward_rows(dh, [float(v) for v in q[:6]]), [0.0, 0.0, 0.0, 1.0]])
     return t if tcp is None else t @ _tcp_matrix(tuple(float(v) for v in tcp))
 
 
@@ -132,7 +136,7 @@ def _tcp_matrix(tcp: tuple[float, ...]) -> Mat:
 
 @functools.lru_cache(maxsize=16)
 def _tcp_inverse(tcp: tuple[float, ...]) -> Mat:
-    return _inv_h(pose_to_matrix(tcp))
+    return np.asarray(np.linalg.inv(pose_to_matrix(tcp)), dtype=np.float64)
 
 
 def inverse_all(dh: DH, target: Mat, tcp: Mat | tuple[float, ...] | None = None) -> list[Mat]:
@@ -178,16 +182,19 @@ def inverse_all(dh: DH, target: Mat, tcp: Mat | tuple[float, ...] | None = None)
     return [q for q in solutions if np.allclose(forward(dh, q), t, atol=1e-6)]
 
 
-def nearest_equivalent(q: Mat, near: Mat, limit_rad: float = 2 * math.pi) -> Mat:
-    """Shift each joint by multiples of 2 pi to land nearest `near`, staying within +-limit_rad."""
-    out = np.array(q, dtype=float)
-    for i in range(6):
-        k = round((near[i] - out[i]) / (2 * math.pi))
-        cand = out[i] + 2 * math.pi * k
+def _nearest_floats(q: Sequence[float], near: Sequence[float], limit_rad: float) -> list[float]:
+    out = []
+    for v, n in zip(q, near, strict=True):
+        cand = v + 2 * math.pi * round((n - v) / (2 * math.pi))
         if abs(cand) > limit_rad:
             cand -= 2 * math.pi * math.copysign(1, cand)
-        out[i] = cand
+        out.append(cand)
     return out
+
+
+def nearest_equivalent(q: Mat, near: Mat, limit_rad: float = 2 * math.pi) -> Mat:
+    """Shift each joint by multiples of 2 pi to land nearest `near`, staying within +-limit_rad."""
+    return np.array(_nearest_floats([float(v) for v in q[:6]], [float(v) for v in near[:6]], limit_rad))
 
 
 def inverse_near(
@@ -204,52 +211,58 @@ def inverse_near(
     return best
 
 
-def _ang(a: float, b: float) -> float:
-    return abs(wrap_angle(a - b))
-
-
-def _inv_h(t: Mat) -> Mat:
-    out = np.empty((4, 4))
-    r = t[:3, :3].T
-    out[:3, :3] = r
-    out[:3, 3] = -r @ t[:3, 3]
-    out[3] = (0.0, 0.0, 0.0, 1.0)
-    return out
+def _nearer(a: float, b: float, ref: float) -> float:
+    """Of two angles, the one nearer `ref` (wrapped); `a` on a tie."""
+    return a if abs(wrap_angle(a - ref)) <= abs(wrap_angle(b - ref)) else b
 
 
 def inverse_tracking(
     dh: DH, target: Mat, near: Mat, tcp: Mat | tuple[float, ...] | None = None, limit_rad: float = 2 * math.pi
 ) -> Mat | None:
     """IK for a target close to the pose at `near` (a motion's next step): at each branch point take the
-    candidate nearest `near`, so only one of the eight solutions is computed. Falls back to `inverse_near`."""
+    candidate nearest `near`, so only one of the eight solutions is computed. Falls back to `inverse_near`.
+
+    Scalar closed form (about 15 us; the 4x4 numpy version cost 77 us, most of it building small arrays): with
+    q1, q5, q6 known, T14 = T01^-1 T T46^-1 is a rotation Rz(q2 + q3 + q4) Rx(pi/2) and a translation in link 1's
+    x-y plane; only its entries (0,0), (1,0), (0,3), (1,3) are needed, expanded symbolically below."""
     t = target if tcp is None else target @ _tcp_inverse(tuple(float(v) for v in tcp))
-    d1, a2, a3, d4, d6 = dh.d1, dh.a2, dh.a3, dh.d4, dh.d6
-    p05 = t @ np.array([0.0, 0.0, -d6, 1.0])
-    r = math.hypot(p05[0], p05[1])
+    (t00, t01, t02, t03), (t10, t11, t12, t13), (t20, t21, t22, t23) = t.tolist()[:3]
+    n = [float(v) for v in near[:6]]
+    d1, a2, a3, d4, d5, d6 = dh.d1, dh.a2, dh.a3, dh.d4, dh.d5, dh.d6
+    p05x, p05y = t03 - d6 * t02, t13 - d6 * t12
+    r = math.hypot(p05x, p05y)
     if r < abs(d4):
         return inverse_near(dh, target, near, tcp, limit_rad)
-    phi = math.atan2(p05[1], p05[0])
+    phi = math.atan2(p05y, p05x)
     psi = math.acos(max(-1.0, min(1.0, d4 / r)))
-    q1 = min((phi + psi + math.pi / 2, phi - psi + math.pi / 2), key=lambda v: _ang(v, near[0]))
+    q1 = _nearer(phi + psi + math.pi / 2, phi - psi + math.pi / 2, n[0])
     s1, c1 = math.sin(q1), math.cos(q1)
-    c5 = max(-1.0, min(1.0, (t[0, 3] * s1 - t[1, 3] * c1 - d4) / d6))
-    q5 = min((math.acos(c5), -math.acos(c5)), key=lambda v: _ang(v, near[4]))
-    s5 = math.sin(q5)
+    acos5 = math.acos(max(-1.0, min(1.0, (t03 * s1 - t13 * c1 - d4) / d6)))
+    q5 = _nearer(acos5, -acos5, n[4])
+    s5, c5 = math.sin(q5), math.cos(q5)
     if abs(s5) < 1e-6:
         return inverse_near(dh, target, near, tcp, limit_rad)
-    q6 = math.atan2((-t[0, 1] * s1 + t[1, 1] * c1) / s5, (t[0, 0] * s1 - t[1, 0] * c1) / s5)
-    t01 = _dh_matrix(q1, d1, 0.0, ALPHA_RAD[0])
-    t46 = _dh_matrix(q5, dh.d5, 0.0, ALPHA_RAD[4]) @ _dh_matrix(q6, d6, 0.0, ALPHA_RAD[5])
-    t14 = _inv_h(t01) @ t @ _inv_h(t46)
-    px, pz = t14[0, 3], t14[1, 3]
+    q6 = math.atan2((-t01 * s1 + t11 * c1) / s5, (t00 * s1 - t10 * c1) / s5)
+    s6, c6 = math.sin(q6), math.cos(q6)
+    xa, ya, za = t00 * c1 + t10 * s1, t01 * c1 + t11 * s1, t02 * c1 + t12 * s1
+    r00 = xa * c5 * c6 - ya * s6 * c5 - za * s5
+    r10 = t20 * c5 * c6 - t21 * s6 * c5 - t22 * s5
+    px = d5 * (xa * s6 + ya * c6) - d6 * za + t03 * c1 + t13 * s1
+    pz = -d1 + d5 * (t20 * s6 + t21 * c6) - d6 * t22 + t23
     c3 = (px * px + pz * pz - a2 * a2 - a3 * a3) / (2 * a2 * a3)
     if abs(c3) > 1:
         return None
-    q3 = min((math.acos(c3), -math.acos(c3)), key=lambda v: _ang(v, near[2]))
+    acos3 = math.acos(c3)
+    q3 = _nearer(acos3, -acos3, n[2])
     q2 = math.atan2(pz, px) - math.atan2(a3 * math.sin(q3), a2 + a3 * math.cos(q3))
-    t34 = _inv_h(_dh_matrix(q2, 0.0, a2, ALPHA_RAD[1]) @ _dh_matrix(q3, 0.0, a3, ALPHA_RAD[2])) @ t14
-    q4 = math.atan2(t34[1, 0], t34[0, 0])
-    q = nearest_equivalent(np.array([q1, q2, q3, q4, q5, q6]), near, limit_rad)
-    if not float(np.max(np.abs(forward(dh, q) - t))) <= 1e-6:  # np.allclose costs 3x this on the hot path
+    q4 = math.atan2(r10, r00) - q2 - q3
+    q = _nearest_floats((q1, q2, q3, q4, q5, q6), n, limit_rad)
+    rows = _forward_rows(dh, q)
+    err = max(
+        abs(a - b)
+        for ra, rb in zip(rows, ((t00, t01, t02, t03), (t10, t11, t12, t13), (t20, t21, t22, t23)), strict=True)
+        for a, b in zip(ra, rb, strict=True)
+    )
+    if not err <= 1e-6:  # NaN fails this too
         return inverse_near(dh, target, near, tcp, limit_rad)
-    return q
+    return np.array(q)

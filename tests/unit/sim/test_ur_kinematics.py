@@ -58,3 +58,31 @@ def test_closed_form_forward_equals_the_dh_chain(dh):
         q = rng.uniform(-2 * np.pi, 2 * np.pi, 6)
         assert np.abs(kin.forward(dh, q) - kin.forward_chain(dh, q)).max() < 1e-12
         assert np.abs(kin.forward(dh, q, tcp) - kin.forward_chain(dh, q, tcp)).max() < 1e-12
+
+
+@pytest.mark.parametrize("dh", [kin.UR5, kin.UR5E], ids=["ur5", "ur5e"])
+def test_tracking_ik_follows_the_branch_of_a_nearby_seed(dh):
+    """A motion's next step: the scalar closed form picks the same solution as the search over all eight (away
+    from the elbow and wrist singularities, where two branches are equally near the seed)."""
+    rng = np.random.default_rng(7)
+    tcp = (0.0, 0.0, 0.18, 0.0, 0.0, 0.0)
+    checked = 0
+    while checked < 300:
+        q = rng.uniform(-math.pi, math.pi, 6)
+        if min(abs(math.sin(q[2])), abs(math.sin(q[4]))) < 0.2:
+            continue
+        seed = q + rng.normal(scale=0.01, size=6)
+        target = kin.forward(dh, q, tcp)
+        tracked = kin.inverse_tracking(dh, target, seed, tcp)
+        assert tracked is not None
+        assert np.abs(kin.forward(dh, tracked, tcp) - target).max() < 1e-6
+        assert np.allclose(tracked, kin.inverse_near(dh, target, seed, tcp), atol=1e-6)
+        checked += 1
+
+
+def test_tracking_ik_refuses_nan_and_unreachable_targets():
+    q = np.array([1.57, -1.9, 1.9, -1.57, -1.57, 0.0])
+    bad = kin.forward(kin.UR5, q)
+    bad[0, 3] = math.nan
+    assert kin.inverse_tracking(kin.UR5, bad, q) is None
+    assert kin.inverse_tracking(kin.UR5, kin.pose_to_matrix([1.5, 0, 0.2, 0, math.pi, 0]), q) is None
