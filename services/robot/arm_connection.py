@@ -39,7 +39,8 @@ class ArmConnection(Protocol):
         """True when no (asynchronous) motion is running."""
 
     def watch(self) -> tuple[ArmReading, bool]:
-        """`read()` and `motion_done()` in one call: what a loop watching a motion polls."""
+        """`read()` and `motion_done()` in one call, what a loop watching a motion polls: it may wait (briefly:
+        a couple of stream periods) for a state newer than the last watch's, so the loop needs no sleep."""
 
     def ik_has_solution(self, pose: list[float]) -> bool: ...
 

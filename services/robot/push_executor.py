@@ -27,7 +27,7 @@ from services.robot.push_path import (
 )
 
 log = logging.getLogger("pushlab.robot.push")
-POLL_S = 0.004
+POLL_S = 0.001  # between watches; `watch` itself waits for the stream's next state (ur_rtde_arm.py)
 SNAPSHOT_WAIT_S = 3.0
 SNAPSHOT_TRIGGERS = ("before", "contact")
 #: view-clear rest points tried (each needs the controller's inverse kinematics) before the park point

@@ -18,6 +18,10 @@ log = logging.getLogger("pushlab.robot.arm")
 SCRIPT_START_TIMEOUT_S = 5.0
 #: a controller streams at 125 or 500 Hz: a timestamp unchanged this long means the stream is dead
 STREAM_STALL_S = 1.0
+#: `watch` waits this long at most for the stream's next state package (2.5 periods of a CB3's 125 Hz) ...
+WATCH_WAIT_S = 0.02
+#: ... looking every millisecond (the C++ getters cost microseconds; no reply crosses the worker's pipe)
+WATCH_LOOK_S = 0.001
 
 
 class UrRtdeArm:
@@ -29,6 +33,7 @@ class UrRtdeArm:
         self.receive: rtde_receive.RTDEReceiveInterface | None = None
         self._receive_lock = threading.Lock()
         self._last_stamp_s = -1.0
+        self._watched_stamp_s = -1.0
         self._stamp_seen_at = time.monotonic()
 
     def connect(self) -> None:
@@ -113,7 +118,18 @@ class UrRtdeArm:
         return bool(self.control.getAsyncOperationProgress() < 0)
 
     def watch(self) -> tuple[ArmReading, bool]:
-        return self.read(), self.motion_done()
+        """The next state package and whether the motion is done: returns as soon as a package newer than the
+        last watch's arrives or the motion ends, else after `WATCH_WAIT_S`. A loop watching a motion thus runs at
+        the stream's rate (the sim streams at once when the motion ends) without polling stale states."""
+        assert self.receive is not None, "connect() first"
+        deadline = time.monotonic() + WATCH_WAIT_S
+        while True:
+            done = self.motion_done()
+            stamp_s = float(self.receive.getTimestamp())
+            if done or stamp_s != self._watched_stamp_s or time.monotonic() >= deadline:
+                self._watched_stamp_s = stamp_s
+                return self.read(), done
+            time.sleep(WATCH_LOOK_S)
 
     def ik_has_solution(self, pose: list[float]) -> bool:
         assert self.control is not None
