@@ -6,9 +6,13 @@ planner never imports the learner (nor torch). One folder per model:
                           its metrics and how it was trained
     <model>/weights.npz   the predictor's arrays, named in model.json
 
-The predictor is a set of heads, each a small MLP (a linear model is an MLP without hidden layers) that maps the
-normalised inputs to some of the normalised outputs: thesis B0 is three heads (linear x, linear y, an MLP for
-yaw); N1, N2 and the searched networks are one head. `ModelArtifact.predict` runs it with numpy.
+Two kinds of predictor:
+- "mlp": a set of heads, each a small MLP (a linear model is an MLP without hidden layers) that maps the
+  normalised inputs to some of the normalised outputs: thesis B0 is three heads (linear x, linear y, an MLP for
+  yaw); N1, N2 and the searched networks are one head;
+- "limit_surface": the analytic quasi-static model of `protocols/limit_surface.py` with its fitted parameters
+  (no weights: weights.npz holds no arrays).
+`ModelArtifact.predict` runs either with numpy. Version 2 added the kind (version 1 knew only heads).
 """
 
 from __future__ import annotations
@@ -24,9 +28,10 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from protocols.json_files import read_json_object, validation_problem
+from protocols.limit_surface import predict_transforms
 
 FORMAT = "pushlab.model_artifact"
-VERSION = 1
+VERSION = 2
 MANIFEST_FILE = "model.json"
 WEIGHTS_FILE = "weights.npz"
 #: thesis 3.3.1: X = (x_A, y_A, alpha, beta, d), Y = (x_T, y_T, gamma_T): the transform P -> P' in P's frame
@@ -79,6 +84,16 @@ class Head(_Spec):
     layers: tuple[Layer, ...] = Field(min_length=1)
 
 
+class LimitSurfaceSpec(_Spec):
+    """The analytic model's parameters (protocols/limit_surface.py): the box footprint and the two fitted ones."""
+
+    length_m: float = Field(gt=0, le=2)
+    width_m: float = Field(gt=0, le=2)
+    c_m: float = Field(gt=0, le=2, description="m_max / f_max of the support's limit surface")
+    pusher_friction: float = Field(ge=0, le=5, description="pusher-box friction coefficient")
+    steps_count: int = Field(default=40, ge=1, le=10_000, description="integration steps per push")
+
+
 class DataRef(_Spec):
     datasets: tuple[str, ...]
     sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
@@ -89,18 +104,28 @@ class Manifest(_Spec):
     format: str = FORMAT
     version: int = VERSION
     model_id: str = Field(min_length=1)
-    architecture: str = Field(min_length=1, description="B0, N1, N2, searched, ...")
+    architecture: str = Field(min_length=1, description="B0, N1, N2, searched, analytic, ...")
+    kind: Literal["mlp", "limit_surface"] = "mlp"
     created_ns: int = Field(ge=0)
     inputs: tuple[str, ...] = THESIS_INPUTS
     outputs: tuple[str, ...] = THESIS_OUTPUTS
-    normalisation: Normalisation
-    heads: tuple[Head, ...] = Field(min_length=1)
+    normalisation: Normalisation | None = None
+    heads: tuple[Head, ...] = ()
+    limit_surface: LimitSurfaceSpec | None = None
     data: DataRef
     metrics: dict[str, float] = Field(default_factory=dict)
     training: dict[str, Any] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _consistent(self) -> Manifest:
+        if self.kind == "limit_surface":
+            if self.limit_surface is None or self.heads:
+                raise ValueError("a limit_surface model has its parameters and no heads")
+            if (self.inputs, self.outputs) != (THESIS_INPUTS, THESIS_OUTPUTS):
+                raise ValueError("a limit_surface model maps the thesis inputs to the thesis outputs")
+            return self
+        if not self.heads or self.normalisation is None or self.limit_surface is not None:
+            raise ValueError("an mlp model has heads and a normalisation (and no limit_surface parameters)")
         covered = [o for h in self.heads for o in h.outputs]
         if sorted(covered) != sorted(self.outputs) or len(set(covered)) != len(covered):
             raise ValueError(f"the heads must predict each output once: {covered} vs {list(self.outputs)}")
@@ -143,6 +168,10 @@ class ModelArtifact:
 
     def predict(self, inputs: Vec) -> Vec:
         m = self.manifest
+        if m.limit_surface is not None:
+            ls = m.limit_surface
+            return predict_transforms(inputs, ls.length_m, ls.width_m, ls.c_m, ls.pusher_friction, ls.steps_count)
+        assert m.normalisation is not None
         x = m.normalisation.normalise_inputs(np.atleast_2d(np.asarray(inputs, dtype=float)))
         out = np.empty((x.shape[0], len(m.outputs)))
         for head in m.heads:
@@ -152,6 +181,30 @@ class ModelArtifact:
             for j, name in enumerate(head.outputs):
                 out[:, m.outputs.index(name)] = h[:, j]
         return m.normalisation.denormalise_outputs(out)
+
+    def folded_heads(self) -> list[tuple[list[str], list[tuple[Vec, Vec, str]]]]:
+        """The heads with the normalisation folded into their first and (linear) last layers: (output indices,
+        [(W, b, activation)]) that map physical inputs to physical outputs with nothing else to do. Exact: input
+        scaling is affine before the first matmul; output scaling is affine after a linear last layer."""
+        m = self.manifest
+        if m.normalisation is None:
+            raise ValueError(f"{m.model_id}: a {m.kind} model has no layers to fold")
+        offset, span = m.normalisation._scale(m.normalisation.inputs_a, m.normalisation.inputs_b)
+        out_offset, out_span = m.normalisation._scale(m.normalisation.outputs_a, m.normalisation.outputs_b)
+        folded = []
+        for head in m.heads:
+            layers = [
+                (self.weights[ly.weight].copy(), self.weights[ly.bias].copy(), ly.activation) for ly in head.layers
+            ]
+            w, b, act = layers[0]
+            layers[0] = (w / span[:, None], b - (offset / span) @ w, act)
+            idx = [m.outputs.index(o) for o in head.outputs]
+            w, b, act = layers[-1]
+            if act != "linear":
+                raise ValueError(f"{m.model_id}: a head ending in {act} cannot take the output scaling")
+            layers[-1] = (w * out_span[idx], b * out_span[idx] + out_offset[idx], act)
+            folded.append((list(head.outputs), layers))
+        return folded
 
 
 def write_artifact(folder: Path, manifest: Manifest, weights: dict[str, Vec]) -> Path:

@@ -1,0 +1,95 @@
+"""The planner's push predictor (thesis 4.3): a model artifact made fast for the many predictions a planner asks
+for. Batched (one matmul per layer for a whole sampling call) and cached (a planner asks for the same push from
+the same state again and again: a repeated input is a dict lookup). Loads from the artifact alone: no learner,
+no torch.
+
+For an "mlp" artifact the normalisation is folded into the first and last layers (`ModelArtifact.folded_heads`),
+so a prediction is the bare forward pass of the weights; heads that share no outputs run one after another. A
+"limit_surface" artifact integrates the analytic model (`protocols/limit_surface.py`).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from protocols.model_artifact import ModelArtifact, load_artifact
+
+Vec = NDArray[np.float64]
+Row = tuple[float, float, float, float, float]
+
+_ACT: dict[str, Callable[[Vec], Vec]] = {
+    "linear": lambda v: v,
+    "relu": lambda v: np.maximum(v, 0.0, out=v),
+    "tanh": lambda v: np.tanh(v, out=v),
+    "sigmoid": lambda v: 1.0 / (1.0 + np.exp(-v)),
+    "elu": lambda v: np.where(v > 0, v, np.expm1(np.minimum(v, 0.0))),
+}
+
+
+class PushPredictor:
+    """`predict(inputs)`: (n, 5) thesis inputs -> (n, 3) transforms; `predict_one(row)`: one push, cached."""
+
+    def __init__(self, artifact: ModelArtifact, cache_size: int = 100_000) -> None:
+        if cache_size < 0:
+            raise ValueError(f"cache size must be >= 0, got {cache_size}")
+        self.artifact = artifact
+        self.model_id = artifact.manifest.model_id
+        self.cache_size = cache_size
+        self._cache: OrderedDict[Row, tuple[float, float, float]] = OrderedDict()
+        self.cache_hits = self.cache_misses = 0
+        m = artifact.manifest
+        self._heads: list[tuple[list[int], list[tuple[np.ndarray, np.ndarray, str]]]] = []
+        if m.kind == "mlp":  # float32 weights: batched matmuls twice as fast; errors of 1e-7 relative (1e-9 m)
+            for outputs, layers in artifact.folded_heads():
+                f32 = [(w.astype(np.float32), b.astype(np.float32), act) for w, b, act in layers]
+                self._heads.append(([m.outputs.index(o) for o in outputs], f32))
+
+    @classmethod
+    def load(cls, folder: Path, cache_size: int = 100_000) -> PushPredictor:
+        return cls(load_artifact(folder), cache_size)
+
+    def predict(self, inputs: Vec) -> Vec:
+        x = np.atleast_2d(np.asarray(inputs, dtype=float))
+        if x.ndim != 2 or x.shape[1] != 5:
+            raise ValueError(f"inputs must be (n, 5) rows of x_A, y_A, alpha, beta, d; got {x.shape}")
+        if not np.isfinite(x).all():
+            raise ValueError("inputs hold NaN or infinite values")
+        if not self._heads:
+            return self.artifact.predict(x)
+        x32 = x.astype(np.float32)
+        if len(self._heads) == 1:  # N1, N2, searched networks: one forward pass, outputs in order
+            return self._forward(x32, self._heads[0][1]).astype(np.float64)
+        out = np.empty((len(x), 3))
+        for idx, layers in self._heads:
+            out[:, idx] = self._forward(x32, layers)
+        return out
+
+    @staticmethod
+    def _forward(x: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray, str]]) -> np.ndarray:
+        h = x
+        for w, b, act in layers:
+            h = _ACT[act](h @ w + b)
+        return h
+
+    def predict_one(self, row: Row | tuple[float, ...]) -> tuple[float, float, float]:
+        key = tuple(float(v) for v in row)
+        if len(key) != 5:
+            raise ValueError(f"a push is 5 numbers (x_A, y_A, alpha, beta, d), got {len(key)}")
+        hit = self._cache.get(key)  # type: ignore[call-overload]
+        if hit is not None:
+            self.cache_hits += 1
+            self._cache.move_to_end(key)  # type: ignore[arg-type]
+            return hit
+        self.cache_misses += 1
+        y = self.predict(np.array([key]))[0]
+        value = (float(y[0]), float(y[1]), float(y[2]))
+        if self.cache_size:
+            self._cache[key] = value  # type: ignore[index]
+            if len(self._cache) > self.cache_size:
+                self._cache.popitem(last=False)
+        return value

@@ -1,0 +1,69 @@
+"""The `[services.learner]` block: where models go, the features and loss of thesis 3.3, the training protocol
+of thesis 3.3.3, and the hyper-parameter search of thesis 3.3.4 (with the fixes of thesis 5.2.2)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from services.service_config import ServiceConfig
+
+
+class TrainingProtocol(BaseModel):
+    """Thesis 3.3.3: 20 epochs of 500 training steps and 100 validation steps. Here each epoch ends with the loss
+    on the whole validation set: 100 minibatches of 32 are 3,200 draws from a set of some hundred pushes, an
+    estimate of the same number with sampling noise added."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    epochs_count: int = Field(default=20, ge=1, le=10_000, description="thesis 3.3.3")
+    train_steps_count: int = Field(default=500, ge=1, le=1_000_000, description="per epoch, thesis 3.3.3")
+    batch_size_count: int = Field(
+        default=32, ge=1, le=65_536, description="samples per step: the thesis names steps, not a batch size"
+    )
+
+
+class SearchConfig(BaseModel):
+    """Thesis 3.3.4 / table 3.2, with what thesis 5.2.2 found wrong fixed: a trial scores the mean of several
+    training runs, plus a penalty for validation loss above training loss (overfitting)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    trials_count: int = Field(default=600, ge=1, le=100_000, description="thesis 3.3.4: 600")
+    runs_per_trial_count: int = Field(default=3, ge=1, le=100, description="training runs averaged per trial")
+    overfit_penalty_ratio: float = Field(
+        default=0.5, ge=0, le=10, description="score = val + ratio * max(0, val - train) (SE(2) losses)"
+    )
+    storage: str = Field(
+        default="sqlite:///runs/search.sqlite3", min_length=1, description="any Optuna storage URL (PostgreSQL too)"
+    )
+    heartbeat_interval_s: float = Field(default=5.0, gt=0, le=3600, description="Optuna heartbeat of a trial")
+    grace_period_s: float = Field(
+        default=20.0, gt=0, le=86_400, description="a trial without heartbeat this long is stale (its worker died)"
+    )
+    workers_count: int = Field(default=2, ge=1, le=256, description="worker processes on this machine")
+    protocol: TrainingProtocol = Field(
+        default=TrainingProtocol(epochs_count=20, train_steps_count=150),
+        description="per training run of a trial: 3,000 steps, so 600 trials x 3 runs fit 30 min on 2 workers",
+    )
+
+
+class LearnerConfig(ServiceConfig):
+    models_dir: str = Field(default="runs/models", min_length=1, description="model artifacts, one folder each")
+    rotation_weight_m_per_rad: float = Field(
+        default=0.5, ge=0, le=10, description="w of the SE(2) loss sqrt(dx^2 + dy^2) + w |dyaw|, thesis 3.3.2"
+    )
+    normalisation: Literal["minmax", "zscore"] = Field(default="minmax", description="thesis 3.3.3: min-max")
+    filter_min_movement_m: float = Field(
+        default=0.005, ge=0, le=1, description="'filtered' data drops pushes that moved the box less (SE(2)), 3.3.4"
+    )
+    test_ratio: float = Field(default=0.2, gt=0, lt=0.9, description="held-out test share of a dataset")
+    validation_ratio: float = Field(default=0.2, gt=0, lt=0.9, description="validation share of the rest")
+    seed: int = Field(default=0, ge=0)
+    device: Literal["auto", "cpu", "cuda"] = Field(default="auto", description="auto: CUDA when present")
+    protocol: TrainingProtocol = TrainingProtocol()
+    search: SearchConfig = SearchConfig()
+
+
+CONFIG_MODEL = LearnerConfig

@@ -1,0 +1,80 @@
+"""Features of thesis 3.3.1 from a push dataset: X = (x_A, y_A, alpha, beta, d), Y = (x_T, y_T, gamma_T), the
+transform from P to P' in the object frame at P; the 'failed attempts' filter of thesis 3.3.4; a seeded split.
+Pure: tables in, arrays out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+from numpy.typing import NDArray
+
+from protocols.model_artifact import THESIS_INPUTS
+from protocols.se2 import relative_arrays, se2_distance_arrays
+
+Vec = NDArray[np.float64]
+
+
+class FeatureError(ValueError):
+    """A dataset that cannot give features (missing columns, NaN, too few rows)."""
+
+
+@dataclass(frozen=True)
+class PushData:
+    x: Vec  # (n, 5)
+    y: Vec  # (n, 3)
+    sample_ids: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def subset(self, index: NDArray[np.int64]) -> PushData:
+        return PushData(self.x[index], self.y[index], tuple(self.sample_ids[i] for i in index))
+
+
+def push_data(table: pa.Table) -> PushData:
+    """X and Y of every row of a dataset table (protocols.push_dataset.read_table)."""
+    needed = (*THESIS_INPUTS, "start_x_m", "start_y_m", "start_yaw_rad", "result_x_m", "result_y_m", "result_yaw_rad")
+    missing = [c for c in (*needed, "sample_id") if c not in table.column_names]
+    if missing:
+        raise FeatureError(f"the dataset has no column(s) {missing}")
+    cols = {c: np.asarray(table.column(c).to_numpy(zero_copy_only=False), dtype=float) for c in needed}
+    x = np.column_stack([cols[c] for c in THESIS_INPUTS])
+    start = np.column_stack([cols["start_x_m"], cols["start_y_m"], cols["start_yaw_rad"]])
+    result = np.column_stack([cols["result_x_m"], cols["result_y_m"], cols["result_yaw_rad"]])
+    ids = tuple(str(v) for v in table.column("sample_id").to_pylist())
+    bad = ~(np.isfinite(x).all(axis=1) & np.isfinite(start).all(axis=1) & np.isfinite(result).all(axis=1))
+    if bad.any():
+        raise FeatureError(
+            f"{int(bad.sum())} row(s) hold NaN or infinite values, e.g. sample {ids[int(np.argmax(bad))]}"
+        )
+    return PushData(x, relative_arrays(result, start), ids)
+
+
+def moved(data: PushData, min_movement_m: float, rotation_weight_m_per_rad: float) -> NDArray[np.bool_]:
+    """Which pushes moved the box at least `min_movement_m` (SE(2) distance of the transform): thesis 3.3.4's
+    filter keeps these, dropping failed attempts."""
+    return se2_distance_arrays(data.y, np.zeros_like(data.y), rotation_weight_m_per_rad) >= min_movement_m
+
+
+@dataclass(frozen=True)
+class Split:
+    train: PushData
+    validation: PushData
+    test: PushData
+
+
+def split(data: PushData, test_ratio: float, validation_ratio: float, seed: int) -> Split:
+    """A seeded shuffle into test (held out from everything), validation and training."""
+    n = len(data)
+    n_test = round(n * test_ratio)
+    n_val = round((n - n_test) * validation_ratio)
+    if n - n_test - n_val < 2 or n_val < 1 or n_test < 1:
+        raise FeatureError(f"{n} samples are too few to split into training, validation and test sets")
+    order = np.random.default_rng(seed).permutation(n)
+    return Split(
+        train=data.subset(order[n_test + n_val :]),
+        validation=data.subset(order[n_test : n_test + n_val]),
+        test=data.subset(order[:n_test]),
+    )

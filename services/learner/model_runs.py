@@ -1,0 +1,42 @@
+"""Train a model by its name (analytic, B0, N1, N2, or a searched spec) on training data; write it as an
+artifact. The one place the commands and the report pick a trainer."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from protocols import model_artifact as ma
+from services.learner.analytic_fit import fit_analytic
+from services.learner.config import LearnerConfig
+from services.learner.networks import N1, N2, NetSpec
+from services.learner.training import TrainedModel, fit_b0, train_net
+from services.learner.training_data import TrainingData
+
+MODEL_NAMES = ("analytic", "B0", "N1", "N2")
+NETS = {"N1": N1, "N2": N2}
+
+
+def train_model(
+    name: str,
+    data: TrainingData,
+    cfg: LearnerConfig,
+    seed: int,
+    spec: NetSpec | None = None,
+    on_epoch: Callable[[int, float, float], None] = lambda e, t, v: None,
+) -> TrainedModel:
+    suffix = "f" if data.filtered else "u"
+    model_id = f"{name}-{data.ref.sha256[:8]}{suffix}-s{seed}"
+    if name == "analytic":
+        return fit_analytic(data.split.train, data.footprint, cfg.rotation_weight_m_per_rad, data.ref, seed, model_id)
+    if name == "B0":
+        return fit_b0(data.split, cfg, seed, data.ref, model_id)
+    net = spec if spec is not None else NETS.get(name)
+    if net is None:
+        raise ValueError(f"unknown model {name!r} (known: {', '.join(MODEL_NAMES)}, or a searched spec)")
+    return train_net(net, data.split, cfg, seed, data.ref, model_id, on_epoch)
+
+
+def save_model(trained: TrainedModel, models_dir: Path, metrics: dict[str, float]) -> Path:
+    m = trained.artifact.manifest.model_copy(update={"metrics": metrics})
+    return ma.write_artifact(models_dir / m.model_id, m, trained.artifact.weights)

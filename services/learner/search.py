@@ -1,0 +1,170 @@
+"""Hyper-parameter search of thesis 3.3.4 on Optuna: the space of thesis table 3.2, and the fixes of thesis 5.2.2
+(a trial scores the mean of several training runs, plus a penalty for overfitting). Storage: any Optuna storage
+URL (a SQLite file by default, PostgreSQL for workers on several machines), created once before any worker
+starts (two workers creating a fresh schema at once crash one of them), with heartbeats so a killed worker's
+trial is failed and its parameters retried instead of staying RUNNING forever.
+
+Facts behind the choices: ../shared/reference/optuna-postgres-facts.md (schema race, heartbeat, one torch thread
+per worker or 14-32x slower)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+from optuna.trial import TrialState
+
+from services.learner.config import LearnerConfig, SearchConfig
+from services.learner.features import Split
+from services.learner.networks import LayerSpec, NetSpec
+from services.learner.training import train_net
+
+ACTIVATIONS = ("linear", "tanh", "relu")
+
+
+def suggest_spec(trial: optuna.Trial) -> NetSpec:
+    """Thesis table 3.2: optimizer, learning rate 0.001 exp(U(-0.5, 0.5)), l2 0.0007 exp(U(-1.3, 1.3)), input
+    activation, 1-4 hidden layers of 2^qU(4, 10) units with dropout U(0, 0.5) and an activation each."""
+    optimizer = trial.suggest_categorical("optimizer", ["adam", "nadam", "rmsprop"])
+    lr = 0.001 * math.exp(trial.suggest_float("learning_rate_log_multiplier", -0.5, 0.5))
+    l2 = 0.0007 * math.exp(trial.suggest_float("l2_log_multiplier", -1.3, 1.3))
+    input_activation = trial.suggest_categorical("input_activation", list(ACTIVATIONS))
+    layers = []
+    for i in range(trial.suggest_int("hidden_layers", 1, 4)):
+        layers.append(
+            LayerSpec(
+                units=2 ** trial.suggest_int(f"units_exponent_{i}", 4, 10),
+                activation=trial.suggest_categorical(f"activation_{i}", list(ACTIVATIONS)),  # type: ignore[arg-type]
+                dropout=trial.suggest_float(f"dropout_{i}", 0.0, 0.5),
+            )
+        )
+    return NetSpec(
+        "searched",
+        tuple(layers),
+        input_activation=input_activation,
+        optimizer=optimizer,
+        learning_rate=lr,
+        l2=l2,  # type: ignore[arg-type]
+    )
+
+
+def trial_score(validation_m: list[float], train_m: list[float], penalty_ratio: float) -> float:
+    """Mean validation SE(2) loss of the runs plus `penalty_ratio` times the gap above the training loss."""
+    val = sum(validation_m) / len(validation_m)
+    train = sum(train_m) / len(train_m)
+    return val + penalty_ratio * max(0.0, val - train)
+
+
+def make_objective(split: Split, cfg: LearnerConfig, seed: int) -> Callable[[optuna.Trial], float]:
+    search = cfg.search
+
+    def objective(trial: optuna.Trial) -> float:
+        spec = suggest_spec(trial)
+        vals, trains = [], []
+        for run in range(search.runs_per_trial_count):
+            result = train_net(spec, split, cfg, seed + 1000 * trial.number + run, _no_data(), protocol=search.protocol)
+            vals.append(result.validation_losses[-1])
+            trains.append(result.final_train_m)
+        trial.set_user_attr("validation_se2_m", vals)
+        trial.set_user_attr("train_se2_m", trains)
+        trial.set_user_attr("spec", spec.as_dict())
+        return trial_score(vals, trains, search.overfit_penalty_ratio)
+
+    return objective
+
+
+def _no_data() -> Any:
+    from protocols import model_artifact as ma
+
+    return ma.DataRef(datasets=("search",), sha256="0" * 64, rows=0)
+
+
+def storage_for(search: SearchConfig) -> RDBStorage:
+    """The study storage with heartbeats; a SQLite file's folder is made first."""
+    url = search.storage
+    if url.startswith("sqlite:///"):
+        Path(url.removeprefix("sqlite:///")).expanduser().parent.mkdir(parents=True, exist_ok=True)
+    return RDBStorage(
+        url,
+        engine_kwargs={"pool_pre_ping": True} if not url.startswith("sqlite") else None,
+        heartbeat_interval=max(1, round(search.heartbeat_interval_s)),
+        grace_period=max(1, round(search.grace_period_s)),
+        heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
+    )
+
+
+def create_study(search: SearchConfig, name: str, seed: int) -> optuna.Study:
+    """Create (or open) the study once, before any worker: this also creates the schema of a fresh database."""
+    return optuna.create_study(
+        study_name=name,
+        storage=storage_for(search),
+        direction="minimize",
+        sampler=optuna.samplers.TPESampler(seed=seed),
+        load_if_exists=True,
+    )
+
+
+def worker_shares(trials: int, workers: int) -> list[int]:
+    return [trials // workers + (1 if i < trials % workers else 0) for i in range(workers)]
+
+
+@dataclass(frozen=True)
+class SearchJob:
+    """What a worker process needs (written as JSON for `python -m services.learner.search_worker`)."""
+
+    learner: dict[str, Any]
+    datasets: tuple[str, ...]
+    filtered: bool
+    study: str
+    trials: int
+    seed: int
+
+    def write(self, path: Path) -> Path:
+        path.write_text(json.dumps(self.__dict__, indent=2))
+        return path
+
+    @classmethod
+    def read(cls, path: Path) -> SearchJob:
+        raw = json.loads(path.read_text())
+        raw["datasets"] = tuple(raw["datasets"])
+        return cls(**raw)
+
+
+def start_workers(job_paths: list[Path], log_dir: Path) -> list[subprocess.Popen[bytes]]:
+    """One process per job, one torch thread each (two processes with default threads ran 14-32x slower)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    procs = []
+    for i, path in enumerate(job_paths):
+        log = (log_dir / f"worker-{i}.log").open("wb")
+        procs.append(
+            subprocess.Popen(
+                [sys.executable, "-m", "services.learner.search_worker", str(path)],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+            )
+        )
+        log.close()
+    return procs
+
+
+def sweep_stale(study: optuna.Study, search: SearchConfig, deadline_s: float) -> int:
+    """Fail trials whose worker died (no heartbeat for the grace period); returns how many are left RUNNING.
+    Waits (bounded by `deadline_s`) for the grace period of the newest heartbeat to pass."""
+    end = time.monotonic() + deadline_s
+    while True:
+        optuna.storages.fail_stale_trials(study)
+        running = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
+        if not running or time.monotonic() > end:
+            return len(running)
+        time.sleep(min(1.0, search.heartbeat_interval_s))
