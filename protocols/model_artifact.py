@@ -182,7 +182,7 @@ class ModelArtifact:
                 out[:, m.outputs.index(name)] = h[:, j]
         return m.normalisation.denormalise_outputs(out)
 
-    def folded_heads(self) -> list[tuple[list[str], list[tuple[Vec, Vec, str]]]]:
+    def folded_heads(self) -> list[tuple[list[str], list[tuple[Vec, Vec, Activation]]]]:
         """The heads with the normalisation folded into their first and (linear) last layers: (output indices,
         [(W, b, activation)]) that map physical inputs to physical outputs with nothing else to do. Exact: input
         scaling is affine before the first matmul; output scaling is affine after a linear last layer."""

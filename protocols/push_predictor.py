@@ -46,7 +46,9 @@ class PushPredictor:
         self._heads: list[tuple[list[int], list[tuple[np.ndarray, np.ndarray, str]]]] = []
         if m.kind == "mlp":  # float32 weights: batched matmuls twice as fast; errors of 1e-7 relative (1e-9 m)
             for outputs, layers in artifact.folded_heads():
-                f32 = [(w.astype(np.float32), b.astype(np.float32), act) for w, b, act in layers]
+                f32: list[tuple[np.ndarray, np.ndarray, str]] = [
+                    (w.astype(np.float32), b.astype(np.float32), str(act)) for w, b, act in layers
+                ]
                 self._heads.append(([m.outputs.index(o) for o in outputs], f32))
 
     @classmethod
@@ -80,16 +82,16 @@ class PushPredictor:
         key = tuple(float(v) for v in row)
         if len(key) != 5:
             raise ValueError(f"a push is 5 numbers (x_A, y_A, alpha, beta, d), got {len(key)}")
-        hit = self._cache.get(key)  # type: ignore[call-overload]
+        hit = self._cache.get(key)
         if hit is not None:
             self.cache_hits += 1
-            self._cache.move_to_end(key)  # type: ignore[arg-type]
+            self._cache.move_to_end(key)
             return hit
         self.cache_misses += 1
         y = self.predict(np.array([key]))[0]
         value = (float(y[0]), float(y[1]), float(y[2]))
         if self.cache_size:
-            self._cache[key] = value  # type: ignore[index]
+            self._cache[key] = value
             if len(self._cache) > self.cache_size:
                 self._cache.popitem(last=False)
         return value

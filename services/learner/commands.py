@@ -8,23 +8,21 @@ import argparse
 from pathlib import Path
 
 from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
 from services.commands import Command, print_error, whole_number
+from services.learner.config import LearnerConfig
 
 
-def _learner_config(path: str):  # type: ignore[no-untyped-def]
-    from services.learner.config import LearnerConfig
-
+def _learner_config(path: str) -> LearnerConfig:
     lab = load_lab_config(path)
     cfg = lab.services.get("learner")
     return cfg if isinstance(cfg, LearnerConfig) else LearnerConfig()
 
 
-def progress_bar(console: Console):  # type: ignore[no-untyped-def]
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
+def progress_bar(console: Console) -> Progress:
     return Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
     )
@@ -80,9 +78,11 @@ def _train(args: argparse.Namespace, console: Console) -> int:
     with progress_bar(console) as progress:
         for name in names:
             task = progress.add_task(f"training {name}", total=epochs if name in ("N1", "N2") else 1)
-            trained = train_model(
-                name, data, cfg, args.seed, on_epoch=lambda e, t, v, task=task: progress.update(task, completed=e + 1)
-            )
+
+            def on_epoch(epoch: int, train_m: float, val_m: float, task: TaskID = task) -> None:
+                progress.update(task, completed=epoch + 1)
+
+            trained = train_model(name, data, cfg, args.seed, on_epoch=on_epoch)
             progress.update(task, completed=progress.tasks[task].total)
             err = evaluate(PushPredictor(trained.artifact), s.test, cfg.rotation_weight_m_per_rad)
             folder = save_model(trained, out, {f"test_{k}": v for k, v in err.as_dict().items()})

@@ -88,14 +88,15 @@ def run_predict_bench(model: Path | None, batch: int, console: Console) -> int:
     singles = [rng.uniform(0, 1, (1, 5)) for _ in range(SINGLE_CALLS)]
     batches = [rng.uniform(0, 1, (batch, 5)) for _ in range(BATCH_CALLS)]
     assert np.allclose(predictor.predict(batches[0]), bare_numpy(batches[0]), atol=1e-5)  # float32 weights
-    rows = {
-        "predictor (PushPredictor.predict)": (_rate(predictor.predict, singles, 1), _rate(predictor.predict, batches, batch)),
-        "bare numpy forward (float64)": (_rate(bare_numpy, singles, 1), _rate(bare_numpy, batches, batch)),
-        "bare torch forward (eager, float32)": (_rate(bare_torch, singles, 1), _rate(bare_torch, batches, batch)),
-    }  # fmt: skip
+    passes = {
+        "predictor (PushPredictor.predict)": predictor.predict,
+        "bare numpy forward (float64)": bare_numpy,
+        "bare torch forward (eager, float32)": bare_torch,
+    }
+    rows = {name: (_rate(fn, singles, 1), _rate(fn, batches, batch)) for name, fn in passes.items()}
     cached = PushPredictor(artifact)
     repeated = [tuple(float(v) for v in singles[i % 50][0]) for i in range(SINGLE_CALLS)]
-    cached_rate = _rate(lambda row: cached.predict_one(row), repeated, 1)  # type: ignore[arg-type,return-value]
+    cached_rate = _rate(lambda row: cached.predict_one(row), repeated, 1)  # type: ignore[arg-type]
     table = Table(title=f"predictions per second, {artifact.manifest.model_id}, one thread", title_justify="left")
     for col in ("forward pass", "single", f"batch of {batch}"):
         table.add_column(col, justify="right" if col != "forward pass" else "left")

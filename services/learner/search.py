@@ -51,10 +51,10 @@ def suggest_spec(trial: optuna.Trial) -> NetSpec:
     return NetSpec(
         "searched",
         tuple(layers),
-        input_activation=input_activation,
-        optimizer=optimizer,
+        input_activation=input_activation,  # type: ignore[arg-type]
+        optimizer=optimizer,  # type: ignore[arg-type]
         learning_rate=lr,
-        l2=l2,  # type: ignore[arg-type]
+        l2=l2,
     )
 
 

@@ -91,12 +91,13 @@ def run_search(
     if not complete:
         console.print("[red]no trial completed[/]")
         return 1
-    best = min(complete, key=lambda t: t.value if t.value is not None else float("inf"))
-    spec = NetSpec.from_dict(best.user_attrs["spec"])
-    console.print(f"winner: trial {best.number}, score {best.value * 1000:.2f} mm: {spec}")
+    winner = min(complete, key=lambda t: t.value if t.value is not None else float("inf"))
+    score = float(winner.value or 0.0)
+    spec = NetSpec.from_dict(winner.user_attrs["spec"])
+    console.print(f"winner: trial {winner.number}, score {score * 1000:.2f} mm: {spec}")
     trained = train_model("searched", data, cfg, cfg.seed, spec=spec)
     err = evaluate(PushPredictor(trained.artifact), data.split.test, cfg.rotation_weight_m_per_rad)
-    metrics = {f"test_{k}": v for k, v in err.as_dict().items()} | {"search_score_m": float(best.value or 0.0)}
+    metrics = {f"test_{k}": v for k, v in err.as_dict().items()} | {"search_score_m": score}
     folder = save_model(trained, Path(out or cfg.models_dir), metrics)
     console.print(f"winner trained on the thesis protocol: test SE(2) {err.se2_m * 1000:.2f} mm -> {folder}")
     return 0 if not failed_workers and not left else 1

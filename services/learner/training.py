@@ -175,7 +175,7 @@ def fit_b0(
         loss.backward()
         return loss
 
-    opt.step(closure)  # type: ignore[no-untyped-call]
+    opt.step(closure)
     first, last = mlp[0], mlp[2]
     assert isinstance(first, nn.Linear) and isinstance(last, nn.Linear)
     weights["yaw.w0"], weights["yaw.b0"] = first.weight.detach().numpy().T.copy(), first.bias.detach().numpy().copy()
