@@ -43,9 +43,14 @@ class SearchConfig(BaseModel):
         default=20.0, gt=0, le=86_400, description="a trial without heartbeat this long is stale (its worker died)"
     )
     workers_count: int = Field(default=2, ge=1, le=256, description="worker processes on this machine")
+    prune_startup_trials_count: int = Field(
+        default=20, ge=-1, le=100_000, description="finished trials before median pruning starts; -1: never prune"
+    )
+    prune_after_epochs_count: int = Field(default=4, ge=0, le=10_000, description="epochs a trial always runs")
     protocol: TrainingProtocol = Field(
-        default=TrainingProtocol(epochs_count=20, train_steps_count=150),
-        description="per training run of a trial: 3,000 steps, so 600 trials x 3 runs fit 30 min on 2 workers",
+        default=TrainingProtocol(epochs_count=10, train_steps_count=100),
+        description="per training run of a trial: 1,000 steps (1.9 s for the space's average net here), so 600 "
+        "trials x 3 runs fit 30 min on 2 workers; the winner is trained again on the thesis protocol",
     )
 
 

@@ -15,6 +15,7 @@ import os
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,8 +72,17 @@ def make_objective(split: Split, cfg: LearnerConfig, seed: int) -> Callable[[opt
     def objective(trial: optuna.Trial) -> float:
         spec = suggest_spec(trial)
         vals, trains = [], []
+
+        def report(epoch: int, train_m: float, val_m: float) -> None:
+            trial.report(val_m, epoch)  # the first run's learning curve: hopeless trials stop early
+            if trial.should_prune():
+                raise optuna.TrialPruned(f"validation SE(2) {val_m * 1000:.2f} mm after epoch {epoch + 1}")
+
         for run in range(search.runs_per_trial_count):
-            result = train_net(spec, split, cfg, seed + 1000 * trial.number + run, _no_data(), protocol=search.protocol)
+            result = train_net(
+                spec, split, cfg, seed + 1000 * trial.number + run, _no_data(), on_epoch=report if run == 0 else
+                (lambda e, t, v: None), protocol=search.protocol,
+            )  # fmt: skip
             vals.append(result.validation_losses[-1])
             trains.append(result.final_train_m)
         trial.set_user_attr("validation_se2_m", vals)
@@ -94,13 +104,15 @@ def storage_for(search: SearchConfig) -> RDBStorage:
     url = search.storage
     if url.startswith("sqlite:///"):
         Path(url.removeprefix("sqlite:///")).expanduser().parent.mkdir(parents=True, exist_ok=True)
-    return RDBStorage(
-        url,
-        engine_kwargs={"pool_pre_ping": True} if not url.startswith("sqlite") else None,
-        heartbeat_interval=max(1, round(search.heartbeat_interval_s)),
-        grace_period=max(1, round(search.grace_period_s)),
-        heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
-    )
+    with warnings.catch_warnings():  # heartbeats are 'experimental' in Optuna 5.1, and what this search relies on
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return RDBStorage(
+            url,
+            engine_kwargs={"pool_pre_ping": True} if not url.startswith("sqlite") else None,
+            heartbeat_interval=max(1, round(search.heartbeat_interval_s)),
+            grace_period=max(1, round(search.grace_period_s)),
+            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
+        )
 
 
 def create_study(search: SearchConfig, name: str, seed: int) -> optuna.Study:
@@ -110,7 +122,18 @@ def create_study(search: SearchConfig, name: str, seed: int) -> optuna.Study:
         storage=storage_for(search),
         direction="minimize",
         sampler=optuna.samplers.TPESampler(seed=seed),
+        pruner=make_pruner(search),
         load_if_exists=True,
+    )
+
+
+def make_pruner(search: SearchConfig) -> optuna.pruners.BasePruner:
+    """Median pruning on the first run's validation curve (after `prune_after_epochs`), once `prune_startup_trials`
+    trials have finished: a trial far behind the median stops early instead of costing three full runs."""
+    if search.prune_startup_trials_count < 0:
+        return optuna.pruners.NopPruner()
+    return optuna.pruners.MedianPruner(
+        n_startup_trials=search.prune_startup_trials_count, n_warmup_steps=search.prune_after_epochs_count
     )
 
 
@@ -163,7 +186,9 @@ def sweep_stale(study: optuna.Study, search: SearchConfig, deadline_s: float) ->
     Waits (bounded by `deadline_s`) for the grace period of the newest heartbeat to pass."""
     end = time.monotonic() + deadline_s
     while True:
-        optuna.storages.fail_stale_trials(study)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)
         running = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
         if not running or time.monotonic() > end:
             return len(running)

@@ -10,7 +10,7 @@ import optuna
 import torch
 
 from services.learner.config import LearnerConfig
-from services.learner.search import SearchJob, make_objective, storage_for
+from services.learner.search import SearchJob, make_objective, make_pruner, storage_for
 from services.learner.training_data import load_training_data
 
 
@@ -25,7 +25,10 @@ def main(argv: list[str] | None = None) -> int:
     cfg = LearnerConfig.model_validate(job.learner)
     data = load_training_data([Path(d) for d in job.datasets], cfg, job.filtered)
     study = optuna.load_study(
-        study_name=job.study, storage=storage_for(cfg.search), sampler=optuna.samplers.TPESampler(seed=job.seed)
+        study_name=job.study,
+        storage=storage_for(cfg.search),
+        sampler=optuna.samplers.TPESampler(seed=job.seed),
+        pruner=make_pruner(cfg.search),
     )
     study.optimize(make_objective(data.split, cfg, cfg.seed), n_trials=job.trials, gc_after_trial=False)
     return 0

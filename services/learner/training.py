@@ -77,6 +77,9 @@ def train_net(
     epoch ending with the SE(2) loss on the validation set. Losses are reported in metres (SE(2) distance; for
     an MSE-trained net the training loss is its MSE's square root scale, the validation loss still SE(2))."""
     t0 = time.perf_counter()
+    # subnormal floats (weights and activations decaying under l2, tanh near 0) ran a 1024-1024-64-512 net 10x
+    # slower on this CPU (85 ms a step instead of 8); flushing them to zero changes nothing a loss can see
+    torch.set_flush_denormal(True)
     torch.manual_seed(seed)
     generator = torch.Generator().manual_seed(seed)
     device = pick_device(cfg.device)
