@@ -23,6 +23,8 @@ from protocols.messages import (
     ParkRequest,
     Plan,
     Pose3D,
+    PredictReply,
+    PredictRequest,
     PushRequest,
     PushResult,
     PushSample,
@@ -121,6 +123,8 @@ EXAMPLES: dict[type[Message], Message] = {
         datasets=("protocol1", "protocol2"),
         validation_loss_se2=0.0123,
     ),
+    PredictRequest: PredictRequest(model_id="N2-1a2b3c4du-s0", pushes=((0.0, -0.081, 1.5708, 0.1, 0.02),)),
+    PredictReply: PredictReply(model_id="N2-1a2b3c4du-s0", transforms=((0.001, 0.018, 0.02),)),
     LogEvent: LogEvent(
         service="explorer",
         level="warning",

@@ -27,6 +27,8 @@ from protocols.messages import (
     ParkReply,
     ParkRequest,
     Plan,
+    PredictReply,
+    PredictRequest,
     PushRequest,
     PushResult,
     PushSample,
@@ -144,8 +146,11 @@ RESET_OBJECT = QueryTopic(
 RENDER_FRAME = QueryTopic("sim", "render_frame", FrameRequest, FrameReply, description="publish a frame now")
 
 PLACE_BOARD = QueryTopic("sim", "place_board", BoardPlacement, BoardPlaced, description="calibration board")
+PREDICT = QueryTopic("learner", "predict", PredictRequest, PredictReply, description="push model predictions")
 
-QUERIES: tuple[QueryTopic, ...] = (EXECUTE_PUSH, LOCALIZE, PARK_ARM, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD)
+QUERIES: tuple[QueryTopic, ...] = (
+    EXECUTE_PUSH, LOCALIZE, PARK_ARM, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD, PREDICT,
+)  # fmt: skip
 
 
 def all_streams() -> tuple[StreamTopic, ...]:

@@ -16,6 +16,7 @@ SERVICE_MODULES: dict[str, str] = {
     "robot": "services.robot",
     "camera": "services.camera",
     "explorer": "services.explorer",
+    "learner": "services.learner",
 }
 
 

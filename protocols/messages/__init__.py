@@ -6,7 +6,7 @@ from protocols.messages.bench import BusProbe
 from protocols.messages.camera import CameraFrameHeader, CameraIntrinsics
 from protocols.messages.event import LogEvent
 from protocols.messages.geometry import Pose3D, SE2Pose
-from protocols.messages.model import ModelAnnouncement
+from protocols.messages.model import ModelAnnouncement, PredictReply, PredictRequest
 from protocols.messages.plan import Plan
 from protocols.messages.pose import LocalizeRequest, ObjectPose
 from protocols.messages.push import PushRequest, PushResult, PushSample, PushSpec
@@ -41,6 +41,8 @@ __all__ = [
     "ParkRequest",
     "Plan",
     "Pose3D",
+    "PredictReply",
+    "PredictRequest",
     "PushRequest",
     "PushResult",
     "PushSample",

@@ -1,10 +1,14 @@
-"""Announcements of trained push-model artifacts (thesis 3.3)."""
+"""Trained push-model artifacts (thesis 3.3): their announcements, and predictions asked of the learner over the
+bus (the thesis's ROS-node path, for users without the artifact at hand)."""
 
 from __future__ import annotations
 
 from pydantic import Field
 
 from protocols.messages.base import Message
+
+#: pushes one prediction query may carry (a planner's sampling call; larger batches should load the artifact)
+MAX_PREDICT_PUSHES = 4_096  # also the most items any protocol value may hold (protocols/values.py)
 
 
 class ModelAnnouncement(Message):
@@ -15,3 +19,15 @@ class ModelAnnouncement(Message):
     artifact_path: str = Field(min_length=1)
     datasets: tuple[str, ...]
     validation_loss_se2: float = Field(ge=0)
+
+
+class PredictRequest(Message):
+    """Predict the transforms P -> P' (P's frame) of pushes given as thesis inputs (x_A, y_A, alpha, beta, d)."""
+
+    model_id: str = Field(default="", max_length=200, description="'' = the newest announced model")
+    pushes: tuple[tuple[float, float, float, float, float], ...] = Field(min_length=1, max_length=MAX_PREDICT_PUSHES)
+
+
+class PredictReply(Message):
+    model_id: str = Field(min_length=1)
+    transforms: tuple[tuple[float, float, float], ...] = Field(description="x_T (m), y_T (m), gamma_T (rad)")

@@ -67,6 +67,7 @@ class LearnerConfig(ServiceConfig):
     validation_ratio: float = Field(default=0.2, gt=0, lt=0.9, description="validation share of the rest")
     seed: int = Field(default=0, ge=0)
     device: Literal["auto", "cpu", "cuda"] = Field(default="auto", description="auto: CUDA when present")
+    scan_period_s: float = Field(default=2.0, gt=0, le=3600, description="how often the node looks for new models")
     protocol: TrainingProtocol = TrainingProtocol()
     search: SearchConfig = SearchConfig()
 

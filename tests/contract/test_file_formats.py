@@ -152,3 +152,22 @@ def test_artifact_problems_are_clear(tmp_path):
     (folder / "model.json").unlink()
     with pytest.raises(ma.ArtifactFormatError, match="not a model artifact"):
         ma.load_artifact(folder)
+
+
+def test_a_limit_surface_artifact_round_trips_and_its_kind_is_checked(tmp_path):
+    spec = ma.LimitSurfaceSpec(length_m=0.23, width_m=0.162, c_m=0.1, pusher_friction=0.3, steps_count=30)
+    manifest = ma.Manifest(
+        model_id="analytic-1", architecture="analytic", kind="limit_surface", created_ns=1, limit_surface=spec,
+        data=ma.DataRef(datasets=("d1",), sha256="0" * 64, rows=10),
+    )  # fmt: skip
+    x = np.array([[0.05, -0.081, np.pi / 2, 0.2, 0.02], [0.115, 0.0, np.pi, -0.3, 0.01]])
+    before = ma.ModelArtifact(manifest, {}).predict(x)
+    loaded = ma.load_artifact(ma.write_artifact(tmp_path / "ls", manifest, {}))
+    assert loaded.manifest.limit_surface == spec
+    assert np.array_equal(loaded.predict(x), before)
+    with pytest.raises(ValueError, match="a limit_surface model has its parameters"):
+        ma.Manifest.model_validate({**manifest.model_dump(), "limit_surface": None})
+    with pytest.raises(ValueError, match="an mlp model has heads"):
+        ma.Manifest.model_validate({**manifest.model_dump(), "kind": "mlp"})
+    with pytest.raises(ValueError, match="c_m"):
+        ma.LimitSurfaceSpec(length_m=0.23, width_m=0.162, c_m=float("nan"), pusher_friction=0.3)

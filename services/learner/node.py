@@ -1,0 +1,58 @@
+"""Learner bus wiring: announce each model artifact that appears under models_dir (written by `pushlab train` or
+`pushlab search`, here or on shared storage), and answer prediction queries with any announced model."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from protocols import topics
+from protocols.messages import ModelAnnouncement, PredictReply, PredictRequest
+from services.learner.config import LearnerConfig
+from services.learner.model_shelf import ModelShelf, ShelvedModel
+from services.service_node import ServiceNode
+
+log = logging.getLogger("pushlab.learner")
+
+
+def announcement(model: ShelvedModel) -> ModelAnnouncement:
+    m = model.manifest
+    loss = m.metrics.get("test_se2_m", m.metrics.get("validation_se2_m", 0.0))
+    return ModelAnnouncement(
+        model_id=m.model_id,
+        architecture=m.architecture,
+        artifact_path=str(model.folder.resolve()),
+        datasets=m.data.datasets,
+        validation_loss_se2=max(0.0, float(loss)),
+    )
+
+
+def predict(shelf: ModelShelf, request: PredictRequest) -> PredictReply:
+    model = shelf.get(request.model_id)
+    transforms = model.predictor.predict(np.array(request.pushes, dtype=float))
+    return PredictReply(
+        model_id=model.manifest.model_id, transforms=tuple((float(a), float(b), float(c)) for a, b, c in transforms)
+    )
+
+
+def run(node: ServiceNode) -> None:
+    config = node.config
+    assert isinstance(config, LearnerConfig)
+    shelf = ModelShelf(Path(config.models_dir))
+    node.bus.serve(topics.PREDICT, lambda request: predict(shelf, request), workers=2)
+    publisher = node.bus.publisher(topics.MODEL)
+    node.ready(f"watching {config.models_dir}")
+    reported: set[Path] = set()
+    while not node.stop.is_set():
+        for model in shelf.scan():
+            publisher.put(announcement(model))
+            node.event("info", "model_announced", f"{model.manifest.model_id} ({model.manifest.architecture})")
+        for folder, why in shelf.unreadable.items():
+            if folder not in reported:
+                node.event("warning", "model_unreadable", f"{folder}: {why}"[:500])
+                reported.add(folder)
+        reported &= set(shelf.unreadable)
+        node.set_health("ok", f"{len(shelf.models)} model(s) from {config.models_dir}")
+        node.stop.wait(config.scan_period_s)

@@ -1,0 +1,17 @@
+"""What the learner is wired to (`protocols.wiring`)."""
+
+from protocols import topics
+from protocols.wiring import External, NodeWiring, Query, Stream
+
+WIRING = NodeWiring(
+    service="learner",
+    summary="announces push-model artifacts and answers predictions with them (thesis 3.3, 4.3)",
+    publishes=(
+        Stream(topics.MODEL, "per new model", "each artifact folder that appears under `models_dir`"),
+        Stream(topics.EVENT, "when it happens", "`model_announced`, `model_unreadable`"),
+    ),
+    serves=(Query(topics.PREDICT, "transforms P -> P' of up to 4,096 pushes with a named (or the newest) model"),),
+    external=(
+        External("reads", "`models_dir`", "model artifacts", "`protocols/model_artifact.py`, from `pushlab train`"),
+    ),
+)

@@ -1,0 +1,70 @@
+"""The learner's commands as a user runs them: `pushlab train` writes artifacts the predictor loads, `pushlab
+report models` writes its figures and summary, `pushlab bench predict` ends with its goal line, and bad input
+gets a clear refusal."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from protocols.push_predictor import PushPredictor
+from tests.conftest import REPO
+
+FIXTURE = REPO / "datasets" / "fixtures" / "protocol2-400"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def pushlab(*args: str, timeout_s: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "services.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout_s,
+        env={"MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin", "COLUMNS": "160"},
+    )  # fmt: skip
+
+
+def test_train_writes_artifacts_the_planner_can_load(tmp_path: Path) -> None:
+    run = pushlab("train", str(FIXTURE), "--models", "analytic,B0", "--out", str(tmp_path))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "no motion" in run.stdout and "analytic" in run.stdout
+    folders = sorted(p for p in tmp_path.iterdir() if p.is_dir())
+    assert [f.name.split("-")[0] for f in folders] == ["B0", "analytic"]
+    for folder in folders:
+        predictor = PushPredictor.load(folder)
+        assert predictor.artifact.manifest.metrics["test_se2_m"] > 0
+        assert predictor.predict_one((0.0, -0.081, 1.5708, 0.0, 0.02))[1] > 0.005  # pushed along +y
+
+
+def test_train_refuses_unknown_models_and_broken_datasets(tmp_path: Path) -> None:
+    run = pushlab("train", str(FIXTURE), "--models", "N9")
+    assert run.returncode == 2 and "N9" in run.stdout + run.stderr
+    broken = tmp_path / "broken"
+    shutil.copytree(FIXTURE, broken)
+    part = next((broken / "samples").glob("*.parquet"))
+    part.write_bytes(part.read_bytes()[:200])
+    run = pushlab("train", str(broken), "--models", "B0", "--out", str(tmp_path / "m"))
+    assert run.returncode == 2 and part.name in run.stdout + run.stderr
+    assert not (tmp_path / "m").exists()
+
+
+def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
+    run = pushlab("report", "models", str(FIXTURE), "--quick", "--runs", "1", "--floor-repeats", "2", "--out",
+                  str(tmp_path))  # fmt: skip
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    for name in ("model_errors", "learning_curve", "validation_curves", "feature_map", "approach_rotation",
+                 "approach_effects"):  # fmt: skip
+        data = (tmp_path / f"{name}.png").read_bytes()
+        assert data.startswith(PNG) and len(data) > 20_000, name
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert {m["model"] for m in summary["models"]} == {"analytic", "B0", "N1", "N2"}
+    assert {m["filtered"] for m in summary["models"]} == {True, False}
+    assert summary["noise_floor"]["recorded"]["se2_m"] > 0
+    assert len(summary["goals"]) == 3 and all(g.startswith("goal (") for g in summary["goals"])
+
+
+def test_bench_predict_ends_with_its_goal_line() -> None:
+    run = pushlab("bench", "predict")
+    last = run.stdout.strip().splitlines()[-1]
+    assert last.startswith("goal (predictor >= 0.5x") and last.endswith(("met", "NOT met")), run.stdout
+    assert run.returncode == (0 if last.endswith(": met") else 1)

@@ -1,0 +1,59 @@
+"""The learner node as a process on the bus: an artifact written into models_dir is announced (a broken one is
+reported, not fatal), predictions over `learner/predict` equal the artifact's own, and bad queries get errors
+that name what is wrong."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from protocols import topics
+from protocols.bus import BusError
+from protocols.messages import LogEvent, ModelAnnouncement, PredictRequest
+from protocols.push_predictor import PushPredictor
+from services.learner.config import LearnerConfig, TrainingProtocol
+from services.learner.model_runs import save_model, train_model
+from services.learner.training_data import load_training_data
+from services.service_processes import service_process, throwaway_lab
+from tests.conftest import wait_for
+
+FIXTURE = Path(__file__).parents[2] / "datasets" / "fixtures" / "protocol2-400"
+
+
+def test_models_are_announced_and_answer_predictions(tmp_path: Path) -> None:
+    models = tmp_path / "models"
+    sections = f'[services.learner]\nmodels_dir = "{models}"\nscan_period_s = 0.2\n'
+    announced: list[ModelAnnouncement] = []
+    events: list[LogEvent] = []
+    lock = threading.Lock()
+    with throwaway_lab("learnertest", sections, tmp_path) as (_lab, bus, path):
+        bus.subscribe(topics.MODEL, lambda m, k: (lock.acquire(), announced.append(m), lock.release()))
+        bus.subscribe(topics.EVENT, lambda m, k: (lock.acquire(), events.append(m), lock.release()), service="learner")
+        with service_process(path, bus, "learner", tmp_path / "learner.log"):
+            torch.set_num_threads(1)
+            cfg = LearnerConfig(protocol=TrainingProtocol(epochs_count=2, train_steps_count=50))
+            data = load_training_data([FIXTURE], cfg, filtered=False)
+            trained = train_model("N1", data, cfg, seed=0)
+            folder = save_model(trained, models, {"test_se2_m": 0.01})
+            (models / "broken").mkdir()
+            (models / "broken" / "model.json").write_text("{not json")
+            wait_for(lambda: [a for a in announced if a.model_id == trained.artifact.manifest.model_id], 20,
+                     "the model's announcement")  # fmt: skip
+            wait_for(lambda: [e for e in events if e.event == "model_unreadable" and "broken" in e.message], 20,
+                     "the broken artifact reported")  # fmt: skip
+            ann = next(a for a in announced if a.model_id == trained.artifact.manifest.model_id)
+            assert Path(ann.artifact_path) == folder.resolve() and ann.architecture == "N1"
+            pushes = data.split.test.x[:25]
+            reply = bus.query(
+                topics.PREDICT, PredictRequest(pushes=tuple(tuple(map(float, r)) for r in pushes)), timeout_s=10
+            )
+            assert reply.model_id == ann.model_id  # '' asks for the newest
+            assert np.array(reply.transforms) == pytest.approx(PushPredictor.load(folder).predict(pushes), abs=1e-9)
+            with pytest.raises(BusError, match="no model 'nope'"):
+                bus.query(topics.PREDICT, PredictRequest(model_id="nope", pushes=((0.0,) * 5,)), timeout_s=10)
+            with pytest.raises(ValueError, match="finite"):
+                PredictRequest(pushes=((float("nan"),) * 5,))  # NaN cannot even be sent
