@@ -123,6 +123,8 @@ def _report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="report folder (default: <first dataset>/report/models)")
     p.add_argument("--quick", action="store_true", help="a short training protocol (a look, not the figures)")
     p.add_argument("--study", default=None, help="a search study whose winner joins the comparison")
+    p.add_argument("--storage", default=None, help="the study's Optuna storage URL (default: search.storage)")
+    p.add_argument("--workers", type=whole_number(1, 256), default=None, help="training processes (default: 2)")
     p.add_argument("--floor-repeats", type=whole_number(0, 1000), default=30, help="sim repeats for the noise floor")
 
 
@@ -130,10 +132,12 @@ def _report(args: argparse.Namespace, console: Console) -> int:
     from services.learner.report import write_model_report
 
     cfg = _learner_config(args.config)
+    if args.storage:
+        cfg = cfg.model_copy(update={"search": cfg.search.model_copy(update={"storage": args.storage})})
     out = Path(args.out) if args.out else Path(args.datasets[0]) / "report" / "models"
     return write_model_report(
         [Path(d) for d in args.datasets], cfg, args.runs, out, args.quick, args.study, args.floor_repeats,
-        load_lab_config(args.config), console,
+        load_lab_config(args.config), console, args.workers or cfg.search.workers_count,
     )  # fmt: skip
 
 

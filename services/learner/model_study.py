@@ -4,8 +4,12 @@ goals of the learner issue judged from them. No figures here (report.py draws th
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -15,7 +19,7 @@ from services.learner.evaluation import Errors, evaluate
 from services.learner.features import Split
 from services.learner.model_runs import train_model
 from services.learner.networks import NetSpec
-from services.learner.training_data import TrainingData
+from services.learner.training_data import TrainingData, load_training_data
 
 CURVE_SIZES = (30, 100, 300, 1000, 3000)
 #: goals (learner issue): the best model within this factor of the noise floor on the full dataset ...
@@ -40,24 +44,111 @@ class ModelRuns:
         return float(np.std([getattr(e, what) for e in self.errors]))
 
 
-def compare_models(
-    data: TrainingData, names: list[str], cfg: LearnerConfig, runs: int, searched: NetSpec | None,
+@dataclass(frozen=True)
+class RunTask:
+    """One training run of the report: a model on the unfiltered or filtered data, a seed, and optionally a
+    training subset of `train_pushes` (the learning curve)."""
+
+    name: str
+    filtered: bool
+    seed: int
+    train_pushes: int | None = None
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    task: RunTask
+    errors: Errors
+    seconds: float
+    validation_curve: tuple[float, ...]
+
+
+class RunContext:
+    """What every run needs, loaded once per worker process: the data (both filters), the config, the searched spec."""
+
+    def __init__(self, datasets: list[str], cfg: LearnerConfig, searched: NetSpec | None) -> None:
+        import torch
+
+        torch.set_num_threads(1)
+        self.cfg, self.searched = cfg, searched
+        self.data = {f: load_training_data([Path(d) for d in datasets], cfg, f) for f in (False, True)}
+
+    def run(self, task: RunTask) -> RunOutcome:
+        data = self.data[task.filtered]
+        if task.train_pushes is not None:
+            train = data.split.train
+            subset = np.random.default_rng(1000 + task.seed).permutation(len(train))[: task.train_pushes]
+            small = Split(train.subset(subset), data.split.validation, data.split.test)
+            data = TrainingData(small, data.ref, data.footprint, data.filtered, data.dropped_count)
+        spec = self.searched if task.name == "searched" else None
+        trained = train_model(task.name, data, self.cfg, task.seed, spec=spec)
+        err = evaluate(PushPredictor(trained.artifact), data.split.test, self.cfg.rotation_weight_m_per_rad)
+        return RunOutcome(task, err, trained.seconds, tuple(trained.validation_losses))
+
+
+_context: RunContext | None = None
+
+
+def _init_worker(datasets: list[str], cfg_json: str, searched: dict[str, object] | None) -> None:
+    global _context
+    _context = RunContext(datasets, LearnerConfig.model_validate_json(cfg_json),
+                          NetSpec.from_dict(searched) if searched else None)  # fmt: skip
+
+
+def _run_in_worker(task: RunTask) -> RunOutcome:
+    assert _context is not None
+    return _context.run(task)
+
+
+def run_tasks(
+    tasks: list[RunTask], datasets: list[str], cfg: LearnerConfig, searched: NetSpec | None, workers: int,
     advance: Callable[[], None] = lambda: None,
-) -> list[ModelRuns]:  # fmt: skip
-    out = []
-    for name in [*names, *(["searched"] if searched is not None else [])]:
-        result = ModelRuns(name, data.filtered)
-        for seed in range(runs):
-            trained = train_model(name, data, cfg, seed, spec=searched if name == "searched" else None)
-            result.errors.append(
-                evaluate(PushPredictor(trained.artifact), data.split.test, cfg.rotation_weight_m_per_rad)
-            )
-            result.seconds.append(trained.seconds)
-            if trained.validation_losses:
-                result.validation_curves.append(trained.validation_losses)
+) -> list[RunOutcome]:  # fmt: skip
+    """Run the tasks in `workers` processes (one torch thread each; 1: in this process), longest models first."""
+    order = sorted(tasks, key=lambda t: t.name in ("analytic", "B0"))
+    if workers <= 1:
+        context = RunContext(datasets, cfg, searched)
+        outcomes = []
+        for task in order:
+            outcomes.append(context.run(task))
             advance()
-        out.append(result)
-    return out
+        return outcomes
+    env_threads = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    previous = {k: os.environ.get(k) for k in env_threads}
+    os.environ.update(env_threads)
+    try:
+        spec = searched.as_dict() if searched else None
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker,
+                                 initargs=(datasets, cfg.model_dump_json(), spec)) as pool:  # fmt: skip
+            futures = [pool.submit(_run_in_worker, t) for t in order]
+            outcomes = []
+            for future in as_completed(futures):
+                outcomes.append(future.result())
+                advance()
+            return outcomes
+    finally:
+        for k, v in previous.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def comparison_tasks(names: list[str], runs: int, searched: bool) -> list[RunTask]:
+    models = [*names, *(["searched"] if searched else [])]
+    return [RunTask(n, f, seed) for f in (False, True) for n in models for seed in range(runs)]
+
+
+def comparison_of(outcomes: list[RunOutcome]) -> list[ModelRuns]:
+    found: dict[tuple[bool, str], ModelRuns] = {}
+    for o in sorted((o for o in outcomes if o.task.train_pushes is None), key=lambda o: o.task.seed):
+        runs = found.setdefault((o.task.filtered, o.task.name), ModelRuns(o.task.name, o.task.filtered))
+        runs.errors.append(o.errors)
+        runs.seconds.append(o.seconds)
+        if o.validation_curve:
+            runs.validation_curves.append(list(o.validation_curve))
+    order = {n: i for i, n in enumerate(("analytic", "B0", "N1", "N2", "searched"))}
+    return sorted(found.values(), key=lambda r: (r.filtered, order.get(r.name, 99)))
 
 
 @dataclass
@@ -72,26 +163,19 @@ def curve_sizes(train_count: int) -> list[int]:
     return [*sizes, train_count]
 
 
-def learning_curve(
-    data: TrainingData, names: list[str], cfg: LearnerConfig, runs: int, advance: Callable[[], None] = lambda: None
-) -> list[CurvePoint]:
-    """Test error vs the number of training pushes (a seeded subset of the training set per run; the same test
-    and validation sets throughout)."""
-    points = []
-    train = data.split.train
-    for size in curve_sizes(len(train)):
-        for name in names:
-            point = CurvePoint(name, size)
-            for seed in range(runs):
-                subset = np.random.default_rng(1000 + seed).permutation(len(train))[:size]
-                small = Split(train.subset(subset), data.split.validation, data.split.test)
-                sub_data = TrainingData(small, data.ref, data.footprint, data.filtered, data.dropped_count)
-                trained = train_model(name, sub_data, cfg, seed)
-                err = evaluate(PushPredictor(trained.artifact), data.split.test, cfg.rotation_weight_m_per_rad)
-                point.se2_m.append(err.se2_m)
-                advance()
-            points.append(point)
-    return points
+def curve_tasks(names: list[str], train_count: int, runs: int) -> list[RunTask]:
+    """Test error vs the number of training pushes: a seeded subset of the training set per run; the same test and
+    validation sets throughout."""
+    return [RunTask(n, False, seed, size) for size in curve_sizes(train_count) for n in names for seed in range(runs)]
+
+
+def curve_of(outcomes: list[RunOutcome]) -> list[CurvePoint]:
+    found: dict[tuple[int, str], CurvePoint] = {}
+    for o in outcomes:
+        if o.task.train_pushes is not None:
+            point = found.setdefault((o.task.train_pushes, o.task.name), CurvePoint(o.task.name, o.task.train_pushes))
+            point.se2_m.append(o.errors.se2_m)
+    return [found[k] for k in sorted(found)]
 
 
 def curve_at(points: list[CurvePoint], name: str, pushes: int) -> float | None:

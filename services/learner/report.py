@@ -28,10 +28,13 @@ from services.learner.model_runs import MODEL_NAMES, train_model
 from services.learner.model_study import (
     CurvePoint,
     ModelRuns,
-    compare_models,
+    comparison_of,
+    comparison_tasks,
+    curve_of,
     curve_sizes,
+    curve_tasks,
     judge_goals,
-    learning_curve,
+    run_tasks,
 )
 from services.learner.networks import NetSpec
 from services.learner.noise_floor import NoiseFloor, measure_noise_floor
@@ -56,7 +59,7 @@ def _searched_spec(study: str | None, cfg: LearnerConfig) -> NetSpec | None:
 
 def write_model_report(
     datasets: list[Path], cfg: LearnerConfig, runs: int, out: Path, quick: bool, study: str | None,
-    floor_repeats: int, lab: LabConfig, console: Console,
+    floor_repeats: int, lab: LabConfig, console: Console, workers: int = 2,
 ) -> int:  # fmt: skip
     import torch
 
@@ -82,6 +85,8 @@ def write_model_report(
         f"{cfg.protocol.train_steps_count} steps; learning curve {sizes}; noise floor {floor_pushes} pushes x "
         f"{floor_repeats} repeats"
     )
+    tasks = comparison_tasks(names, runs, searched is not None) + curve_tasks(names, len(data[False].split.train),
+                                                                               curve_runs)  # fmt: skip
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
     ) as progress:
@@ -90,8 +95,8 @@ def write_model_report(
         def advance() -> None:
             progress.advance(task)
 
-        comparison = [r for f in (False, True) for r in compare_models(data[f], names, cfg, runs, searched, advance)]
-        curve = learning_curve(data[False], names, cfg, curve_runs, advance)
+        outcomes = run_tasks(tasks, [str(d) for d in datasets], cfg, searched, workers, advance)
+        comparison, curve = comparison_of(outcomes), curve_of(outcomes)
         floor = None
         if floor_repeats >= 2:
             w = cfg.rotation_weight_m_per_rad
