@@ -34,6 +34,15 @@ def test_train_writes_artifacts_the_planner_can_load(tmp_path: Path) -> None:
         predictor = PushPredictor.load(folder)
         assert predictor.artifact.manifest.metrics["test_se2_m"] > 0
         assert predictor.predict_one((0.0, -0.081, 1.5708, 0.0, 0.02))[1] > 0.005  # pushed along +y
+    # a planner loads them with neither torch nor the learner (nor any service) imported
+    paths = [str(f) for f in folders]
+    probe = (
+        "import sys; from pathlib import Path; from protocols.push_predictor import PushPredictor; "
+        f"[PushPredictor.load(Path(p)).predict_one((0.0, -0.081, 1.5708, 0.0, 0.02)) for p in {paths}]; "
+        "bad = [m for m in sys.modules if m == 'torch' or m.startswith('services')]; assert not bad, bad"
+    )
+    check = subprocess.run([sys.executable, "-c", probe], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert check.returncode == 0, check.stderr
 
 
 def test_train_refuses_unknown_models_and_broken_datasets(tmp_path: Path) -> None:
