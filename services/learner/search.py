@@ -26,9 +26,9 @@ from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
 from services.learner.config import LearnerConfig, SearchConfig
-from services.learner.features import Split
 from services.learner.networks import LayerSpec, NetSpec
 from services.learner.training import train_net
+from services.learner.training_data import TrainingData
 
 ACTIVATIONS = ("linear", "tanh", "relu")
 
@@ -66,7 +66,7 @@ def trial_score(validation_m: list[float], train_m: list[float], penalty_ratio: 
     return val + penalty_ratio * max(0.0, val - train)
 
 
-def make_objective(split: Split, cfg: LearnerConfig, seed: int) -> Callable[[optuna.Trial], float]:
+def make_objective(data: TrainingData, cfg: LearnerConfig, seed: int) -> Callable[[optuna.Trial], float]:
     search = cfg.search
 
     def objective(trial: optuna.Trial) -> float:
@@ -78,11 +78,13 @@ def make_objective(split: Split, cfg: LearnerConfig, seed: int) -> Callable[[opt
             if trial.should_prune():
                 raise optuna.TrialPruned(f"validation SE(2) {val_m * 1000:.2f} mm after epoch {epoch + 1}")
 
+        def quiet(epoch: int, train_m: float, val_m: float) -> None:
+            pass
+
         for run in range(search.runs_per_trial_count):
-            result = train_net(
-                spec, split, cfg, seed + 1000 * trial.number + run, _no_data(), on_epoch=report if run == 0 else
-                (lambda e, t, v: None), protocol=search.protocol,
-            )  # fmt: skip
+            run_seed = seed + 1000 * trial.number + run
+            result = train_net(spec, data.split, cfg, run_seed, data.ref, on_epoch=report if run == 0 else quiet,
+                               protocol=search.protocol)  # fmt: skip
             vals.append(result.validation_losses[-1])
             trains.append(result.final_train_m)
         trial.set_user_attr("validation_se2_m", vals)
@@ -91,12 +93,6 @@ def make_objective(split: Split, cfg: LearnerConfig, seed: int) -> Callable[[opt
         return trial_score(vals, trains, search.overfit_penalty_ratio)
 
     return objective
-
-
-def _no_data() -> Any:
-    from protocols import model_artifact as ma
-
-    return ma.DataRef(datasets=("search",), sha256="0" * 64, rows=0)
 
 
 def storage_for(search: SearchConfig) -> RDBStorage:

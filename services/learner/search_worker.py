@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
         sampler=optuna.samplers.TPESampler(seed=job.seed),
         pruner=make_pruner(cfg.search),
     )
-    study.optimize(make_objective(data.split, cfg, cfg.seed), n_trials=job.trials, gc_after_trial=False)
+    study.optimize(make_objective(data, cfg, cfg.seed), n_trials=job.trials, gc_after_trial=False)
     return 0
 
 
