@@ -11,7 +11,8 @@ Two kinds of predictor:
   normalised inputs to some of the normalised outputs: thesis B0 is three heads (linear x, linear y, an MLP for
   yaw); N1, N2 and the searched networks are one head;
 - "limit_surface": the analytic quasi-static model of `protocols/limit_surface.py` with its fitted parameters
-  (no weights: weights.npz holds no arrays).
+  (no weights: weights.npz holds no arrays);
+- "hybrid": the analytic model plus heads that predict what it gets wrong (its residual), learned from data.
 `ModelArtifact.predict` runs either with numpy. Version 2 added the kind (version 1 knew only heads).
 """
 
@@ -105,7 +106,7 @@ class Manifest(_Spec):
     version: int = VERSION
     model_id: str = Field(min_length=1)
     architecture: str = Field(min_length=1, description="B0, N1, N2, searched, analytic, ...")
-    kind: Literal["mlp", "limit_surface"] = "mlp"
+    kind: Literal["mlp", "limit_surface", "hybrid"] = "mlp"
     created_ns: int = Field(ge=0)
     inputs: tuple[str, ...] = THESIS_INPUTS
     outputs: tuple[str, ...] = THESIS_OUTPUTS
@@ -118,14 +119,16 @@ class Manifest(_Spec):
 
     @model_validator(mode="after")
     def _consistent(self) -> Manifest:
+        if self.kind in ("limit_surface", "hybrid") and (self.inputs, self.outputs) != (THESIS_INPUTS, THESIS_OUTPUTS):
+            raise ValueError(f"a {self.kind} model maps the thesis inputs to the thesis outputs")
         if self.kind == "limit_surface":
             if self.limit_surface is None or self.heads:
                 raise ValueError("a limit_surface model has its parameters and no heads")
-            if (self.inputs, self.outputs) != (THESIS_INPUTS, THESIS_OUTPUTS):
-                raise ValueError("a limit_surface model maps the thesis inputs to the thesis outputs")
             return self
-        if not self.heads or self.normalisation is None or self.limit_surface is not None:
-            raise ValueError("an mlp model has heads and a normalisation (and no limit_surface parameters)")
+        if self.kind == "hybrid" and self.limit_surface is None:
+            raise ValueError("a hybrid model has limit_surface parameters, heads and a normalisation")
+        if not self.heads or self.normalisation is None or (self.kind == "mlp" and self.limit_surface is not None):
+            raise ValueError(f"an {self.kind} model has heads and a normalisation (and no limit_surface parameters)")
         covered = [o for h in self.heads for o in h.outputs]
         if sorted(covered) != sorted(self.outputs) or len(set(covered)) != len(covered):
             raise ValueError(f"the heads must predict each output once: {covered} vs {list(self.outputs)}")
@@ -168,9 +171,21 @@ class ModelArtifact:
 
     def predict(self, inputs: Vec) -> Vec:
         m = self.manifest
-        if m.limit_surface is not None:
-            ls = m.limit_surface
-            return predict_transforms(inputs, ls.length_m, ls.width_m, ls.c_m, ls.pusher_friction, ls.steps_count)
+        analytic = self.analytic_part(inputs)
+        if m.kind == "limit_surface":
+            assert analytic is not None
+            return analytic
+        out = self._heads_predict(inputs)
+        return out if analytic is None else analytic + out
+
+    def analytic_part(self, inputs: Vec) -> Vec | None:
+        ls = self.manifest.limit_surface
+        if ls is None:
+            return None
+        return predict_transforms(inputs, ls.length_m, ls.width_m, ls.c_m, ls.pusher_friction, ls.steps_count)
+
+    def _heads_predict(self, inputs: Vec) -> Vec:
+        m = self.manifest
         assert m.normalisation is not None
         x = m.normalisation.normalise_inputs(np.atleast_2d(np.asarray(inputs, dtype=float)))
         out = np.empty((x.shape[0], len(m.outputs)))

@@ -5,7 +5,8 @@ no torch.
 
 For an "mlp" artifact the normalisation is folded into the first and last layers (`ModelArtifact.folded_heads`),
 so a prediction is the bare forward pass of the weights; heads that share no outputs run one after another. A
-"limit_surface" artifact integrates the analytic model (`protocols/limit_surface.py`).
+"limit_surface" artifact integrates the analytic model (`protocols/limit_surface.py`); a "hybrid" adds its
+heads' residual to that.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ class PushPredictor:
         self.cache_hits = self.cache_misses = 0
         m = artifact.manifest
         self._heads: list[tuple[list[int], list[tuple[np.ndarray, np.ndarray, str]]]] = []
-        if m.kind == "mlp":  # float32 weights: batched matmuls twice as fast; errors of 1e-7 relative (1e-9 m)
+        if m.kind in ("mlp", "hybrid"):  # float32 weights: batched matmuls twice as fast; errors 1e-7 relative
             for outputs, layers in artifact.folded_heads():
                 f32: list[tuple[np.ndarray, np.ndarray, str]] = [
                     (w.astype(np.float32), b.astype(np.float32), str(act)) for w, b, act in layers
@@ -65,11 +66,13 @@ class PushPredictor:
             return self.artifact.predict(x)
         x32 = x.astype(np.float32)
         if len(self._heads) == 1:  # N1, N2, searched networks: one forward pass, outputs in order
-            return self._forward(x32, self._heads[0][1]).astype(np.float64)
-        out = np.empty((len(x), 3))
-        for idx, layers in self._heads:
-            out[:, idx] = self._forward(x32, layers)
-        return out
+            out = self._forward(x32, self._heads[0][1]).astype(np.float64)
+        else:
+            out = np.empty((len(x), 3))
+            for idx, layers in self._heads:
+                out[:, idx] = self._forward(x32, layers)
+        analytic = self.artifact.analytic_part(x)  # a hybrid: the analytic model plus its learned residual
+        return out if analytic is None else analytic + out
 
     @staticmethod
     def _forward(x: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray, str]]) -> np.ndarray:

@@ -68,3 +68,67 @@ def fit_analytic(
                   "model": "quasi-static, ellipsoidal limit surface (Lynch, Maekawa & Tanie 1992)"},
     )  # fmt: skip
     return TrainedModel(ma.ModelArtifact(manifest, {}), seconds=seconds)
+
+
+#: ridge weights tried for the residual (times the training rows); CV picks one, or none (the analytic model alone)
+RIDGE_RATIOS = (0.01, 0.1, 1.0, 10.0)
+CV_FOLDS = 5
+
+
+def fit_hybrid(
+    train: PushData, footprint: Footprint, rotation_weight: float, data_ref: ma.DataRef, seed: int = 0,
+    model_id: str | None = None,
+) -> TrainedModel:  # fmt: skip
+    """The analytic model plus a ridge-regularised linear correction of its residual (what it gets wrong, as a
+    function of the push), the ridge weight chosen by cross-validation on the training set alone (so a model of
+    30 pushes has seen 30 pushes); when no weight beats the analytic model in cross-validation, the correction is
+    zero. Physics where it is right, data where it is not (cf. Kloss et al. 2017, Ajay et al. 2018)."""
+    t0 = time.perf_counter()
+    base = fit_analytic(train, footprint, rotation_weight, data_ref, seed)
+    spec = base.artifact.manifest.limit_surface
+    assert spec is not None
+    analytic = predict_transforms(train.x, spec.length_m, spec.width_m, spec.c_m, spec.pusher_friction, STEPS)
+    residual = train.y - analytic
+    lo, hi = train.x.min(0), train.x.max(0)
+    span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
+    design = np.column_stack([(train.x - lo) / span, np.ones(len(train))])
+    folds = np.random.default_rng(seed).permutation(len(train)) % CV_FOLDS
+
+    def ridge(rows: np.ndarray, ratio: float) -> np.ndarray:
+        a = design[rows]
+        reg = ratio * len(a) * np.eye(a.shape[1])
+        reg[-1, -1] = 0.0  # the bias is not shrunk
+        return np.linalg.solve(a.T @ a + reg, a.T @ residual[rows])
+
+    def cv_error(ratio: float | None) -> float:
+        errs = []
+        for k in range(CV_FOLDS):
+            held = folds == k
+            if not held.any() or held.all():
+                continue
+            fix = 0.0 if ratio is None else design[held] @ ridge(~held, ratio)
+            errs.append(se2_distance_arrays(analytic[held] + fix, train.y[held], rotation_weight).mean())
+        return float(np.mean(errs)) if errs else math.inf
+
+    scores = {ratio: cv_error(ratio) for ratio in (None, *RIDGE_RATIOS)}
+    chosen = min(scores, key=lambda r: scores[r])
+    coef = np.zeros((6, 3)) if chosen is None else ridge(np.ones(len(train), bool), chosen)
+    weights = {"fix.w": coef[:5].copy(), "fix.b": coef[5].copy()}
+    seconds = time.perf_counter() - t0
+    manifest = ma.Manifest(
+        model_id=model_id or f"hybrid-{seed}",
+        architecture="hybrid",
+        kind="hybrid",
+        created_ns=time.time_ns(),
+        limit_surface=spec,
+        normalisation=ma.Normalisation(
+            inputs_a=tuple(float(v) for v in lo), inputs_b=tuple(float(v) for v in lo + span),
+            outputs_a=(0.0,) * 3, outputs_b=(1.0,) * 3,
+        ),
+        heads=(ma.Head(outputs=ma.THESIS_OUTPUTS, layers=(ma.Layer(weight="fix.w", bias="fix.b"),)),),
+        data=data_ref,
+        training={"analytic": base.artifact.manifest.training, "residual": "ridge-regularised linear",
+                  "ridge_ratio": chosen, "cv_se2_m": {str(k): v for k, v in scores.items()},
+                  "seconds": round(seconds, 3)},
+    )  # fmt: skip
+    return TrainedModel(ma.ModelArtifact(manifest, weights), seconds=seconds)

@@ -36,7 +36,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def _train_arguments(p: argparse.ArgumentParser) -> None:
     _common(p)
-    p.add_argument("--models", default="analytic,B0,N1,N2", help="comma-separated: analytic, B0, N1, N2")
+    p.add_argument("--models", default="analytic,hybrid,B0,N1,N2", help="comma-separated: analytic, hybrid, B0, N1, N2")
     p.add_argument("--out", default=None, help="models folder (default: the learner's models_dir)")
     p.add_argument("--seed", type=whole_number(0, 2**31), default=0)
 
@@ -153,7 +153,7 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
 
 
 COMMANDS = (
-    Command("train", "train push models (analytic, B0, N1, N2) on datasets into model artifacts", _train,
+    Command("train", "train push models (analytic, hybrid, B0, N1, N2) on datasets into model artifacts", _train,
             _train_arguments),
     Command("search", "hyper-parameter search of thesis 3.3.4 (Optuna, worker processes)", _search, _search_arguments),
     Command("models", "model errors, learning curves, feature maps and the noise floor", _report, _report_arguments,

@@ -7,13 +7,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 from protocols import model_artifact as ma
-from services.learner.analytic_fit import fit_analytic
+from services.learner.analytic_fit import fit_analytic, fit_hybrid
 from services.learner.config import LearnerConfig
 from services.learner.networks import N1, N2, NetSpec
 from services.learner.training import TrainedModel, fit_b0, train_net
 from services.learner.training_data import TrainingData
 
-MODEL_NAMES = ("analytic", "B0", "N1", "N2")
+MODEL_NAMES = ("analytic", "hybrid", "B0", "N1", "N2")
 NETS = {"N1": N1, "N2": N2}
 
 
@@ -29,6 +29,8 @@ def train_model(
     model_id = f"{name}-{data.ref.sha256[:8]}{suffix}-s{seed}"
     if name == "analytic":
         return fit_analytic(data.split.train, data.footprint, cfg.rotation_weight_m_per_rad, data.ref, seed, model_id)
+    if name == "hybrid":
+        return fit_hybrid(data.split.train, data.footprint, cfg.rotation_weight_m_per_rad, data.ref, seed, model_id)
     if name == "B0":
         return fit_b0(data.split, cfg, seed, data.ref, model_id)
     net = spec if spec is not None else NETS.get(name)

@@ -105,7 +105,7 @@ def run_tasks(
     advance: Callable[[], None] = lambda: None,
 ) -> list[RunOutcome]:  # fmt: skip
     """Run the tasks in `workers` processes (one torch thread each; 1: in this process), longest models first."""
-    order = sorted(tasks, key=lambda t: t.name in ("analytic", "B0"))
+    order = sorted(tasks, key=lambda t: t.name in ("analytic", "hybrid", "B0"))
     if workers <= 1:
         context = RunContext(datasets, cfg, searched)
         outcomes = []
@@ -147,7 +147,7 @@ def comparison_of(outcomes: list[RunOutcome]) -> list[ModelRuns]:
         runs.seconds.append(o.seconds)
         if o.validation_curve:
             runs.validation_curves.append(list(o.validation_curve))
-    order = {n: i for i, n in enumerate(("analytic", "B0", "N1", "N2", "searched"))}
+    order = {n: i for i, n in enumerate(("analytic", "hybrid", "B0", "N1", "N2", "searched"))}
     return sorted(found.values(), key=lambda r: (r.filtered, order.get(r.name, 99)))
 
 

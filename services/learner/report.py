@@ -43,7 +43,14 @@ from services.learner.training_data import TrainingData, load_training_data
 QUICK_PROTOCOL = TrainingProtocol(epochs_count=4, train_steps_count=100)
 FLOOR_PUSHES = 10
 CURVE_RUNS_MAX = 5
-COLOURS = {"analytic": "tab:gray", "B0": "tab:orange", "N1": "tab:blue", "N2": "tab:green", "searched": "tab:red"}
+COLOURS = {
+    "analytic": "tab:gray",
+    "hybrid": "tab:purple",
+    "B0": "tab:orange",
+    "N1": "tab:blue",
+    "N2": "tab:green",
+    "searched": "tab:red",
+}
 
 
 def _searched_spec(study: str | None, cfg: LearnerConfig) -> NetSpec | None:

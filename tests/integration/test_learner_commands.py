@@ -66,7 +66,7 @@ def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
         data = (tmp_path / f"{name}.png").read_bytes()
         assert data.startswith(PNG) and len(data) > 20_000, name
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert {m["model"] for m in summary["models"]} == {"analytic", "B0", "N1", "N2"}
+    assert {m["model"] for m in summary["models"]} == {"analytic", "hybrid", "B0", "N1", "N2"}
     assert {m["filtered"] for m in summary["models"]} == {True, False}
     assert summary["noise_floor"]["recorded"]["se2_m"] > 0
     assert len(summary["goals"]) == 3 and all(g.startswith("goal (") for g in summary["goals"])

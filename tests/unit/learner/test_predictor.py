@@ -91,3 +91,26 @@ def test_a_limit_surface_artifact_predicts_through_the_predictor() -> None:
     )  # fmt: skip
     predictor = PushPredictor(ma.ModelArtifact(manifest, {}))
     assert predictor.predict_one((0.0, -0.081, np.pi / 2, 0.0, 0.02)) == pytest.approx((0.0, 0.02, 0.0), abs=1e-9)
+
+
+def test_a_hybrid_adds_its_learned_residual_to_the_analytic_model() -> None:
+    ls = ma.LimitSurfaceSpec(length_m=0.23, width_m=0.162, c_m=0.1, pusher_friction=0.3)
+    rng = np.random.default_rng(2)
+    weights = {"fix.w": rng.normal(0, 0.001, (5, 3)), "fix.b": np.array([0.001, -0.002, 0.003])}
+    manifest = ma.Manifest(
+        model_id="h", architecture="hybrid", kind="hybrid", created_ns=0, limit_surface=ls,
+        normalisation=_norm(rng).model_copy(update={"outputs_a": (0.0,) * 3, "outputs_b": (1.0,) * 3}),
+        heads=(ma.Head(outputs=ma.THESIS_OUTPUTS, layers=(ma.Layer(weight="fix.w", bias="fix.b"),)),),
+        data=ma.DataRef(datasets=("d",), sha256="0" * 64, rows=1),
+    )  # fmt: skip
+    hybrid = ma.ModelArtifact(manifest, weights)
+    pure = ma.ModelArtifact(
+        manifest.model_copy(update={"kind": "limit_surface", "heads": (), "normalisation": None}), {}
+    )
+    x = np.array([[0.05, -0.081, np.pi / 2, 0.2, 0.02], [0.115, 0.0, np.pi, -0.3, 0.01]])
+    x_norm = manifest.normalisation.normalise_inputs(x)  # type: ignore[union-attr]
+    expected = pure.predict(x) + x_norm @ weights["fix.w"] + weights["fix.b"]
+    assert hybrid.predict(x) == pytest.approx(expected, abs=1e-12)
+    assert PushPredictor(hybrid).predict(x) == pytest.approx(expected, abs=1e-6)
+    with pytest.raises(ValueError, match="a hybrid model has limit_surface parameters"):
+        ma.Manifest.model_validate({**manifest.model_dump(), "limit_surface": None})

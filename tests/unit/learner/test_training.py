@@ -29,7 +29,7 @@ def data():  # type: ignore[no-untyped-def]
     return load_training_data([FIXTURE], LearnerConfig(protocol=SHORT), filtered=False)
 
 
-@pytest.mark.parametrize("name", ["analytic", "B0", "N1", "N2"])
+@pytest.mark.parametrize("name", ["analytic", "hybrid", "B0", "N1", "N2"])
 def test_every_model_beats_no_motion_and_round_trips_as_an_artifact(name: str, data, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     cfg = LearnerConfig(protocol=SHORT)
     trained = train_model(name, data, cfg, seed=0)
