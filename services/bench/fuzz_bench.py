@@ -177,6 +177,7 @@ def lab_text(directory: Path) -> str:
         + sim_sections(ADDRESS, 1.0).replace("frame_rate_hz = 0.0", "frame_rate_hz = 2.0")
         + f'[services.robot]\narm_host = "{ADDRESS}"\n'
         + "[services.camera]\n"
+        + f'[services.learner]\nenabled = true\nmodels_dir = "{directory / "models"}"\n'
     )
     return lab_file_text(directory, "fuzz", sections)
 

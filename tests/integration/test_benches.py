@@ -62,8 +62,8 @@ def test_bench_fidelity_prints_the_sweep_the_reference_the_noise_spread_and_a_ve
 def test_bench_fuzz_keeps_a_running_lab_up_and_counts_every_rejection():
     """The small version of `pushlab bench fuzz` (the full one: 10,000 per key, 100,000 RTDE packets)."""
     text = _bench("fuzz", "--per-key", "40", "--rtde-packets", "1500", "--dashboard-lines", "50")
-    assert "malformed payloads on 25 stream keys" in text and "1,000" in text  # 40 x 25
-    assert "240 answered 'bad request'" in text  # 40 x 6 queryables
+    assert "malformed payloads on 27 stream keys" in text and "1,080" in text  # 40 x 27
+    assert "280 answered 'bad request'" in text  # 40 x 7 queryables (the learner's predict too)
     assert "push after the fuzz" in text and "problem:" not in text
     assert text.strip().splitlines()[-1].endswith(": met"), text[-3000:]
 
