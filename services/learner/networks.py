@@ -3,7 +3,7 @@ the SE(2) loss of thesis 3.3.2 in torch, and the export of trained weights into 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -34,7 +34,6 @@ class NetSpec:
     learning_rate: float = 0.001
     l2: float = 0.0  # weight of sum(w^2) over the layers' weights, added to the loss (Keras' kernel l2)
     loss: Literal["se2", "mse"] = "se2"
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -42,7 +41,8 @@ class NetSpec:
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> NetSpec:
         hidden = tuple(LayerSpec(**layer) for layer in raw["hidden"])
-        return cls(**{**raw, "hidden": hidden})
+        known = {k: v for k, v in raw.items() if k != "extra"}  # studies of this stop's first runs stored an unused one
+        return cls(**{**known, "hidden": hidden})
 
 
 #: thesis 3.3.3 N1: one hidden layer of 100 relu units, Adam, no regularisation

@@ -13,13 +13,12 @@ from protocols import model_artifact as ma
 from protocols import push_dataset
 from protocols.push_geometry import Footprint
 from services.learner.config import LearnerConfig
-from services.learner.features import FeatureError, PushData, moved, push_data, split
-from services.learner.features import Split as DataSplit
+from services.learner.features import FeatureError, PushData, Split, moved, push_data, split
 
 
 @dataclass(frozen=True)
 class TrainingData:
-    split: DataSplit
+    split: Split
     ref: ma.DataRef
     footprint: Footprint
     filtered: bool
