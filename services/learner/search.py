@@ -18,6 +18,7 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -178,14 +179,42 @@ def start_workers(job_paths: list[Path], log_dir: Path) -> list[subprocess.Popen
 
 
 def sweep_stale(study: optuna.Study, search: SearchConfig, deadline_s: float) -> int:
-    """Fail trials whose worker died (no heartbeat for the grace period); returns how many are left RUNNING.
-    Waits (bounded by `deadline_s`) for the grace period of the newest heartbeat to pass."""
+    """Fail trials whose worker died; returns how many are left RUNNING. Waits (bounded by `deadline_s`) for the
+    grace period of the newest heartbeat to pass. Two kinds of dead trial: a stale heartbeat (Optuna's check), and
+    none at all: a worker killed in the trial's first heartbeat interval never wrote one, and Optuna's check skips
+    such trials for ever; one that started more than grace + interval ago is dead (a live worker beats within
+    the interval)."""
     end = time.monotonic() + deadline_s
     while True:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             optuna.storages.fail_stale_trials(study)
+        for trial_id in _dead_without_heartbeat(study, search.grace_period_s + search.heartbeat_interval_s):
+            study._storage.set_trial_state_values(trial_id, state=TrialState.FAIL)
         running = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
         if not running or time.monotonic() > end:
             return len(running)
         time.sleep(min(1.0, search.heartbeat_interval_s))
+
+
+def _dead_without_heartbeat(study: optuna.Study, older_than_s: float) -> list[int]:
+    """Ids of RUNNING trials that started more than `older_than_s` ago and have no heartbeat row."""
+    from optuna.storages._rdb import models  # the heartbeat table: no public reader in Optuna 5.1
+
+    storage = getattr(study._storage, "_backend", study._storage)  # the RDBStorage behind Optuna's cache
+    if not isinstance(storage, RDBStorage):
+        return []
+    now = datetime.now()
+    old = [t._trial_id for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+           if t.datetime_start is not None and (now - t.datetime_start).total_seconds() > older_than_s]  # fmt: skip
+    if not old:
+        return []
+    session = storage.scoped_session()
+    try:
+        beating = {
+            row.trial_id
+            for row in session.query(models.TrialHeartbeatModel).filter(models.TrialHeartbeatModel.trial_id.in_(old))
+        }
+    finally:
+        session.close()
+    return [t for t in old if t not in beating]

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
 import optuna
@@ -73,8 +74,13 @@ def test_two_workers_share_a_postgresql_study_and_a_killed_worker_leaves_no_tria
         victim = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         study = optuna.load_study(study_name="killed", storage=storage_for(slow.search))
         deadline = time.monotonic() + 60
-        while not [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]:
-            assert time.monotonic() < deadline and victim.poll() is None, "the worker never started a trial"
+
+        def running() -> list[optuna.trial.FrozenTrial]:
+            return [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
+
+        while not running() or (datetime.now() - running()[0].datetime_start).total_seconds() < 2.5:
+            # running past its first heartbeats (interval 1 s) and its parameter draws
+            assert time.monotonic() < deadline and victim.poll() is None, "the worker never got into a trial"
             time.sleep(0.2)
         victim.send_signal(signal.SIGKILL)
         victim.wait(10)
@@ -92,4 +98,15 @@ def test_two_workers_share_a_postgresql_study_and_a_killed_worker_leaves_no_tria
         assert trials[killed[0].number].state == TrialState.FAIL
         assert not [t for t in trials.values() if t.state == TrialState.RUNNING]
         retried = [t for t in trials.values() if t.system_attrs.get("failed_trial") == killed[0].number]
-        assert retried and retried[0].params == killed[0].params  # its parameters ran again
+        dead = trials[killed[0].number]
+        assert retried and dead.params.items() <= retried[0].params.items()  # its parameters ran again
+
+
+def test_the_sweep_fails_a_trial_whose_worker_died_before_its_first_heartbeat(tmp_path: Path) -> None:
+    cfg = _config(f"sqlite:///{tmp_path / 's.sqlite3'}", tmp_path, trials=1)
+    study = create_study(cfg.search, "early", seed=0)
+    with pytest.warns(UserWarning, match="Heartbeat"):  # Optuna: heartbeats are for optimize(); here that is the point
+        orphan = study.ask()  # RUNNING with no heartbeat ever: what a worker killed at once leaves
+    left = sweep_stale(study, cfg.search, deadline_s=cfg.search.grace_period_s + cfg.search.heartbeat_interval_s + 5)
+    assert left == 0
+    assert study.get_trials(deepcopy=False)[orphan.number].state == TrialState.FAIL
