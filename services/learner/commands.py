@@ -147,9 +147,14 @@ def _bench_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _bench(args: argparse.Namespace, console: Console) -> int:
+    from protocols.model_artifact import ArtifactFormatError
     from services.learner.predict_bench import run_predict_bench
 
-    return run_predict_bench(Path(args.model) if args.model else None, args.batch, console)
+    try:
+        return run_predict_bench(Path(args.model) if args.model else None, args.batch, console)
+    except ArtifactFormatError as exc:
+        print_error(console, str(exc), "bench predict")
+        return 2
 
 
 COMMANDS = (

@@ -24,6 +24,7 @@ from typing import Any
 
 import optuna
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+from sqlalchemy.exc import SQLAlchemyError
 from optuna.trial import TrialState
 
 from services.learner.config import LearnerConfig, SearchConfig
@@ -97,19 +98,24 @@ def make_objective(data: TrainingData, cfg: LearnerConfig, seed: int) -> Callabl
 
 
 def storage_for(search: SearchConfig) -> RDBStorage:
-    """The study storage with heartbeats; a SQLite file's folder is made first."""
+    """The study storage with heartbeats; a SQLite file's folder is made first. ValueError naming the URL when it
+    is not a storage (unknown scheme, no such database, server unreachable)."""
     url = search.storage
     if url.startswith("sqlite:///"):
         Path(url.removeprefix("sqlite:///")).expanduser().parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():  # heartbeats are 'experimental' in Optuna 5.1, and what this search relies on
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return RDBStorage(
-            url,
-            engine_kwargs={"pool_pre_ping": True} if not url.startswith("sqlite") else None,
-            heartbeat_interval=max(1, round(search.heartbeat_interval_s)),
-            grace_period=max(1, round(search.grace_period_s)),
-            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
-        )
+        try:
+            return RDBStorage(
+                url,
+                engine_kwargs={"pool_pre_ping": True} if not url.startswith("sqlite") else None,
+                heartbeat_interval=max(1, round(search.heartbeat_interval_s)),
+                grace_period=max(1, round(search.grace_period_s)),
+                heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
+            )
+        except (SQLAlchemyError, ImportError, ValueError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ValueError(f"search storage {url!r}: {first}") from None
 
 
 def create_study(search: SearchConfig, name: str, seed: int) -> optuna.Study:

@@ -77,3 +77,12 @@ def test_bench_predict_ends_with_its_goal_line() -> None:
     last = run.stdout.strip().splitlines()[-1]
     assert last.startswith("goal (predictor >= 0.5x") and last.endswith(("met", "NOT met")), run.stdout
     assert run.returncode == (0 if last.endswith(": met") else 1)
+
+
+def test_search_and_bench_refuse_what_is_not_there(tmp_path: Path) -> None:
+    for url, why in (("nonsense://x", "Can't load plugin"), ("postgresql+psycopg2://u@127.0.0.1:1/db", "refused")):
+        run = pushlab("search", str(FIXTURE), "--trials", "1", "--storage", url)
+        assert run.returncode == 2 and f"search storage '{url}'" in run.stdout and why in run.stdout, run.stdout
+        assert "Traceback" not in run.stdout + run.stderr
+    run = pushlab("bench", "predict", str(tmp_path / "none"))
+    assert run.returncode == 2 and "not a model artifact" in run.stdout and "Traceback" not in run.stderr
