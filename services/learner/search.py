@@ -24,8 +24,8 @@ from typing import Any
 
 import optuna
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
-from sqlalchemy.exc import SQLAlchemyError
 from optuna.trial import TrialState
+from sqlalchemy.exc import SQLAlchemyError
 
 from services.learner.config import LearnerConfig, SearchConfig
 from services.learner.networks import LayerSpec, NetSpec
