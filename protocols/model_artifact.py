@@ -65,12 +65,20 @@ class Normalisation(_Spec):
         span = (hi - lo) if self.kind == "minmax" else hi
         return lo, np.where(np.abs(span) > 1e-12, span, 1.0)
 
+    def input_scaling(self) -> tuple[Vec, Vec]:
+        """(offset, span) of the inputs: normalised = (x - offset) / span."""
+        return self._scale(self.inputs_a, self.inputs_b)
+
+    def output_scaling(self) -> tuple[Vec, Vec]:
+        """(offset, span) of the outputs: physical = normalised * span + offset."""
+        return self._scale(self.outputs_a, self.outputs_b)
+
     def normalise_inputs(self, x: Vec) -> Vec:
-        offset, span = self._scale(self.inputs_a, self.inputs_b)
+        offset, span = self.input_scaling()
         return (x - offset) / span
 
     def denormalise_outputs(self, y: Vec) -> Vec:
-        offset, span = self._scale(self.outputs_a, self.outputs_b)
+        offset, span = self.output_scaling()
         return y * span + offset
 
 
@@ -204,8 +212,8 @@ class ModelArtifact:
         m = self.manifest
         if m.normalisation is None:
             raise ValueError(f"{m.model_id}: a {m.kind} model has no layers to fold")
-        offset, span = m.normalisation._scale(m.normalisation.inputs_a, m.normalisation.inputs_b)
-        out_offset, out_span = m.normalisation._scale(m.normalisation.outputs_a, m.normalisation.outputs_b)
+        offset, span = m.normalisation.input_scaling()
+        out_offset, out_span = m.normalisation.output_scaling()
         folded = []
         for head in m.heads:
             layers = [

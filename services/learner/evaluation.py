@@ -22,13 +22,18 @@ class Errors:
         return {"translation_cm": self.translation_cm, "rotation_rad": self.rotation_rad, "se2_m": self.se2_m}
 
 
-def errors_of(pred: np.ndarray, data: PushData, rotation_weight: float) -> Errors:
-    d = pred - data.y
+def errors_between(pred: np.ndarray, truth: np.ndarray, rotation_weight: float) -> Errors:
+    """Mean errors of (n, 3) predicted transforms against (n, 3) true ones (or one, broadcast)."""
+    d = pred - truth
     return Errors(
-        translation_cm=float(np.hypot(d[:, 0], d[:, 1]).mean() * 100),
-        rotation_rad=float(np.abs(wrap_angle(d[:, 2])).mean()),
-        se2_m=float(se2_distance_arrays(pred, data.y, rotation_weight).mean()),
+        translation_cm=float(np.hypot(d[..., 0], d[..., 1]).mean() * 100),
+        rotation_rad=float(np.abs(wrap_angle(d[..., 2])).mean()),
+        se2_m=float(se2_distance_arrays(pred, truth, rotation_weight).mean()),
     )
+
+
+def errors_of(pred: np.ndarray, data: PushData, rotation_weight: float) -> Errors:
+    return errors_between(pred, data.y, rotation_weight)
 
 
 def evaluate(predictor: PushPredictor, data: PushData, rotation_weight: float) -> Errors:

@@ -96,6 +96,11 @@ def se2_loss(pred: torch.Tensor, target: torch.Tensor, rotation_weight: float) -
     return (torch.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + 1e-12) + rotation_weight * dyaw.abs()).mean()
 
 
+def linear_arrays(lin: nn.Linear) -> tuple[np.ndarray, np.ndarray]:
+    """A torch layer's weight as the artifact's (in, out) float64 array, and its bias."""
+    return lin.weight.detach().cpu().double().numpy().T.copy(), lin.bias.detach().cpu().double().numpy().copy()
+
+
 def net_layers(net: PushNet, prefix: str = "") -> tuple[list[ma.Layer], dict[str, np.ndarray]]:
     """The artifact layers and weights ((in, out) arrays) of a trained network; the input activation becomes
     an identity layer carrying it."""
@@ -108,7 +113,6 @@ def net_layers(net: PushNet, prefix: str = "") -> tuple[list[ma.Layer], dict[str
     activations = [layer.activation for layer in net.spec.hidden] + ["linear"]
     for i, (lin, act) in enumerate(zip(linears, activations, strict=True)):
         w, b = f"{prefix}l{i}.w", f"{prefix}l{i}.b"
-        weights[w] = lin.weight.detach().cpu().double().numpy().T.copy()
-        weights[b] = lin.bias.detach().cpu().double().numpy().copy()
+        weights[w], weights[b] = linear_arrays(lin)
         layers.append(ma.Layer(weight=w, bias=b, activation=act))
     return layers, weights

@@ -19,37 +19,32 @@ import numpy as np
 from lab_config import LabConfig
 from protocols.messages import PushSpec
 from protocols.push_geometry import sample_protocol_push
-from protocols.se2 import SE2Pose, relative_arrays, se2_distance_arrays, wrap_angle
+from protocols.se2 import SE2Pose, relative_arrays
+from services.learner.evaluation import Errors, errors_between
 
 MAX_LOCALIZE_FRAMES = 30
-
-
-@dataclass(frozen=True)
-class Spread:
-    se2_m: float  # mean SE(2) distance of an outcome to its push's mean outcome
-    translation_cm: float
-    rotation_rad: float
 
 
 @dataclass(frozen=True)
 class NoiseFloor:
     pushes_count: int
     repeats_count: int
-    process: Spread
-    recorded: Spread
-    recorded_any_start: Spread
+    process: Errors  # of each repeat's transform against its push's mean outcome
+    recorded: Errors
+    recorded_any_start: Errors
 
 
-def spread(transforms: list[np.ndarray], rotation_weight: float) -> Spread:
-    """Mean distance of each repeat's transform (rows of x, y, yaw) to its push's mean, over the pushes."""
-    se2, trans, rots = [], [], []
+def spread(transforms: list[np.ndarray], rotation_weight: float) -> Errors:
+    """Mean distance of each repeat's transform (rows of x, y, yaw) to its push's mean (yaw: the circular mean),
+    averaged over the pushes."""
+    per_push = []
     for t in transforms:
         mean = t.mean(axis=0)
         mean[2] = float(np.angle(np.exp(1j * t[:, 2]).mean()))
-        se2.append(float(se2_distance_arrays(t, mean, rotation_weight).mean()))
-        trans.append(float(np.hypot(*(t[:, :2] - mean[:2]).T).mean()))
-        rots.append(float(np.abs(wrap_angle(t[:, 2] - mean[2])).mean()))
-    return Spread(float(np.mean(se2)), float(np.mean(trans)) * 100, float(np.mean(rots)))
+        per_push.append(errors_between(t, mean, rotation_weight))
+    return Errors(
+        *(float(np.mean([getattr(e, f) for e in per_push])) for f in ("translation_cm", "rotation_rad", "se2_m"))
+    )
 
 
 def measure_noise_floor(

@@ -15,7 +15,7 @@ from torch import nn
 from protocols import model_artifact as ma
 from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.features import PushData, Split
-from services.learner.networks import NetSpec, PushNet, make_optimizer, net_layers, se2_loss
+from services.learner.networks import NetSpec, PushNet, linear_arrays, make_optimizer, net_layers, se2_loss
 
 
 @dataclass
@@ -142,7 +142,7 @@ def train_net(
 
 
 def _tensor_scaling(norm: ma.Normalisation, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
-    offset, span = norm._scale(norm.outputs_a, norm.outputs_b)
+    offset, span = norm.output_scaling()
     return (
         torch.tensor(offset, dtype=torch.float32, device=device),
         torch.tensor(span, dtype=torch.float32, device=device),
@@ -159,7 +159,7 @@ def fit_b0(
     torch.manual_seed(seed)
     norm = fit_normalisation(split.train, cfg.normalisation)
     x = norm.normalise_inputs(split.train.x)
-    offset, span = norm._scale(norm.outputs_a, norm.outputs_b)
+    offset, span = norm.output_scaling()
     y = (split.train.y - offset) / span
     design = np.column_stack([x, np.ones(len(x))])
     coef, *_ = np.linalg.lstsq(design, y[:, :2], rcond=None)
@@ -181,8 +181,8 @@ def fit_b0(
     opt.step(closure)
     first, last = mlp[0], mlp[2]
     assert isinstance(first, nn.Linear) and isinstance(last, nn.Linear)
-    weights["yaw.w0"], weights["yaw.b0"] = first.weight.detach().numpy().T.copy(), first.bias.detach().numpy().copy()
-    weights["yaw.w1"], weights["yaw.b1"] = last.weight.detach().numpy().T.copy(), last.bias.detach().numpy().copy()
+    weights["yaw.w0"], weights["yaw.b0"] = linear_arrays(first)
+    weights["yaw.w1"], weights["yaw.b1"] = linear_arrays(last)
     heads = (
         ma.Head(outputs=("x_t_m",), layers=(ma.Layer(weight="x.w", bias="x.b"),)),
         ma.Head(outputs=("y_t_m",), layers=(ma.Layer(weight="y.w", bias="y.b"),)),
