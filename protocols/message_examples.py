@@ -11,6 +11,9 @@ from protocols.messages import (
     CameraFrameHeader,
     CameraIntrinsics,
     ContactReport,
+    ExecuteReply,
+    ExecuteRequest,
+    ExecutionProgress,
     FrameReply,
     FrameRequest,
     Heartbeat,
@@ -19,9 +22,13 @@ from protocols.messages import (
     Message,
     ModelAnnouncement,
     ObjectPose,
+    ObstaclePolygon,
     ParkReply,
     ParkRequest,
     Plan,
+    PlanReply,
+    PlanRequest,
+    PlanTree,
     Pose3D,
     PredictReply,
     PredictRequest,
@@ -36,6 +43,7 @@ from protocols.messages import (
 )
 
 POSE = SE2Pose(x_m=0.12, y_m=-0.05, yaw_rad=1.2)
+OBSTACLE = ObstaclePolygon(vertices_m=((0.0, -0.1), (0.06, -0.1), (0.06, 0.1), (0.0, 0.1)))
 SPEC = PushSpec(
     border_param=0.37,
     approach_x_m=0.115,
@@ -115,6 +123,31 @@ EXAMPLES: dict[type[Message], Message] = {
         predicted_poses=(POSE, POSE),
         exact=True,
         planning_time_s=0.12,
+        planner="RRT",
+        model_id="hybrid-1a2b3c4du-s0",
+        obstacles=(OBSTACLE,),
+        tree=PlanTree(poses=((0.1, 0.2, 0.0), (0.12, 0.2, 0.05)), parents=(-1, 0)),
+    ),
+    PlanRequest: PlanRequest(
+        request_id="plan-request-1", start=POSE, goal=SE2Pose(x_m=0.3, y_m=0.1, yaw_rad=0.0), obstacles=(OBSTACLE,)
+    ),
+    PlanReply: PlanReply(request_id="plan-request-1", ok=False, reason="no exact solution within 3 s"),
+    ExecuteRequest: ExecuteRequest(
+        request_id="execute-1", goal=SE2Pose(x_m=0.1, y_m=0.0, yaw_rad=0.5), executor="mpc", max_pushes_count=40
+    ),
+    ExecutionProgress: ExecutionProgress(
+        request_id="execute-1", state="pushing", pushes_count=3, plans_count=1, pose=POSE, distance_to_goal=0.2
+    ),
+    ExecuteReply: ExecuteReply(
+        request_id="execute-1",
+        reached=True,
+        pushes_count=12,
+        plans_count=3,
+        reused_plans_count=1,
+        final_pose=POSE,
+        distance_to_goal=0.03,
+        planning_time_s=1.5,
+        trajectory=(POSE, POSE),
     ),
     ModelAnnouncement: ModelAnnouncement(
         model_id="n2-abc",

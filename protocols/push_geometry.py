@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from protocols.messages.push import PUSH_ANGLE_LIMIT_RAD, ObjectVariant, PushSpec
 from protocols.se2 import SE2Pose, wrap_angle
@@ -47,6 +48,22 @@ class Footprint:
                 return x0 + dx * s, y0 + dy * s, normal
             s -= edge
         return 0.0, -self.width_m / 2, math.pi / 2
+
+    def border_points(self, u: ArrayLike) -> np.ndarray:
+        """`border_point` for many border parameters at once: (n, 3) rows of x, y (object frame) and alpha."""
+        s = (np.asarray(u, dtype=float) % 1.0) * self.perimeter_m
+        if not np.isfinite(s).all():
+            raise ValueError("border parameters must be finite")
+        out = np.empty((len(s), 3))
+        out[:] = (0.0, -self.width_m / 2, math.pi / 2)
+        left = np.ones(len(s), dtype=bool)  # the first edge that holds a point takes it, as in border_point
+        for (x0, y0), (dx, dy), normal, edge in self._edges():
+            on = left & (s <= edge)
+            left &= ~on
+            t = s[on]
+            out[on, 0], out[on, 1], out[on, 2] = x0 + dx * t, y0 + dy * t, normal
+            s = s - edge
+        return out
 
     def border_param(self, x_m: float, y_m: float) -> float:
         """The border parameter of the border point nearest (x, y) (object frame): the inverse of border_point."""

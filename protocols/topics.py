@@ -16,6 +16,9 @@ from protocols.messages import (
     BusProbe,
     CameraFrameHeader,
     ContactReport,
+    ExecuteReply,
+    ExecuteRequest,
+    ExecutionProgress,
     FrameReply,
     FrameRequest,
     Heartbeat,
@@ -27,6 +30,8 @@ from protocols.messages import (
     ParkReply,
     ParkRequest,
     Plan,
+    PlanReply,
+    PlanRequest,
     PredictReply,
     PredictRequest,
     PushRequest,
@@ -114,7 +119,10 @@ GROUND_TRUTH_POSE = StreamTopic(
     "sim", "ground_truth_pose", ObjectPose, description="evaluation only: never used for learning"
 )
 PUSH_SAMPLE = StreamTopic("explorer", "push_sample", PushSample, description="recorded exploration pushes")
-PLAN = StreamTopic("planner", "plan", Plan, description="push plans")
+PLAN = StreamTopic("planner", "plans", Plan, description="push plans with their trees")
+EXECUTION_PROGRESS = StreamTopic(
+    "planner", "execution_progress", ExecutionProgress, description="where a plan execution is, per plan and push"
+)
 MODEL = StreamTopic("learner", "model", ModelAnnouncement, description="trained model artifacts")
 CONTACT_REPORT = StreamTopic("sim", "contact", ContactReport, description="evaluation only: pusher/arm contacts")
 BENCH_PING = StreamTopic("bench", "ping", BusProbe, description="bus benchmark: ping")
@@ -135,6 +143,7 @@ STREAMS: tuple[StreamTopic, ...] = (
     GROUND_TRUTH_POSE,
     PUSH_SAMPLE,
     PLAN,
+    EXECUTION_PROGRESS,
     MODEL,
     CONTACT_REPORT,
     BENCH_PING,
@@ -147,9 +156,13 @@ RENDER_FRAME = QueryTopic("sim", "render_frame", FrameRequest, FrameReply, descr
 
 PLACE_BOARD = QueryTopic("sim", "place_board", BoardPlacement, BoardPlaced, description="calibration board")
 PREDICT = QueryTopic("learner", "predict", PredictRequest, PredictReply, description="push model predictions")
+PLAN_PUSHES = QueryTopic("planner", "plan", PlanRequest, PlanReply, description="plan pushes start -> goal")
+EXECUTE_PLAN = QueryTopic(
+    "planner", "execute", ExecuteRequest, ExecuteReply, description="push the box to a goal, closed loop"
+)
 
 QUERIES: tuple[QueryTopic, ...] = (
-    EXECUTE_PUSH, LOCALIZE, PARK_ARM, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD, PREDICT,
+    EXECUTE_PUSH, LOCALIZE, PARK_ARM, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD, PREDICT, PLAN_PUSHES, EXECUTE_PLAN,
 )  # fmt: skip
 
 

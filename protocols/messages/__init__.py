@@ -7,7 +7,16 @@ from protocols.messages.camera import CameraFrameHeader, CameraIntrinsics
 from protocols.messages.event import LogEvent
 from protocols.messages.geometry import Pose3D, SE2Pose
 from protocols.messages.model import ModelAnnouncement, PredictReply, PredictRequest
-from protocols.messages.plan import Plan
+from protocols.messages.plan import (
+    ExecuteReply,
+    ExecuteRequest,
+    ExecutionProgress,
+    ObstaclePolygon,
+    Plan,
+    PlanReply,
+    PlanRequest,
+    PlanTree,
+)
 from protocols.messages.pose import LocalizeRequest, ObjectPose
 from protocols.messages.push import PushRequest, PushResult, PushSample, PushSpec
 from protocols.messages.sim import (
@@ -29,6 +38,9 @@ __all__ = [
     "CameraFrameHeader",
     "CameraIntrinsics",
     "ContactReport",
+    "ExecuteReply",
+    "ExecuteRequest",
+    "ExecutionProgress",
     "FrameReply",
     "FrameRequest",
     "Heartbeat",
@@ -37,9 +49,13 @@ __all__ = [
     "Message",
     "ModelAnnouncement",
     "ObjectPose",
+    "ObstaclePolygon",
     "ParkReply",
     "ParkRequest",
     "Plan",
+    "PlanReply",
+    "PlanRequest",
+    "PlanTree",
     "Pose3D",
     "PredictReply",
     "PredictRequest",
