@@ -14,16 +14,10 @@ import numpy as np
 
 from lab_config import LabConfig
 from protocols import push_dataset
-from protocols.messages import ObjectPose, PushSample, now_ns
-from services.camera.config import CameraServiceConfig
+from protocols.messages import PushSample, now_ns
 from services.explorer.config import ExplorerConfig
 from services.explorer.push_sampler import draw_push
-from services.robot.camera_view import rest_points_after_push
-from services.robot.config import RobotConfig
-from services.robot.push_path import push_waypoints, workspace_problems
 from services.sim.config import SimConfig
-
-MAX_LOCALIZE_FRAMES = 30
 
 
 @dataclass
@@ -40,19 +34,11 @@ class FloorResult:
 def run_floor(
     lab: LabConfig, dataset: Path, samples: int, progress: Callable[[int], None] = lambda n: None
 ) -> FloorResult:
-    from services.camera.frame_sources import decode_frame
-    from services.camera.tag_detectors import make_detector
-    from services.camera.tag_localizer import TagLocalizer
-    from services.sim.cell_errors import draw_errors
-    from services.sim.rendered_cell import rendered_cell
-    from services.sim.scripted_push import InProcessArm
+    from services.in_process_cell import PushRefused, in_process_cell
 
     cell = lab.cell
     sim_cfg = lab.services["sim"]
-    robot_cfg = lab.services["robot"]
-    cam_cfg = lab.services["camera"]
-    assert isinstance(sim_cfg, SimConfig) and isinstance(robot_cfg, RobotConfig)
-    assert isinstance(cam_cfg, CameraServiceConfig)
+    assert isinstance(sim_cfg, SimConfig)
     explorer = ExplorerConfig(dataset_dir=str(dataset), robot_id="floor")
     push_dataset.write_card(
         dataset,
@@ -61,32 +47,12 @@ def run_floor(
         ),
     )
     result = FloorResult()
-    sim_cfg = sim_cfg.model_copy(update={"camera": sim_cfg.camera.model_copy(update={"frame_rate_hz": 0.0})})
     with (
-        rendered_cell(cell, sim_cfg, draw_errors(sim_cfg.errors, len(cell.tags.bundle_tag_ids))) as rc,
+        in_process_cell(lab) as rc,
         push_dataset.DatasetWriter(dataset, "floor", explorer.part_size_count) as writer,
     ):
-        arm = InProcessArm.for_cell(rc.physics)
-        localizer = TagLocalizer(
-            cam_cfg, cell, make_detector(cam_cfg.detector, cam_cfg.pupil_quad_decimate_ratio), None
-        )
-
-        def move(point: tuple[float, float, float], speed: float) -> None:
-            arm.move_l(np.array(point), speed, robot_cfg.accel_m_s2, settle_s=0.0)
-
-        def localize() -> tuple[ObjectPose, bytes]:
-            localizer.restart_settling()
-            for _ in range(MAX_LOCALIZE_FRAMES):
-                header, data = rc.frame()
-                found = localizer.process(decode_frame(header, data), header.intrinsics)
-                if found is not None and found.settled:
-                    return ObjectPose(
-                        stamp_ns=header.stamp_ns, pose=found.filtered, quality=found.quality, settled=True
-                    ), data
-            raise RuntimeError(f"no settled pose within {MAX_LOCALIZE_FRAMES} frames")
-
         suffix = {"jpeg": "jpg", "png": "png"}.get(sim_cfg.camera.encoding, "raw")
-        pose, _ = localize()
+        pose, _ = rc.localize()
         n = 0
         rng = np.random.default_rng(explorer.seed)
         t0 = time.perf_counter()
@@ -97,31 +63,18 @@ def run_floor(
             if zoned is None:
                 rc.reset_box(cell.box.start_pose)
                 result.interventions += 1
-                pose, _ = localize()
+                pose, _ = rc.localize()
                 continue
-            wp = push_waypoints(pose.pose, zoned.push, cell, robot_cfg)
-            if workspace_problems(wp, cell, robot_cfg):
+            try:
+                frames = rc.push(pose.pose, zoned.push, frames=True)
+            except PushRefused:
                 result.refused += 1
                 continue
-            # the arm rests at retreat height (above transit height) after every push: no lift, as in the robot
-            move(wp.above_start, robot_cfg.transit_speed_m_s)
-            move(wp.start, robot_cfg.transit_speed_m_s)
-            before = rc.frame()[1]
-            move(wp.contact, robot_cfg.push_speed_m_s)
-            contact = rc.frame()[1]
-            move(wp.target, robot_cfg.push_speed_m_s)
-            move(wp.retreat, robot_cfg.transit_speed_m_s)
-            rests = rest_points_after_push(
-                wp.retreat, pose.pose, wp.direction_rad, zoned.push.distance_m, cell, robot_cfg
-            )
-            rest = rests[0] if rests else robot_cfg.park_point_m
-            if rest != wp.retreat:
-                move(rest, robot_cfg.transit_speed_m_s)
-            after, after_data = localize()
+            after, after_data = rc.localize()
             sample_id = f"floor-{n:06d}"
             files = tuple(
                 writer.write_snapshot(sample_id, moment, data, suffix)
-                for moment, data in (("before", before), ("contact", contact), ("after", after_data))
+                for moment, data in (("before", frames.before), ("contact", frames.contact), ("after", after_data))
             )
             writer.add(
                 PushSample(

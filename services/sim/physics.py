@@ -55,6 +55,7 @@ class CellPhysics:
         self._world_geoms = {m.geom(n).id for n in _WORLD_OBSTACLES} | {
             m.geom(f"obstacle{i}").id for i in range(len(cell.obstacles))
         }
+        self._obstacle_geoms = np.array([m.geom(f"obstacle{i}").id for i in range(len(cell.obstacles))], dtype=int)
         self._is_arm = np.zeros(m.ngeom, dtype=bool)
         self._is_arm[list(self._arm_geoms)] = True
         self._is_world = np.zeros(m.ngeom, dtype=bool)
@@ -179,6 +180,16 @@ class CellPhysics:
             return []
         m = self.model
         return [f"{m.geom(int(a)).name}-{m.geom(int(b)).name}" for a, b in geoms[hit]]
+
+    def box_obstacle_contact(self) -> bool:
+        """Whether the box touches an obstacle now (evaluation: a planned path that hit one)."""
+        d = self.data
+        if d.ncon == 0 or not len(self._obstacle_geoms):
+            return False
+        g = d.contact.geom
+        box = (g == self.box_geom).any(axis=1)
+        obstacle = np.isin(g, self._obstacle_geoms).any(axis=1)
+        return bool((box & obstacle & (d.contact.dist < 0)).any())
 
     def pusher_tip_height_m(self) -> float:
         """Height of the pusher tip's centre above the table top."""
