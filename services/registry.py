@@ -17,6 +17,7 @@ SERVICE_MODULES: dict[str, str] = {
     "camera": "services.camera",
     "explorer": "services.explorer",
     "learner": "services.learner",
+    "planner": "services.planner",
 }
 
 

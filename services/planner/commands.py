@@ -1,0 +1,117 @@
+"""The planner's commands: `pushlab bench plan`, `pushlab report plans`, and `pushlab plan` / `pushlab execute`
+for a running lab (they ask the planner node over the bus)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+from lab_config import DEFAULT_CONFIG
+from services.commands import Command, number, print_error, whole_number
+
+
+def _bench_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
+    p.add_argument("--model", default=None, help="model artifact folder (default: N2 trained on the fixture)")
+    p.add_argument("--full", action="store_true", help="5 seeds per combination and 50 per obstacle scenario")
+    p.add_argument("--workers", type=whole_number(1, 64), default=2, help="worker processes (default 2)")
+    p.add_argument("--out", default="runs/bench-plan", help="results folder (default runs/bench-plan)")
+
+
+def _bench(args: argparse.Namespace, console: Console) -> int:
+    from protocols.model_artifact import ArtifactFormatError
+    from services.planner.bench_output import run_plan_bench
+
+    try:
+        return run_plan_bench(
+            args.config, Path(args.model) if args.model else None, args.full, args.workers, Path(args.out), console
+        )
+    except (ArtifactFormatError, ValueError) as exc:
+        print_error(console, str(exc), "bench plan")
+        return 2
+
+
+def _lab(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="the running lab's lab_config (default: embedded)")
+    p.add_argument("--connect", default=None, help="bus endpoint (default: the lab_config hub)")
+    p.add_argument("--lab-id", default=None)
+    p.add_argument("--strategy", choices=("random", "directed", "steered", "chained"), default="chained")
+    p.add_argument("--planner", choices=("RRT", "KPIECE1", "SST"), default="RRT")
+
+
+def _plan_arguments(p: argparse.ArgumentParser) -> None:
+    from services.planner.lab_commands import parse_pose
+
+    _lab(p)
+    p.add_argument("--start", type=parse_pose, required=True, help="x,y,yaw (m, m, rad; table frame)")
+    p.add_argument("--goal", type=parse_pose, required=True, help="x,y,yaw")
+    p.add_argument("--time-limit-s", type=number(0, 600, above_minimum=True), default=None)
+
+
+def _execute_arguments(p: argparse.ArgumentParser) -> None:
+    from services.planner.lab_commands import parse_pose
+
+    _lab(p)
+    p.add_argument("--goal", type=parse_pose, required=True, help="x,y,yaw (m, m, rad; table frame)")
+    p.add_argument("--executor", choices=("greedy", "mpc", "multi_step", "open_loop"), default="multi_step")
+    p.add_argument("--max-pushes", type=whole_number(1, 10_000), default=None)
+    p.add_argument("--timeout-s", type=number(0, 86400, above_minimum=True), default=1800.0)
+
+
+def _plan(args: argparse.Namespace, console: Console) -> int:
+    from services.planner.lab_commands import run_plan
+
+    return run_plan(args, console)
+
+
+def _execute(args: argparse.Namespace, console: Console) -> int:
+    from services.planner.lab_commands import run_execute
+
+    return run_execute(args, console)
+
+
+def _report_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
+    p.add_argument("--runs", default="runs/bench-plan/plan_runs.json", help="a `pushlab bench plan` results file")
+    p.add_argument("--model", default=None, help="model artifact for the trees (default: the bench's)")
+    p.add_argument("--out", default=None, help="report folder (default: report/ beside the results file)")
+
+
+def _report(args: argparse.Namespace, console: Console) -> int:
+    from lab_config import load_lab_config
+    from services.planner.report import write_plan_report
+
+    runs = Path(args.runs)
+    out = Path(args.out) if args.out else runs.parent / "report"
+    try:
+        figures = write_plan_report(load_lab_config(args.config), runs, Path(args.model) if args.model else None, out)
+    except (ValueError, OSError) as exc:
+        print_error(console, f"{exc} (run `pushlab bench plan` first?)", "report plans")
+        return 2
+    for f in figures:
+        console.print(f"wrote {f}")
+    return 0
+
+
+COMMANDS = (
+    Command(
+        "plans",
+        "planning trees, executed vs planned paths, reuse and timings",
+        _report,
+        _report_arguments,
+        group="report",
+    ),
+    Command("plan", "plan pushes start -> goal with a running lab's planner", _plan, _plan_arguments),
+    Command(
+        "execute", "push the box to a goal, closed loop, with a running lab's planner", _execute, _execute_arguments
+    ),
+    Command(
+        "plan",
+        "push planning and closed-loop execution on the sim's scenarios",
+        _bench,
+        _bench_arguments,
+        group="bench",
+    ),
+)

@@ -1,0 +1,52 @@
+"""Closed-loop execution against the simulated cell in this process (physics with process noise, the robot's
+motions, tag localisation on rendered frames): multi-step MPC brings the box round the wall to the goal without
+touching it, and the scene steps without MuJoCo warnings; the in-process cell refuses what the robot refuses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lab_config import load_lab_config
+from protocols.messages import SE2Pose
+from protocols.se2 import se2_distance
+from services.in_process_cell import PushRefused, in_process_cell
+from services.planner.config import PlannerConfig
+from services.planner.plan_execution import PlanExecutor
+from services.planner.planner_model import push_model
+from services.planner.planning_cell import PlanningCell
+from services.planner.push_controls import ControlMap
+from services.planner.push_planner import PushPlanner
+from services.planner.sim_link import InProcessLink
+
+LAB = load_lab_config()
+CFG = LAB.services["planner"]
+assert isinstance(CFG, PlannerConfig)
+
+
+@pytest.mark.parametrize("scenario", ["translate_x", "around_obstacle"])
+def test_multi_step_mpc_reaches_the_goal_in_the_sim(planner_artifact, scenario):
+    sc = next(s for s in CFG.scenarios if s.name == scenario)
+    cell_cfg = LAB.cell.model_copy(update={"obstacles": sc.obstacles})
+    with in_process_cell(LAB, cell_cfg) as cell:
+        cell.reset_box(SE2Pose.of(*sc.start))
+        link = InProcessLink(cell)
+        planner = PushPlanner(push_model(LAB, planner_artifact), PlanningCell.for_lab(LAB, CFG, cell_cfg), CFG, seed=2)
+        record = PlanExecutor(planner, link, CFG).run("multi_step", sc.goal, strategy="chained")
+        assert record.reached, record.reason
+        truth = cell.true_pose()
+        assert se2_distance(truth, SE2Pose.of(*sc.goal)) < 2 * CFG.goal_threshold, "the camera's pose is near the truth"
+        assert cell.box_obstacle_contacts == 0
+        assert cell.pushes_count == record.pushes_count
+        assert cell.rendered.physics.warning_counts() == {}
+        measured = np.array([p.as_tuple() for p in link.truth])
+        assert len(measured) == record.pushes_count + 1
+
+
+def test_the_in_process_cell_refuses_a_push_the_arm_cannot_reach():
+    with in_process_cell(LAB) as cell:
+        far = SE2Pose.of(0.0, -0.3, 0.0)  # the table's front edge: Start beyond the arm's reach at retreat height
+        push = ControlMap(LAB.cell.box.footprint).push_spec(np.array([0.0, 0.5, 0.5]))  # from the -y side
+        with pytest.raises(PushRefused, match=r"inverse kinematics|workspace"):
+            cell.push(far, push)
+        assert cell.pushes_count == 0
