@@ -23,6 +23,8 @@ from protocols.messages import (
     ModelAnnouncement,
     ObjectPose,
     ObstaclePolygon,
+    ObstaclesPlaced,
+    ObstaclesPlacement,
     ParkReply,
     ParkRequest,
     Plan,
@@ -131,6 +133,8 @@ EXAMPLES: dict[type[Message], Message] = {
     PlanRequest: PlanRequest(
         request_id="plan-request-1", start=POSE, goal=SE2Pose(x_m=0.3, y_m=0.1, yaw_rad=0.0), obstacles=(OBSTACLE,)
     ),
+    ObstaclesPlacement: ObstaclesPlacement(on_table=True),
+    ObstaclesPlaced: ObstaclesPlaced(on_table=True, obstacles_count=1),
     PlanReply: PlanReply(request_id="plan-request-1", ok=False, reason="no exact solution within 3 s"),
     ExecuteRequest: ExecuteRequest(
         request_id="execute-1", goal=SE2Pose(x_m=0.1, y_m=0.0, yaw_rad=0.5), executor="mpc", max_pushes_count=40

@@ -27,6 +27,8 @@ from protocols.messages import (
     Message,
     ModelAnnouncement,
     ObjectPose,
+    ObstaclesPlaced,
+    ObstaclesPlacement,
     ParkReply,
     ParkRequest,
     Plan,
@@ -155,6 +157,9 @@ RESET_OBJECT = QueryTopic(
 RENDER_FRAME = QueryTopic("sim", "render_frame", FrameRequest, FrameReply, description="publish a frame now")
 
 PLACE_BOARD = QueryTopic("sim", "place_board", BoardPlacement, BoardPlaced, description="calibration board")
+PLACE_OBSTACLES = QueryTopic(
+    "sim", "place_obstacles", ObstaclesPlacement, ObstaclesPlaced, description="the cell's obstacles on or off"
+)
 PREDICT = QueryTopic("learner", "predict", PredictRequest, PredictReply, description="push model predictions")
 PLAN_PUSHES = QueryTopic("planner", "plan", PlanRequest, PlanReply, description="plan pushes start -> goal")
 EXECUTE_PLAN = QueryTopic(
@@ -162,7 +167,8 @@ EXECUTE_PLAN = QueryTopic(
 )
 
 QUERIES: tuple[QueryTopic, ...] = (
-    EXECUTE_PUSH, LOCALIZE, PARK_ARM, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD, PREDICT, PLAN_PUSHES, EXECUTE_PLAN,
+    EXECUTE_PUSH, LOCALIZE, PARK_ARM, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD, PLACE_OBSTACLES, PREDICT,
+    PLAN_PUSHES, EXECUTE_PLAN,
 )  # fmt: skip
 
 

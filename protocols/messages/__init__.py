@@ -25,6 +25,8 @@ from protocols.messages.sim import (
     ContactReport,
     FrameReply,
     FrameRequest,
+    ObstaclesPlaced,
+    ObstaclesPlacement,
     ResetObjectReply,
     ResetObjectRequest,
 )
@@ -50,6 +52,8 @@ __all__ = [
     "ModelAnnouncement",
     "ObjectPose",
     "ObstaclePolygon",
+    "ObstaclesPlaced",
+    "ObstaclesPlacement",
     "ParkReply",
     "ParkRequest",
     "Plan",

@@ -44,11 +44,22 @@ class BoardPlaced(Message):
     visible: bool
 
 
-class ContactReport(Message):
-    """Evaluation only: where the pusher first touched the box (box frame), or an arm part other than the
-    pusher that came within touching distance of it (which must never happen)."""
+class ObstaclesPlacement(Message):
+    """The simulated person puts the cell's obstacles on the table, or takes them away."""
 
-    kind: str = Field(description="pusher_box | arm_box")
+    on_table: bool
+
+
+class ObstaclesPlaced(Message):
+    on_table: bool
+    obstacles_count: int = Field(ge=0)
+
+
+class ContactReport(Message):
+    """Evaluation only: where the pusher first touched the box (box frame), an arm part other than the pusher
+    that came within touching distance of it (which must never happen), or the box touching an obstacle."""
+
+    kind: str = Field(description="pusher_box | arm_box | box_obstacle")
     geom: str
     point_box_m: tuple[LabMetres, LabMetres] = (0.0, 0.0)
     box_pose: SE2Pose

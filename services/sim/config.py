@@ -145,6 +145,11 @@ class SimConfig(ServiceConfig):
     noise: ProcessNoiseConfig = ProcessNoiseConfig()
     rtde: RtdeConfig = RtdeConfig()
     ground_truth_rate_hz: float = Field(default=10.0, gt=0, le=1000)
+    obstacles_on_table: bool = Field(
+        default=True,
+        description="false: the [cell] obstacles start off the table (a person puts them there later: "
+        "sim/place_obstacles), e.g. while the explorer pushes where they will stand",
+    )
 
 
 CONFIG_MODEL = SimConfig

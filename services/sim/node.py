@@ -13,6 +13,8 @@ from protocols.messages import (
     FrameReply,
     FrameRequest,
     ObjectPose,
+    ObstaclesPlaced,
+    ObstaclesPlacement,
     ResetObjectReply,
     ResetObjectRequest,
     SE2Pose,
@@ -55,6 +57,11 @@ def run(node: ServiceNode) -> None:
         runner.place_board(request.visible, request.position_m, request.rotation_rad)
         return BoardPlaced(visible=request.visible)
 
+    def place_obstacles(request: ObstaclesPlacement) -> ObstaclesPlaced:
+        count = runner.place_obstacles(request.on_table)
+        on_event("obstacles_placed", f"{count} obstacle(s) {'on' if request.on_table else 'off'} the table")
+        return ObstaclesPlaced(on_table=request.on_table, obstacles_count=count)
+
     def render(request: FrameRequest) -> FrameReply:
         seq, stamp = runner.request_frame()
         return FrameReply(seq=seq, frame_stamp_ns=stamp)
@@ -65,6 +72,7 @@ def run(node: ServiceNode) -> None:
         bus.serve(topics.RESET_OBJECT, reset)
         bus.serve(topics.RENDER_FRAME, render)
         bus.serve(topics.PLACE_BOARD, place_board)
+        bus.serve(topics.PLACE_OBSTACLES, place_obstacles)
         node.ready(f"RTDE on {config.rtde.host}")
         period = 1.0 / config.ground_truth_rate_hz
         while not node.stop.wait(period):

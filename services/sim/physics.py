@@ -26,6 +26,8 @@ FIELD_UPDATE_STEPS = 4
 #: a push ends when the pusher has not touched the box for this long; the next push meets fresh draws
 PUSH_GAP_S = 0.3
 BOX_JOINTS = ("box_x", "box_y", "box_yaw")
+#: where obstacles that are off the table wait: far under the floor
+OBSTACLES_AWAY_Z_M = -3.0
 
 
 class CellPhysics:
@@ -56,6 +58,10 @@ class CellPhysics:
             m.geom(f"obstacle{i}").id for i in range(len(cell.obstacles))
         }
         self._obstacle_geoms = np.array([m.geom(f"obstacle{i}").id for i in range(len(cell.obstacles))], dtype=int)
+        self._obstacle_pos = m.geom_pos[self._obstacle_geoms].copy()  # as compiled (meshes are re-centred)
+        self.obstacles_on_table = True
+        if not sim.obstacles_on_table:
+            self.place_obstacles(False)
         self._is_arm = np.zeros(m.ngeom, dtype=bool)
         self._is_arm[list(self._arm_geoms)] = True
         self._is_world = np.zeros(m.ngeom, dtype=bool)
@@ -180,6 +186,14 @@ class CellPhysics:
             return []
         m = self.model
         return [f"{m.geom(int(a)).name}-{m.geom(int(b)).name}" for a, b in geoms[hit]]
+
+    def place_obstacles(self, on_table: bool) -> None:
+        """Put the cell's obstacles on the table, or take them away (under the floor, out of every contact and of
+        the camera's view). Static geoms of the world body: moving them is a change of their model position."""
+        offset = np.zeros(3) if on_table else np.array([0.0, 0.0, OBSTACLES_AWAY_Z_M])
+        self.model.geom_pos[self._obstacle_geoms] = self._obstacle_pos + offset
+        self.obstacles_on_table = on_table
+        mujoco.mj_forward(self.model, self.data)
 
     def box_obstacle_contact(self) -> bool:
         """Whether the box touches an obstacle now (evaluation: a planned path that hit one)."""

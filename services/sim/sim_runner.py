@@ -92,6 +92,7 @@ class SimRunner:
         self.on_event = on_event
         self.on_contact = on_contact
         self._pusher_touching = False
+        self._box_on_obstacle = False
         self._ticks = 0
         #: other arm parts can come near the box only while the pusher tip is lower than this (tool down)
         self._near_box_height_m = cell.box.height_m + 0.15
@@ -158,6 +159,12 @@ class SimRunner:
             d = self.physics.data
             d.mocap_pos[0] = position_m if visible else (0.0, 0.0, -2.0)
             d.mocap_quat[0] = quat if visible else (1.0, 0.0, 0.0, 0.0)
+
+    def place_obstacles(self, on_table: bool) -> int:
+        """The cell's obstacles on the table or off it (a simulated person); returns how many there are."""
+        with self._lock:
+            self.physics.place_obstacles(on_table)
+            return len(self.physics.cell.obstacles)
 
     def box_pose(self) -> SE2Pose:
         with self._lock:
@@ -237,7 +244,8 @@ class SimRunner:
 
     def _watch_box_contacts(self) -> None:
         """Evaluation: where the pusher starts touching the box (each control period: 8 ms, 0.16 mm of a 2 cm/s
-        push), and any other arm part near it (every 3rd period while the tip is low, with a 2 mm margin)."""
+        push), when the box starts touching an obstacle (a plan that hit one), and any other arm part near it
+        (every 3rd period while the tip is low, with a 2 mm margin)."""
         ph = self.physics
         touching = ph.pusher_box_contact()
         if touching and not self._pusher_touching:
@@ -245,6 +253,10 @@ class SimRunner:
             if point is not None:
                 self.on_contact("pusher_box", "pusher", point, ph.box_pose())
         self._pusher_touching = touching
+        on_obstacle = ph.box_obstacle_contact()
+        if on_obstacle and not self._box_on_obstacle:
+            self.on_contact("box_obstacle", "obstacle", (0.0, 0.0), ph.box_pose())
+        self._box_on_obstacle = on_obstacle
         self._ticks += 1
         if self._ticks % 3 == 0 and ph.pusher_tip_height_m() < self._near_box_height_m:
             near = set(ph.arm_box_contacts(margin_m=0.002))

@@ -13,13 +13,18 @@ WIRING = NodeWiring(
             "header + JPEG bytes (camera.encoding), on the wall clock; also one per render request",
         ),
         Stream(topics.GROUND_TRUTH_POSE, "ground_truth_rate_hz", "evaluation only, never for learning"),
-        Stream(topics.CONTACT_REPORT, "per contact", "evaluation only: first pusher contact, other arm parts near"),
+        Stream(
+            topics.CONTACT_REPORT,
+            "per contact",
+            "evaluation only: first pusher contact, arm parts near, box on obstacle",
+        ),
         Stream(topics.EVENT, "on change", "`protective_stop`, `object_reset`"),
     ),
     serves=(
         Query(topics.RESET_OBJECT, "the person who puts the box back; counted"),
         Query(topics.RENDER_FRAME, "a snapshot now; the frame comes on `camera_frame`"),
         Query(topics.PLACE_BOARD, "hold the calibration chessboard at a pose (`pushlab calibrate`)"),
+        Query(topics.PLACE_OBSTACLES, "the [cell] obstacles on the table or off it (`pushlab demo`)"),
     ),
     external=(
         External("serves (TCP)", "`<rtde.host>:30004` RTDE", "UR RTDE protocol 2", "125 Hz for 3.x, 500 Hz for 5.x"),

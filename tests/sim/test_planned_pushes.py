@@ -35,7 +35,9 @@ def test_multi_step_mpc_reaches_the_goal_in_the_sim(planner_artifact, scenario):
         record = PlanExecutor(planner, link, CFG).run("multi_step", sc.goal, strategy="chained")
         assert record.reached, record.reason
         truth = cell.true_pose()
-        assert se2_distance(truth, SE2Pose.of(*sc.goal)) < 2 * CFG.goal_threshold, "the camera's pose is near the truth"
+        assert se2_distance(truth, SE2Pose.of(*sc.goal)) < 2 * CFG.goal_threshold_m, (
+            "the camera's pose is near the truth"
+        )
         assert cell.box_obstacle_contacts == 0
         assert cell.pushes_count == record.pushes_count
         assert cell.rendered.physics.warning_counts() == {}
@@ -50,3 +52,26 @@ def test_the_in_process_cell_refuses_a_push_the_arm_cannot_reach():
         with pytest.raises(PushRefused, match=r"inverse kinematics|workspace"):
             cell.push(far, push)
         assert cell.pushes_count == 0
+
+
+def test_obstacles_can_be_taken_off_the_table_and_put_back(tmp_path):
+    from lab_config.cell import ObstacleConfig
+    from services.sim.cell_errors import no_errors
+    from services.sim.config import SimConfig
+    from services.sim.physics import CellPhysics
+
+    wall = ObstacleConfig.rectangle(0.0, 0.0, 0.06, 0.2, height_m=0.06)  # right where the box stands
+    cell = LAB.cell.model_copy(update={"obstacles": (wall,)})
+    physics = CellPhysics(cell, SimConfig(obstacles_on_table=False), no_errors(), tmp_path)
+    hold = physics.arm_q()
+    for _ in range(50):
+        physics.step(hold, np.zeros(6))
+    assert not physics.box_obstacle_contact() and not physics.obstacles_on_table
+    physics.place_obstacles(True)
+    physics.step(hold, np.zeros(6))
+    assert physics.obstacles_on_table and physics.box_obstacle_contact()
+    physics.place_obstacles(False)
+    physics.reset_box(cell.box.start_pose)
+    for _ in range(50):
+        physics.step(hold, np.zeros(6))
+    assert not physics.box_obstacle_contact()
