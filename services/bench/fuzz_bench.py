@@ -178,6 +178,7 @@ def lab_text(directory: Path) -> str:
         + f'[services.robot]\narm_host = "{ADDRESS}"\n'
         + "[services.camera]\n"
         + f'[services.learner]\nenabled = true\nmodels_dir = "{directory / "models"}"\n'
+        + "[services.planner]\nenabled = true\n"  # no model: its queryables answer, they have nothing to plan with
     )
     return lab_file_text(directory, "fuzz", sections)
 

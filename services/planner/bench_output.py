@@ -15,6 +15,7 @@ from rich.table import Table
 from services.planner.plan_bench import (
     GOAL_TEXT,
     SIZES,
+    BenchSize,
     Row,
     RunResult,
     bench_runs,
@@ -94,7 +95,16 @@ def print_tables(console: Console, results: list[RunResult]) -> None:
 
 
 def run_plan_bench(
-    config_path: str, artifact: Path | None, full: bool, workers: int, out: Path, console: Console
+    config_path: str,
+    artifact: Path | None,
+    full: bool,
+    workers: int,
+    out: Path,
+    console: Console,
+    *,
+    seeds: int | None = None,
+    goal_seeds: int | None = None,
+    scenarios: list[str] | None = None,
 ) -> int:
     from lab_config import load_lab_config
     from services.planner.config import PlannerConfig
@@ -109,9 +119,18 @@ def run_plan_bench(
         with console.status("training N2 on the repository's 400-push fixture (about 10 s)"):
             artifact = train_fixture_model(out / "model")
     size = SIZES["full" if full else "default"]
-    runs = bench_runs(cfg.scenarios, size)
+    size = BenchSize(seeds or size.seeds, max(goal_seeds or size.goal_seeds, seeds or size.seeds))
+    chosen = cfg.scenarios
+    if scenarios is not None:
+        unknown = sorted(set(scenarios) - {s.name for s in cfg.scenarios})
+        if unknown:
+            raise ValueError(f"unknown scenario(s) {unknown}; configured: {[s.name for s in cfg.scenarios]}")
+        chosen = tuple(s for s in cfg.scenarios if s.name in scenarios)
+    if not chosen:
+        raise ValueError(f"{config_path}: no [[services.planner.scenarios]] to run")
+    runs = bench_runs(chosen, size)
     console.print(
-        f"model {artifact.name}; {len(cfg.scenarios)} scenarios; {len(runs)} executions against the in-process sim "
+        f"model {artifact.name}; {len(chosen)} scenarios; {len(runs)} executions against the in-process sim "
         f"(process noise on, tag localisation on rendered frames) in {workers} worker process(es)"
     )
     t0 = time.perf_counter()
@@ -130,11 +149,13 @@ def run_plan_bench(
 
         results = run_bench(config_path, artifact, runs, workers, on_done)
     wall = time.perf_counter() - t0
-    path = write_results(out, results, {"model": str(artifact), "size": "full" if full else "default", "wall_s": wall})
+    meta = {"model": str(artifact), "seeds": size.seeds, "goal_seeds": size.goal_seeds,
+            "scenarios": [s.name for s in chosen], "wall_s": wall}  # fmt: skip
+    path = write_results(out, results, meta)
     print_tables(console, results)
     console.print(f"{len(results)} executions in {wall:.0f} s; results: {path}")
-    met, detail = goal_verdict(results)
+    met, detail = goal_verdict(results, cfg.goal_threshold_m)
     if not obstacle_runs(results):
         detail = "no obstacle scenario in [services.planner].scenarios"
-    console.print(f"{GOAL_TEXT}: {'met' if met else 'NOT met'} ({detail})")
+    console.print(f"{GOAL_TEXT}: {'met' if met else 'NOT met'} ({detail})", soft_wrap=True)
     return 0

@@ -16,6 +16,9 @@ def _bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
     p.add_argument("--model", default=None, help="model artifact folder (default: N2 trained on the fixture)")
     p.add_argument("--full", action="store_true", help="5 seeds per combination and 50 per obstacle scenario")
+    p.add_argument("--seeds", type=whole_number(1, 1000), default=None, help="seeds per combination (overrides)")
+    p.add_argument("--goal-seeds", type=whole_number(1, 10_000), default=None, help="multi-step + chained seeds")
+    p.add_argument("--scenarios", default=None, help="comma-separated scenario names (default: all configured)")
     p.add_argument("--workers", type=whole_number(1, 64), default=2, help="worker processes (default 2)")
     p.add_argument("--out", default="runs/bench-plan", help="results folder (default runs/bench-plan)")
 
@@ -26,8 +29,10 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
 
     try:
         return run_plan_bench(
-            args.config, Path(args.model) if args.model else None, args.full, args.workers, Path(args.out), console
-        )
+            args.config, Path(args.model) if args.model else None, args.full, args.workers, Path(args.out), console,
+            seeds=args.seeds, goal_seeds=args.goal_seeds,
+            scenarios=[n.strip() for n in args.scenarios.split(",")] if args.scenarios else None,
+        )  # fmt: skip
     except (ArtifactFormatError, ValueError) as exc:
         print_error(console, str(exc), "bench plan")
         return 2

@@ -35,7 +35,7 @@ class PlannerConfig(ServiceConfig):
     strategy: PlanningStrategy = Field(default="chained", description="thesis 3.4.2; chained did best in 5.4")
     planner: PlannerName = Field(default="RRT", description="control RRT (thesis); KPIECE1 and SST to compare")
     executor: ExecutorName = Field(default="multi_step", description="thesis 3.5: greedy, mpc, multi_step")
-    goal_threshold: float = Field(default=0.05, gt=0, le=1, description="SE(2) distance, thesis table 3.3")
+    goal_threshold_m: float = Field(default=0.05, gt=0, le=1, description="SE(2) distance, thesis table 3.3")
     rotation_weight_m_per_rad: float = Field(default=0.5, gt=0, le=10, description="SE(2) distance, thesis 3.3.2")
     goal_bias_ratio: float = Field(default=0.1, ge=0, le=1, description="table 3.3: 0.05, 0.1, 0.25, 0.5, 0.75")
     max_control_duration_count: int = Field(
@@ -75,7 +75,7 @@ class PlannerConfig(ServiceConfig):
     )
     plan_time_limit_s: float = Field(default=3.0, gt=0, le=600, description="one OMPL solve; it stops when exact")
     plan_attempts_count: int = Field(default=3, ge=1, le=100, description="solves before a step gives up")
-    deviation_threshold: float = Field(
+    deviation_threshold_m: float = Field(
         default=0.05, gt=0, le=1, description="multi-step MPC: replan beyond this SE(2) distance (thesis 3.6)"
     )
     reuse_plans: bool = Field(
@@ -83,7 +83,7 @@ class PlannerConfig(ServiceConfig):
         description="keep the rest of the last plan while the model, rolled from the pose now, "
         "still takes it to the goal: consecutive plans agree (thesis 6)",
     )
-    reuse_tolerance: float = Field(default=0.1, gt=0, le=1, description="kept plan must end this near the goal")
+    reuse_tolerance_m: float = Field(default=0.1, gt=0, le=1, description="kept plan must end this near the goal")
     max_pushes_count: int = Field(
         default=150,
         ge=1,

@@ -240,7 +240,8 @@ def combination_rows(results: list[RunResult], kinds: tuple[str, ...] | None = N
     return rows
 
 
-def goal_verdict(results: list[RunResult]) -> tuple[bool, str]:
+def goal_verdict(results: list[RunResult], threshold: float) -> tuple[bool, str]:
+    """Success as the lab judges it (the camera's pose within the goal threshold); the truth is reported."""
     obstacles = obstacle_runs(results)
     winner = [r for r in obstacles if (r.run.executor, r.run.strategy, r.run.reuse) == ("multi_step", "chained", True)]
     row = row_of("goal", winner)
@@ -253,10 +254,11 @@ def goal_verdict(results: list[RunResult]) -> tuple[bool, str]:
         and times.solve_median_s <= GOAL_MEDIAN_S
         and times.solve_p95_s <= GOAL_P95_S
     )
+    truly = sum(r.reached and r.true_error <= threshold for r in winner)
     detail = (
         f"multi-step MPC + chained {sum(r.reached for r in winner)}/{len(winner)} = {100 * row.success:.1f} % "
-        f"with {row.collisions} collision(s); planning on obstacle scenarios: median {times.solve_median_s:.2f} s, "
-        f"p95 {times.solve_p95_s:.2f} s over {times.solves} solves"
+        f"with {row.collisions} collision(s), the true pose within {threshold:g} in {truly}; planning on obstacle "
+        f"scenarios: median {times.solve_median_s:.2f} s, p95 {times.solve_p95_s:.2f} s over {times.solves} solves"
     )
     return met, detail
 

@@ -105,11 +105,11 @@ class PlanExecutor:
             ](record)
         except LinkError as exc:
             record.reason = str(exc)
-        record.reached = record.final_distance(cfg.rotation_weight_m_per_rad) <= cfg.goal_threshold
+        record.reached = record.final_distance(cfg.rotation_weight_m_per_rad) <= cfg.goal_threshold_m
         if record.reached:
             record.reason = ""
         elif not record.reason:
-            record.reason = f"not within {cfg.goal_threshold} of the goal after {record.pushes_count} pushes"
+            record.reason = f"not within {cfg.goal_threshold_m} of the goal after {record.pushes_count} pushes"
         self.progress("reached" if record.reached else "failed", record, record.reason)
         return record
 
@@ -118,7 +118,7 @@ class PlanExecutor:
         return record.final_distance(self.config.rotation_weight_m_per_rad)
 
     def _done(self, record: ExecutionRecord) -> bool:
-        return self._distance(record) <= self.config.goal_threshold or record.pushes_count >= self.max_pushes
+        return self._distance(record) <= self.config.goal_threshold_m or record.pushes_count >= self.max_pushes
 
     def _push(self, record: ExecutionRecord, control: Vec, predicted: Vec) -> None:
         spec = self.planner.model.controls.push_spec(control)
@@ -188,7 +188,7 @@ class PlanExecutor:
         path = p.rolled(last.strategy, last.planner, start, record.goal, rest, exact=False)
         if not p.still_valid(path):
             return None
-        if path.end_distance(self.config.rotation_weight_m_per_rad) > self.config.reuse_tolerance:
+        if path.end_distance(self.config.rotation_weight_m_per_rad) > self.config.reuse_tolerance_m:
             return None
         path.reused = True
         return path
@@ -261,7 +261,7 @@ class PlanExecutor:
             if path is None:
                 record.reason = "no plan found from the pose now"
                 return
-            self._follow(record, path, path.pushes_count, self.config.deviation_threshold)
+            self._follow(record, path, path.pushes_count, self.config.deviation_threshold_m)
 
     def _open_loop(self, record: ExecutionRecord) -> None:
         """One plan executed to its end without looking (the box is measured only to record where it went)."""

@@ -115,7 +115,7 @@ class _BatchedSampler(oc.DirectedControlSampler):
         if self.strategy == "steered":
             rollouts = roll_out(p.model, p.cell, start, candidates, cfg.max_control_duration_count)
             choice = steered_choice(
-                rollouts, target, cfg.goal_threshold, cfg.rotation_weight_m_per_rad, cfg.steer_extend
+                rollouts, target, cfg.goal_threshold_m, cfg.rotation_weight_m_per_rad, cfg.steer_extend
             )
         else:
             choice = self._directed(start, target, candidates)
@@ -260,7 +260,7 @@ class PushPlanner:
         s, g = ob.State(space), ob.State(space)
         _write(s(), start_a)
         _write(g(), goal_a)
-        ss.setStartAndGoalStates(s, g, cfg.goal_threshold)
+        ss.setStartAndGoalStates(s, g, cfg.goal_threshold_m)
         ss.setup()
         ss.solve(time_limit_s or cfg.plan_time_limit_s)
         exact = bool(ss.haveExactSolutionPath())

@@ -90,17 +90,20 @@ def tree_figure(lab: LabConfig, cfg: PlannerConfig, scenario: PlanScenario, arti
 def trajectories_figure(lab: LabConfig, cfg: PlannerConfig, results: list[RunResult], out: Path) -> Path | None:
     """Per obstacle scenario: the first plan and where the box really went, multi-step MPC vs open loop."""
     scenarios = [s for s in cfg.scenarios if s.has_obstacles]
-    picks = []
-    for sc in scenarios:
-        for executor in ("multi_step", "open_loop"):
-            group = _group(results, executor, "chained", executor != "open_loop")
-            run = next((r for r in group if r.run.scenario == sc.name), None)
-            if run is not None:
-                picks.append((sc, run))
-    if not picks:
+    executors = ("multi_step", "open_loop")
+    picks = {
+        (row, col): next((r for r in _group(results, ex, "chained", True) if r.run.scenario == sc.name), None)
+        for row, sc in enumerate(scenarios)
+        for col, ex in enumerate(executors)
+    }
+    if not any(picks.values()):
         return None
     fig, axes = plt.subplots(len(scenarios), 2, figsize=(12, 5 * len(scenarios)), squeeze=False)
-    for ax, (sc, run) in zip(axes.flat, picks, strict=False):
+    for (row, col), run in picks.items():
+        ax, sc = axes[row, col], scenarios[row]
+        if run is None:
+            ax.set_axis_off()
+            continue
         cell = PlanningCell.for_lab(lab, cfg, lab.cell.model_copy(update={"obstacles": sc.obstacles}))
         _table(ax, cell)
         plan = np.array(run.first_plan).reshape(-1, 3)
@@ -134,7 +137,7 @@ def comparison_figure(results: list[RunResult], out: Path) -> Path:
     labels, success, errors = [], [], []
     for ex in ("greedy", "mpc", "multi_step", "open_loop"):
         for st in STRATEGIES:
-            group = _group(results, ex, st, ex != "open_loop")
+            group = _group(results, ex, st, True)
             if group:
                 row = row_of("", group)
                 labels.append(f"{ex}\n{st}")

@@ -62,8 +62,8 @@ def test_bench_fidelity_prints_the_sweep_the_reference_the_noise_spread_and_a_ve
 def test_bench_fuzz_keeps_a_running_lab_up_and_counts_every_rejection():
     """The small version of `pushlab bench fuzz` (the full one: 10,000 per key, 100,000 RTDE packets)."""
     text = _bench("fuzz", "--per-key", "40", "--rtde-packets", "1500", "--dashboard-lines", "50")
-    assert "malformed payloads on 27 stream keys" in text and "1,080" in text  # 40 x 27
-    assert "280 answered 'bad request'" in text  # 40 x 7 queryables (the learner's predict too)
+    assert "malformed payloads on 32 stream keys" in text and "1,280" in text  # 40 x 32
+    assert "360 answered 'bad request'" in text  # 40 x 9 queryables (the learner's and the planner's too)
     assert "push after the fuzz" in text and "problem:" not in text
     assert text.strip().splitlines()[-1].endswith(": met"), text[-3000:]
 
@@ -83,3 +83,31 @@ def test_bench_explore_prints_the_floor_one_robot_a_farm_and_a_verdict():
     assert "in-process floor" in text and "full pipeline, 1 robot" in text and "full pipeline, farm of 2" in text
     assert "pipeline / floor:" in text and "farm / one robot:" in text
     assert text.strip().splitlines()[-1].startswith("goal (one robot >= 10,000 pushes/h")
+
+
+def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, planner_artifact):
+    out = _bench("plan", "--model", str(planner_artifact), "--scenarios", "translate_y", "--seeds", "1",
+                 "--workers", "1", "--out", str(tmp_path))  # fmt: skip
+    for label in ("greedy / directed", "mpc / random", "multi_step / steered", "open_loop / chained", "no reuse"):
+        assert label in out, out
+    assert "open vs closed loop" in out and "plan reuse" in out
+    assert out.strip().splitlines()[-1].startswith("goal (multi-step MPC + chained >= 97 %")
+    assert "NOT met (no obstacle scenario" in out.strip().splitlines()[-1]
+    from services.planner.bench_output import read_results
+
+    meta, results = read_results(tmp_path / "plan_runs.json")
+    assert len(results) == 12 and meta["seeds"] == 1 and meta["scenarios"] == ["translate_y"]
+    assert all(r.pushes == len(r.trajectory) - 1 or not r.reached for r in results)
+    assert sum(r.reached for r in results if r.run.executor in ("mpc", "multi_step")) >= 8
+    report = subprocess.run(
+        [PYTHON, "-m", "services.cli", "report", "plans", "--runs", str(tmp_path / "plan_runs.json")],
+        cwd=REPO, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert report.returncode == 0, report.stdout + report.stderr
+    for name in ("trees_around_obstacle.png", "executions.png"):
+        assert (tmp_path / "report" / name).stat().st_size > 10_000
+    bad = subprocess.run(
+        [PYTHON, "-m", "services.cli", "report", "plans", "--runs", str(tmp_path / "missing.json")],
+        cwd=REPO, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "not a plan bench results file" in bad.stdout

@@ -60,10 +60,16 @@ def test_plan_and_execute_over_the_bus(tmp_path, planner_artifact):
             assert done.reached, done.reason
             assert done.final_pose is not None and se2_distance(done.final_pose, goal) <= 0.05
             assert done.pushes_count >= 1 and len(done.trajectory) == done.pushes_count + 1
+
+            def states() -> list[str]:
+                with lock:
+                    return [p.state for p in progress if p.request_id == "e1"]
+
+            # the last progress message and the reply travel different ways: the reply may come first
+            wait_for(lambda: states()[-1:] == ["reached"], 10, "the execution's last progress message")
+            assert states()[0] == "localizing" and "pushing" in states()
             with lock:
-                states = [p.state for p in progress if p.request_id == "e1"]
                 truth = truths[-1].pose
-            assert states[0] == "localizing" and states[-1] == "reached" and "pushing" in states
             assert se2_distance(truth, goal) < 0.08, "the sim's ground truth near the goal as well"
             wait_for(lambda: any(p.plan_id.startswith("e1-plan") for p in plans), 10, "the execution's plans published")
 

@@ -20,7 +20,7 @@ from services.cli import main
         (["bench", "localize", "--poses", "x"], "--poses: 'x' is not a whole number"),
         (["calibrate", "--views", "2"], "--views: must be 3 or more"),
         (["up", "--duration-s", "inf"], "--duration-s: must be more than 0"),
-        (["demo", "--duration-s", "-1"], "--duration-s: must be more than 0"),
+        (["demo", "--pushes", "5"], "--pushes: must be 20 to 100000"),
         (["monitor", "--duration-s", "nan"], "--duration-s: must be more than 0"),
         (["logs", "replay", "f.mcap", "--rate", "-1"], "--rate: must be at least 0 and at most 1000"),
     ],

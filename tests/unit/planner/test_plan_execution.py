@@ -64,7 +64,7 @@ def test_mpc_reaches_the_goal_round_the_wall(planner_artifact, executor):
     run.progress = lambda state, record, message: states.append(state)
     record = run.run(executor, sc.goal)
     assert record.reached, record.reason
-    assert record.final_distance(0.5) <= CFG.goal_threshold
+    assert record.final_distance(0.5) <= CFG.goal_threshold_m
     assert record.pushes_count == len(link.pushes) == len(record.predicted)
     assert run.planner.cell.valid_poses(np.array(record.trajectory[1:])).all() or record.escapes_count
     assert states[0] == "localizing" and states[-1] == "reached" and "pushing" in states

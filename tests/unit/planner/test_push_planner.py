@@ -31,7 +31,7 @@ def test_each_strategy_plans_a_translation_on_rrt(planner_artifact, strategy):
     planner, sc = _planner(planner_artifact, "translate_x")
     path = planner.plan(sc.start, sc.goal, strategy)
     assert path.exact and path.pushes_count > 0 and path.strategy == strategy
-    assert path.end_distance(0.5) <= CFG.goal_threshold
+    assert path.end_distance(0.5) <= CFG.goal_threshold_m
     again = planner.rolled(strategy, "RRT", path.start, path.goal, path.controls, True)
     assert np.allclose(again.poses, path.poses)
     assert planner.still_valid(path)
@@ -84,4 +84,4 @@ def test_a_box_too_near_the_wall_gets_an_escape_push(planner_artifact):
 def test_intermediate_states_and_longer_durations_still_plan(planner_artifact):
     planner, sc = _planner(planner_artifact, "rotate_60deg", intermediate_states=True, max_control_duration_count=10)
     path = planner.plan(sc.start, sc.goal, "directed", time_limit_s=10.0)
-    assert path.exact and path.end_distance(0.5) <= CFG.goal_threshold
+    assert path.exact and path.end_distance(0.5) <= CFG.goal_threshold_m
