@@ -1,15 +1,14 @@
-"""The lab session commands: `pushlab up` (run a lab until Ctrl-C), `pushlab demo` (a session on the embedded
-defaults with a few pushes, then its log summary), `pushlab config` (validate a lab_config file)."""
+"""The lab session commands: `pushlab up` (run a lab until Ctrl-C), `pushlab config` (validate a lab_config
+file), `pushlab graph` (the dataflow); `pushlab demo` is `services/demo`."""
 
 from __future__ import annotations
 
 import argparse
-import threading
 
 from rich.console import Console
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
-from services.commands import Command, duration_s, whole_number
+from services.commands import Command, duration_s
 
 
 def _up_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,31 +24,6 @@ def _up(args: argparse.Namespace, console: Console) -> int:
         load_lab_config(args.config), duration_s=args.duration_s, console=console, echo_logs=not args.quiet
     )
     console.print(f"session folder: {session.directory}")
-    return code
-
-
-def _demo_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--duration-s",
-        type=duration_s,
-        default=300.0,
-        help="stop after this long at the latest",
-    )
-    p.add_argument("--pushes", type=whole_number(), default=3)
-    p.add_argument("--config", default=str(DEFAULT_CONFIG))
-
-
-def _demo(args: argparse.Namespace, console: Console) -> int:
-    from services.launcher.demo_pushes import run_demo_pushes
-    from services.launcher.lab_run import run_lab
-    from services.logreview.summary import print_session_summary
-
-    lab = load_lab_config(args.config)
-    stop = threading.Event()
-    threading.Thread(target=run_demo_pushes, args=(lab, args.pushes, console, stop), daemon=True).start()
-    session, code = run_lab(lab, duration_s=args.duration_s, console=console, echo_logs=False, stop=stop)
-    console.print(f"session folder: {session.directory}")
-    print_session_summary(session.directory, console)
     return code
 
 
@@ -117,9 +91,6 @@ def _graph(args: argparse.Namespace, console: Console) -> int:
 
 COMMANDS = (
     Command("up", "run a lab session from a lab_config file", _up, _up_arguments),
-    Command(
-        "demo", "a lab session on the embedded defaults: a few pushes, then its log summary", _demo, _demo_arguments
-    ),
     Command("config", "validate a lab_config file", _config, _config_arguments),
     Command("graph", "the lab's dataflow from the services' wiring declarations", _graph, _graph_arguments),
 )

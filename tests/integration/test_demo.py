@@ -1,0 +1,79 @@
+"""`pushlab demo --quick` end to end (every service a process: explore, learn, plan, execute), and its outputs
+agree with each other: the dataset's rows are the push samples of the session MCAP, the model errors on the
+page are the artifacts' own, the MPC reached the goal or the page says why not, every figure it names exists."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import psutil
+
+from protocols import push_dataset
+from protocols.model_artifact import load_artifact
+from services.service_processes import lab_file_text, sim_sections
+from tests.conftest import PYTHON, REPO, wait_for
+
+ADDRESS = "127.0.0.51"
+
+
+def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(tmp_path: Path) -> None:
+    sections = (
+        sim_sections(ADDRESS, 0.0) + f'[services.robot]\narm_host = "{ADDRESS}"\n[services.camera]\n'
+        "[services.recorder]\nflush_period_s = 0.5\n"
+    )
+    config = tmp_path / "lab.toml"
+    config.write_text(lab_file_text(tmp_path, "demotest", sections))
+    out = tmp_path / "demo"
+    demo = subprocess.Popen(
+        [PYTHON, "-m", "services.cli", "demo", "--quick", "--config", str(config), "--out", str(out)],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ, "COLUMNS": "160"},
+    )  # fmt: skip
+    try:
+        # a crash mid-exploration: the launcher restarts the explorer, the demo goes on and reports it
+        wait_for(lambda: _rows(out / "dataset") >= 40 or demo.poll() is not None, 240, "40 explored pushes")
+        explorer = wait_for(lambda: _service_process("explorer", config), 10, "the explorer process")
+        assert isinstance(explorer, psutil.Process)
+        explorer.kill()
+        stdout, _ = demo.communicate(timeout=420)
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+    assert demo.returncode == 0, stdout[-6000:]
+    summary = json.loads((out / "summary.json").read_text())
+    page = (out / "report.html").read_text()
+    assert summary["error"] == ""
+    rows = push_dataset.read_table(out / "dataset").num_rows
+    assert rows == summary["dataset_rows"] == summary["mcap_push_samples"] >= 120
+    for name in ("analytic", "B0", "N2"):
+        manifest = load_artifact(Path(summary["models"][name]["folder"])).manifest
+        assert summary["models"][name]["test_se2_m"] == manifest.metrics["test_se2_m"]
+        assert f"{name}: test SE(2) error {1000 * manifest.metrics['test_se2_m']:.1f} mm" in page
+    mpc = summary["mpc"]
+    assert mpc is not None and mpc["pushes"] >= 1
+    assert mpc["reached"] or mpc["reason"] in page
+    assert summary["open_loop"] is not None and summary["open_loop"]["pushes"] >= 1
+    for figure in summary["figures"]:
+        assert (out / figure).stat().st_size > 5_000 and figure in page
+    assert {"planning_tree", "executed_vs_planned", "models", "timings"} <= {Path(f).stem for f in summary["figures"]}
+    assert list(Path(summary["session"]).glob("*.mcap")), "the session log is in the demo folder"
+    assert Path(summary["session"]).parent == out.resolve()
+    assert "report:" in stdout
+    assert summary["restarts"].get("explorer", 0) >= 1 and "explorer 1" in page
+
+
+def _rows(dataset: Path) -> int:
+    try:
+        return push_dataset.sample_counts(push_dataset.read_table(dataset)).get("samples", 0)
+    except (push_dataset.DatasetFormatError, OSError, ValueError):
+        return 0
+
+
+def _service_process(name: str, config: Path) -> psutil.Process | None:
+    for proc in psutil.process_iter(["cmdline"]):
+        cmd = proc.info["cmdline"] or []
+        if f"services.{name}" in cmd and any(str(config.parent) in c for c in cmd):
+            return proc
+    return None
