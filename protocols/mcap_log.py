@@ -5,7 +5,9 @@ Every channel carries metadata `pushlab_key` (the bus key) and `pushlab_role`:
 - `frame_header` + `frame_image`: a camera frame split in two: the typed header (JSON) on `<key>/header`
   and the pixels as ROS 2 `sensor_msgs/msg/Image` (CDR) on `<key>`, which Foxglove shows as an image;
 - `raw`: a key nobody declared, recorded as it came;
-- `rejected`: a payload that failed validation on a declared key, kept as it came so nothing is lost.
+- `rejected`: a payload that failed validation on a declared key, kept as it came so nothing is lost;
+- `foxglove`: the lab drawn for Foxglove (`protocols/foxglove_view.py`: a 3-D scene and frames, protobuf in the
+  foxglove schemas), derived from the messages above as they are logged; not bus messages (never replayed).
 
 Reading never trusts the file: `read_bus_messages` reads every intact chunk of a damaged file and says what it
 skipped; channels pushlab did not write (a ROS 2 bag, another tool's log) come back as role `foreign`, labelled
@@ -25,8 +27,10 @@ from typing import IO, NamedTuple
 
 from mcap.writer import Writer
 
-from protocols import codec, image_cdr
+from protocols import codec, foxglove_view, image_cdr
+from protocols.foxglove_view import FOXGLOVE_INPUTS, FoxgloveView
 from protocols.mcap_recovery import McapWalk, RecoveryReport
+from protocols.messages.base import Message
 from protocols.messages.camera import CameraFrameHeader
 from protocols.topics import StreamTopic, stream_for_key
 
@@ -47,6 +51,8 @@ class SessionLogWriter:
     #: payloads that could not be written at all (key -> count), with the last reason: never raised to the caller
     unwritable: Counter[str] = field(default_factory=Counter)
     last_problem: str = ""
+    #: when given, the Foxglove scene and frames are derived from the logged messages and written beside them
+    foxglove: FoxgloveView | None = None
 
     def __post_init__(self) -> None:
         self._writer = Writer(self.stream, chunk_size=self.chunk_size_bytes)
@@ -73,13 +79,25 @@ class SessionLogWriter:
             self._write_frame(key, topic, payload, log_time_ns)
         else:
             try:
-                codec.decode(topic.model, payload)
+                message = codec.decode(topic.model, payload)
             except codec.CodecError:
                 self.rejected[key] += 1
                 self._put(self._raw_channel(key, payload, "rejected"), payload, log_time_ns)
                 return
             self._put(self._json_channel(key, topic), payload, log_time_ns)
+            if self.foxglove is not None and topic.model in FOXGLOVE_INPUTS:
+                self._write_foxglove(key, message, log_time_ns)
         self.counts[key] += 1
+
+    def _write_foxglove(self, key: str, message: Message, log_time_ns: int) -> None:
+        assert self.foxglove is not None
+        for topic_name, data in self.foxglove.update(key, message, log_time_ns):
+            name, encoding, schema = foxglove_view.schemas()[topic_name]
+            channel = self._channel(
+                topic_name, foxglove_view.ROLE, topic_name, self._schema(name, encoding, schema), encoding
+            )
+            self._put(channel, data, log_time_ns)
+            self.counts[topic_name] += 1
 
     def flush(self) -> None:
         """End the chunk in progress and push it to the file: a kill after this loses nothing before it."""

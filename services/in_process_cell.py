@@ -118,6 +118,11 @@ class InProcessCell:
         self.pushes_count += 1
         return out
 
+    def park(self) -> None:
+        """The arm to its park point (beside the base, out of the camera's view); after a push it rests at
+        retreat height, above everything on the table."""
+        self.move(self.robot_cfg.park_point_m, self.robot_cfg.transit_speed_m_s)
+
     def _reachable(self, point: tuple[float, float, float]) -> bool:
         from protocols.se2 import tool_down_pose_in_base
         from services.sim import ur_kinematics as kin

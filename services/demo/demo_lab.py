@@ -37,7 +37,7 @@ class DemoSize:
 #: about ten minutes here (3-4 pushes a second while exploring); --quick: under three
 SIZES = {
     "default": DemoSize(
-        pushes=1200, epochs=20, train_steps=500, curve_sizes=(50, 150, 400), floor_pushes=6, floor_repeats=5
+        pushes=1000, epochs=20, train_steps=500, curve_sizes=(50, 150, 400), floor_pushes=6, floor_repeats=5
     ),
     "quick": DemoSize(pushes=120, epochs=4, train_steps=200, curve_sizes=(), floor_pushes=2, floor_repeats=3),
 }

@@ -58,7 +58,7 @@ class LogSummary:
 
 
 def _kind(msg: LoggedMessage) -> str:
-    if msg.role in ("message", "frame_image", "foreign") and msg.schema_name:
+    if msg.role in ("message", "frame_image", "foreign", "foxglove") and msg.schema_name:
         return msg.schema_name
     if msg.role == "foreign":
         return f"foreign ({msg.encoding or 'no encoding'})"

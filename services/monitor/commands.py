@@ -7,7 +7,7 @@ import argparse
 from rich.console import Console
 
 from lab_config import DEFAULT_CONFIG
-from services.commands import Command, duration_s
+from services.commands import Command, duration_s, print_error, whole_number
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
@@ -24,4 +24,52 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     return run_monitor(args, console)
 
 
-COMMANDS = (Command("monitor", "live read-only view of a running lab", _run, _arguments),)
+MONITOR = Command("monitor", "live read-only view of a running lab", _run, _arguments)
+
+
+def _foxglove_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default=str(DEFAULT_CONFIG))
+    p.add_argument("--connect", default=None, help="bus endpoint (default: the lab_config hub)")
+    p.add_argument("--lab-id", default=None)
+    p.add_argument("--host", default="127.0.0.1", help="WebSocket address (default loopback only)")
+    p.add_argument("--port", type=whole_number(1, 65535), default=8765)
+    p.add_argument("--duration-s", type=duration_s, default=None, help="stop after this many seconds")
+
+
+def _foxglove(args: argparse.Namespace, console: Console) -> int:
+    import signal
+    import threading
+
+    from lab_config import load_lab_config
+    from services.monitor.foxglove_bridge import run_bridge
+
+    lab = load_lab_config(args.config)
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    if args.duration_s is not None:
+        threading.Timer(args.duration_s, stop.set).start()
+
+    def ready(bridge: object) -> None:
+        url = getattr(bridge, "url", "")
+        console.print(f"Foxglove: open a connection to {url} (read-only); layout: lab_config/foxglove_layout.json")
+
+    try:
+        bridge = run_bridge(lab, args.connect or lab.bus.hub_endpoint, args.lab_id or lab.lab.lab_id, args.host,
+                            args.port, stop, ready)  # fmt: skip
+    except RuntimeError as exc:  # a busy port
+        print_error(console, f"{args.host}:{args.port}: {exc}", "foxglove")
+        return 2
+    console.print(f"sent: {bridge.sent}")
+    return 0
+
+
+COMMANDS = (
+    MONITOR,
+    Command(
+        "foxglove",
+        "a running lab live in the Foxglove app (read-only WebSocket bridge)",
+        _foxglove,
+        _foxglove_arguments,
+    ),
+)

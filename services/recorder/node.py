@@ -7,6 +7,7 @@ import queue
 import time
 
 from protocols import keys
+from protocols.foxglove_view import FoxgloveView
 from protocols.mcap_log import SessionLogWriter
 from services.recorder.config import RecorderConfig
 from services.recorder.log_files import next_log_path
@@ -25,7 +26,9 @@ def run(node: ServiceNode) -> None:
     )
     metadata = {"session_id": node.session.session_id, "lab_id": node.lab.lab.lab_id, "file": path.name}
     with open(path, "wb") as stream:
-        writer = SessionLogWriter(stream, chunk_size_bytes=config.chunk_size_bytes, metadata=metadata)
+        sim = node.lab.services.get("sim")
+        view = FoxgloveView(node.lab.cell, obstacles_on_table=getattr(sim, "obstacles_on_table", True))
+        writer = SessionLogWriter(stream, chunk_size_bytes=config.chunk_size_bytes, metadata=metadata, foxglove=view)
         log.info("recording %s into %s", keys.lab_pattern(node.lab.lab.lab_id), path)
         node.ready(path.name)
         next_flush = time.monotonic() + config.flush_period_s

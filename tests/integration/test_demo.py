@@ -6,12 +6,16 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
+from collections import Counter
 from pathlib import Path
 
 import psutil
 
 from protocols import push_dataset
+from protocols.foxglove_view import SCENE_TOPIC, TF_TOPIC
+from protocols.mcap_log import read_bus_messages
 from protocols.model_artifact import load_artifact
 from services.service_processes import lab_file_text, sim_sections
 from tests.conftest import PYTHON, REPO, wait_for
@@ -61,7 +65,26 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(tmp_path: Path) ->
     assert list(Path(summary["session"]).glob("*.mcap")), "the session log is in the demo folder"
     assert Path(summary["session"]).parent == out.resolve()
     assert "report:" in stdout
+    logged = Counter(m.key for mcap in Path(summary["session"]).glob("*.mcap") for m in read_bus_messages(mcap)
+                     if m.role == "foxglove")  # fmt: skip
+    assert logged[SCENE_TOPIC] > 10 and logged[TF_TOPIC] > 10, "the session log has the Foxglove scene and frames"
+    _screenshot(out / "report.html", tmp_path / "report.png")
     assert summary["restarts"].get("explorer", 0) >= 1 and "explorer 1" in page
+
+
+def _screenshot(page: Path, png: Path) -> None:
+    """The report as a browser shows it: headless Chromium (Debian's `chromium` package) saves a screenshot."""
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:  # the rest of the test stands; README's command does this by hand
+        print("no chromium here (apt-get install chromium): no screenshot of the report")
+        return
+    done = subprocess.run(
+        [browser, "--headless", "--no-sandbox", "--disable-gpu", f"--screenshot={png}", "--window-size=1300,2400",
+         page.resolve().as_uri()],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert png.stat().st_size > 50_000, "a page with its figures, not a blank one"
 
 
 def _rows(dataset: Path) -> int:
