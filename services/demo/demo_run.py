@@ -265,6 +265,10 @@ class DemoDriver:
                     )
                 if stop.is_set():
                     raise DemoError("stopped while executing")
+            if result:
+                r = result[0]
+                state = "reached" if r.reached else "not reached"
+                progress.update(task, completed=r.pushes_count, state=state, note=f"{r.plans_count} plans")
         return result[0] if result else None
 
     def _open_loop(self, bus: Bus, watch: LabWatch, stop: threading.Event, plan: Plan) -> None:
