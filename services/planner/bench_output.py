@@ -78,7 +78,8 @@ def print_tables(console: Console, results: list[RunResult]) -> None:
             [
                 r
                 for r in results
-                if (r.run.executor, r.run.strategy, r.run.reuse, r.run.seed) == ("multi_step", "chained", True, 0)
+                if (r.run.executor, r.run.strategy, r.run.reuse) == ("multi_step", "chained", True)
+                and r.run.group != "goal"  # the seeds the open-loop runs have
             ],
         ),
     ]
