@@ -106,7 +106,53 @@ def _fuzz_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--keep", default=None, help="run the lab in this folder and keep its logs")
 
 
+def _soak(args: argparse.Namespace, console: Console) -> int:
+    import time
+    from pathlib import Path
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from lab_config import load_lab_config
+    from services.bench.soak_figures import goal_line
+    from services.bench.soak_report import run_lines, service_table, soak_plot
+    from services.bench.soak_run import run_soak
+
+    base = load_lab_config(args.config)
+    out = Path(args.out) if args.out else Path(base.lab.runs_dir) / time.strftime("soak-%Y%m%d-%H%M%S")
+    if (out / "dataset").exists():
+        console.print(f"[red]error:[/] {out} holds a soak already: give another --out")
+        return 2
+    with Progress(
+        TextColumn("[bold]soak[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[note]}"),
+        TimeElapsedColumn(), console=console,
+    ) as bars:  # fmt: skip
+        task = bars.add_task("pushes", total=args.pushes, note="")
+        figures, session = run_soak(
+            base, out, args.pushes, args.sample_period_s, lambda n, note: bars.update(task, completed=n, note=note)
+        )
+    console.print(service_table(figures))
+    for line in run_lines(figures):
+        console.print(line, highlight=False)
+    if figures.samples:
+        console.print(f"figure: {soak_plot(figures, out / 'soak.png')}")
+    console.print(f"session: {session}")
+    console.print(goal_line(figures), soft_wrap=True, highlight=False)
+    return 0 if figures.goal_met() else 1
+
+
+def _soak_arguments(p: argparse.ArgumentParser) -> None:
+    from lab_config import DEFAULT_CONFIG
+
+    p.add_argument("--pushes", type=whole_number(10, 1_000_000), default=10_000, help="pushes the explorer makes")
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
+    p.add_argument("--out", default=None, help="soak folder (default: runs/soak-<date>-<time>)")
+    p.add_argument("--sample-period-s", type=float, default=5.0, help="how often every service is sampled")
+
+
 COMMANDS = (
     Command("bus", "typed bus vs raw zenoh: round-trip latency and throughput", _run, _arguments, group="bench"),
     Command("fuzz", "a running lab under hostile bus payloads and RTDE packets", _fuzz, _fuzz_arguments, group="bench"),
+    Command(
+        "soak", "a lab exploring for hours: memory, descriptors, restarts, zones", _soak, _soak_arguments, group="bench"
+    ),
 )

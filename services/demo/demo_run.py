@@ -299,13 +299,9 @@ class DemoDriver:
 def run_demo(base: LabConfig, paths: DemoPaths, size: DemoSize, console: Console) -> tuple[DemoOutcome, Path, int]:
     """Run the demo's lab and drive it; returns the outcome, the session folder and the launcher's exit code."""
     from services.demo.demo_lab import write_demo_lab
-    from services.launcher.lab_run import run_lab
+    from services.launcher.lab_run import run_lab_driven
 
     lab = write_demo_lab(base, paths, size.pushes)
     driver = DemoDriver(lab, base, paths, size, console)
-    stop = threading.Event()
-    thread = threading.Thread(target=driver.run, args=(stop,), name="demo-driver", daemon=True)
-    thread.start()
-    session, code = run_lab(lab, console=Console(quiet=True), echo_logs=False, stop=stop)
-    thread.join(timeout=30)
+    session, code = run_lab_driven(lab, driver.run)
     return driver.outcome, session.directory, code

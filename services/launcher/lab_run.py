@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from rich.console import Console
@@ -113,3 +114,21 @@ def _supervise(
                 live.update(status_table(session.session_id, statuses, now - started), refresh=True)
             next_status = now + lab.launcher.status_period_s
         stop.wait(TICK_S)
+
+
+def run_lab_driven(lab: LabConfig, drive: Callable[[threading.Event], None]) -> tuple[LabSession, int]:
+    """Run `lab` quietly while `drive(stop)` (a bus client on its own thread: the demo, the soak) takes it
+    through its work; the lab stops when the driver sets `stop` or returns. Returns the session and exit code."""
+    stop = threading.Event()
+
+    def driver() -> None:
+        try:
+            drive(stop)
+        finally:
+            stop.set()
+
+    thread = threading.Thread(target=driver, name="lab-driver", daemon=True)
+    thread.start()
+    session, code = run_lab(lab, console=Console(quiet=True), echo_logs=False, stop=stop)
+    thread.join(timeout=30)
+    return session, code

@@ -1,0 +1,149 @@
+"""`pushlab bench soak`: the launcher runs the soak's lab on this process's main thread; a driver (a bus client)
+samples every service's resident memory and open file descriptors from /proc, the session log's size, the
+dataset's push count, the launcher's restart counts and the sim's ground truth, until the explorer has made the
+pushes asked for."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lab_config import LabConfig
+from protocols import push_dataset, topics
+from protocols.bus import Bus, BusEndpoints, BusError
+from protocols.messages import ObjectPose, ServiceStatus
+from services.bench.soak_figures import ProcessReading, SoakFigures, SoakSample, service_figures, zone_figures
+
+STARTUP_TIMEOUT_S = 120.0
+S_PER_PUSH_LIMIT = 3.0  # the longest a push may take on average before the soak gives up (it takes ~0.3 s)
+
+
+def read_process(service: str, pid: int) -> ProcessReading | None:
+    """Resident set size and open descriptors of one process; None when it is gone."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+        fds = len(os.listdir(f"/proc/{pid}/fd"))
+    except (FileNotFoundError, ProcessLookupError, PermissionError):
+        return None
+    rss_kb = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:")), 0)
+    return ProcessReading(service, pid, rss_kb / 1024, fds)
+
+
+@dataclass
+class SoakWatch:
+    """What the driver hears: the launcher's view of each service, and the true box poses off the table."""
+
+    lab: LabConfig
+    statuses: dict[str, ServiceStatus] = field(default_factory=dict)
+    off_table: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def attach(self, bus: Bus) -> None:
+        bus.subscribe(topics.SERVICE_STATUS, self._status)
+        bus.subscribe(topics.GROUND_TRUTH_POSE, self._truth)
+
+    def _status(self, status: ServiceStatus, key: str) -> None:
+        with self.lock:
+            self.statuses[status.service] = status
+
+    def _truth(self, pose: ObjectPose, key: str) -> None:
+        table = self.lab.cell.table
+        if abs(pose.pose.x_m) > table.length_m / 2 or abs(pose.pose.y_m) > table.width_m / 2:
+            with self.lock:
+                self.off_table += 1
+
+    def running(self, services: list[str]) -> bool:
+        with self.lock:
+            return all(self.statuses.get(s) is not None and self.statuses[s].state == "running" for s in services)
+
+    def pids(self) -> dict[str, int]:
+        with self.lock:
+            return {name: s.pid for name, s in self.statuses.items() if s.pid is not None and name != "launcher"}
+
+    def restarts(self) -> dict[str, int]:
+        with self.lock:
+            return {name: s.restarts for name, s in self.statuses.items() if s.restarts}
+
+
+class SoakDriver:
+    def __init__(
+        self, lab: LabConfig, out: Path, pushes: int, sample_period_s: float, progress: Callable[[int, str], None]
+    ) -> None:
+        self.lab, self.out, self.wanted, self.period_s, self.progress = lab, out, pushes, sample_period_s, progress
+        self.samples: list[SoakSample] = []
+        self.error = ""
+        self.watch = SoakWatch(lab)
+
+    def run(self, stop: threading.Event) -> None:
+        bus = Bus(self.lab.lab.lab_id, "soak", BusEndpoints(connect=(self.lab.bus.hub_endpoint,), mode="client"))
+        try:
+            bus.open(retry_for_s=30)
+            with bus:
+                self.watch.attach(bus)
+                self._soak(stop)
+        except (BusError, OSError, RuntimeError) as exc:
+            self.error = str(exc)
+        finally:
+            stop.set()
+
+    def _soak(self, stop: threading.Event) -> None:
+        from services.explorer.exploration_run import DatasetProgress
+
+        services = self.lab.enabled_services()
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while not self.watch.running(services):
+            if stop.wait(0.2) or time.monotonic() > deadline:
+                raise RuntimeError(f"the lab did not start within {STARTUP_TIMEOUT_S:.0f} s")
+        dataset = self.out / "dataset"
+        counts = DatasetProgress(dataset)
+        started = time.monotonic()
+        deadline = started + 60 + S_PER_PUSH_LIMIT * self.wanted
+        n = 0
+        while n < self.wanted:
+            if stop.is_set():
+                raise RuntimeError(f"stopped after {n} pushes")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{n} of {self.wanted} pushes after {time.monotonic() - started:.0f} s")
+            n = counts.counts().get("samples", 0) if (dataset / push_dataset.CARD_FILE).exists() else 0
+            self._sample(time.monotonic() - started, n)
+            restarts = self.watch.restarts()
+            self.progress(n, f"restarts {restarts}" if restarts else "")
+            stop.wait(self.period_s)
+
+    def _sample(self, elapsed_s: float, pushes: int) -> None:
+        pids = {**self.watch.pids(), "launcher": os.getpid()}  # the hub, the supervisor and this driver
+        readings = tuple(r for name, pid in sorted(pids.items()) if (r := read_process(name, pid)))
+        mcap = sum(p.stat().st_size for p in self.out.rglob("*.mcap"))
+        self.samples.append(SoakSample(elapsed_s, pushes, mcap, readings))
+
+    def figures(self) -> SoakFigures:
+        dataset = self.out / "dataset"
+        samples = push_dataset.read_samples(dataset) if (dataset / push_dataset.CARD_FILE).exists() else []
+        return SoakFigures(
+            wanted=self.wanted,
+            samples=self.samples,
+            zones=zone_figures(samples, self.lab.cell.zones, self.watch.off_table),
+            restarts=self.watch.restarts(),
+            services=service_figures(self.samples, self.wanted),
+            error=self.error,
+        )
+
+
+def run_soak(
+    base: LabConfig, out: Path, pushes: int, sample_period_s: float, progress: Callable[[int, str], None]
+) -> tuple[SoakFigures, Path]:
+    """Run the soak's lab and sample it; returns the figures and the session folder."""
+    from services.bench.soak_lab import write_soak_lab
+    from services.launcher.lab_run import run_lab_driven
+
+    lab = write_soak_lab(base, out, pushes)
+    driver = SoakDriver(lab, out, pushes, sample_period_s, progress)
+    session, code = run_lab_driven(lab, driver.run)
+    figures = driver.figures()
+    if code != 0 and not figures.error:
+        figures.error = "a service failed for good (see the session's combined.log)"
+    return figures, session.directory
