@@ -22,6 +22,14 @@ class BusSection(ConfigBlock):
     remote_listen_endpoint: str | None = Field(
         default=None, description="extra endpoint for remote monitors (e.g. tls/0.0.0.0:7448); off by default"
     )
+    access_control: bool = Field(
+        default=True,
+        description="the hub is a Zenoh router with default deny and an allow-list per role; every session logs in "
+        "with its role's password (off: an open bus, for tests that stand in their own hub)",
+    )
+    secrets_dir: str = Field(
+        default="runs/secrets", min_length=1, description="the lab's CA, certificates and passwords: <dir>/<lab_id>"
+    )
 
     @field_validator("hub_endpoint", "remote_listen_endpoint")
     @classmethod

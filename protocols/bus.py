@@ -7,6 +7,7 @@ service keeps running.
 
 from __future__ import annotations
 
+import base64
 import json
 import logging
 import threading
@@ -34,12 +35,26 @@ Rep = TypeVar("Rep", bound=Message)
 _zenoh_log_started = False
 
 
+def start_zenoh_log(level: str = "error") -> None:
+    """Zenoh's own log (stdout; RUST_LOG overrides `level`, an env-filter like "error,zenoh::net=debug"): once a
+    process, before its first session."""
+    global _zenoh_log_started
+    if not _zenoh_log_started:
+        zenoh.init_log_from_env_or(level)
+        _zenoh_log_started = True
+
+
 class BusError(RuntimeError):
     """A bus operation failed: the text names the key and why."""
 
 
 class QueryTimeout(BusError):
     """No reply came back before the deadline (no queryable, or it did not answer in time)."""
+
+
+class QueryRefused(QueryTimeout):
+    """Zero replies at once: the hub's access control refuses this role the key, or nobody serves it (Zenoh
+    answers both the same way, so the text names both)."""
 
 
 class RemoteError(BusError):
@@ -51,13 +66,30 @@ class UndeclaredTopic(BusError):
 
 
 @dataclass(frozen=True)
+class HubSecurity:
+    """What makes a session the lab's guarded hub: the usrpwd dictionary its clients log in against, its TLS
+    certificate (for tls/ endpoints) and its access-control block (`protocols.access_policy`)."""
+
+    user: str
+    password: str
+    users_file: str
+    access_control: dict[str, Any]
+    tls_cert_file: str = ""
+    tls_key_file: str = ""
+
+
+@dataclass(frozen=True)
 class BusEndpoints:
-    """Where a session listens and what it connects to. Peer mode, loopback, multicast scouting off."""
+    """Where a session listens and what it connects to. Multicast scouting off. A client presents `login`
+    (user, password) when the hub asks for one, and checks a tls/ hub's certificate against `root_ca_pem`."""
 
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
     mode: str = "peer"
     multicast_scouting: bool = False
+    login: tuple[str, str] | None = None
+    root_ca_pem: str = ""
+    hub: HubSecurity | None = None
 
     def zenoh_config(self) -> zenoh.Config:
         conf = zenoh.Config()
@@ -66,6 +98,20 @@ class BusEndpoints:
         if self.mode != "client":
             conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.login is not None:
+            user, password = self.login
+            conf.insert_json5("transport/auth/usrpwd", json.dumps({"user": user, "password": password}))
+        if self.root_ca_pem:
+            ca = base64.b64encode(self.root_ca_pem.encode()).decode()
+            conf.insert_json5("transport/link/tls/root_ca_certificate_base64", json.dumps(ca))
+        if self.hub is not None:
+            hub = self.hub
+            usrpwd = {"user": hub.user, "password": hub.password, "dictionary_file": hub.users_file}
+            conf.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
+            if hub.tls_cert_file:
+                tls = {"listen_certificate": hub.tls_cert_file, "listen_private_key": hub.tls_key_file}
+                conf.insert_json5("transport/link/tls", json.dumps(tls))
+            conf.insert_json5("access_control", json.dumps(hub.access_control))
         return conf
 
 
@@ -135,13 +181,14 @@ class Bus:
     _workers: list[ThreadPoolExecutor] = field(default_factory=list)
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
+    @property
+    def login_role(self) -> str:
+        return self.endpoints.login[0] if self.endpoints.login else "(no login)"
+
     # --- lifecycle ------------------------------------------------------------------------------
     def open(self, *, retry_for_s: float = 0.0) -> Bus:
         """Open the session. A client needs its endpoint up at once: `retry_for_s` keeps trying that long."""
-        global _zenoh_log_started
-        if not _zenoh_log_started:
-            zenoh.init_log_from_env_or("error")
-            _zenoh_log_started = True
+        start_zenoh_log()
         deadline = time.monotonic() + retry_for_s
         while True:
             try:
@@ -150,7 +197,18 @@ class Bus:
             except zenoh.ZError as exc:
                 if time.monotonic() >= deadline:
                     where = self.endpoints.connect if self.endpoints.mode == "client" else self.endpoints.listen
-                    raise BusError(f"cannot open a {self.endpoints.mode} bus session on {list(where)}: {exc}") from None
+                    why = str(exc).split("  at ")[0]
+                    login = (
+                        f" logged in as {self.login_role!r} (no hub there, or it refused this role's password or, "
+                        "for tls/, its certificate)"
+                        if self.endpoints.login
+                        else " without a login (no hub there, or it wants one: access control is on)"
+                        if self.endpoints.mode == "client"
+                        else ""
+                    )
+                    raise BusError(
+                        f"cannot open a {self.endpoints.mode} bus session on {list(where)}{login}: {why}"
+                    ) from None
                 time.sleep(0.1)
 
     def close(self) -> None:
@@ -271,6 +329,12 @@ class Bus:
             if text == "Timeout" and time.monotonic() - started >= 0.9 * timeout_s:
                 break  # zenoh's own error reply when the deadline passes
             raise RemoteError(f"{key}: {text}")
+        waited = time.monotonic() - started
+        if waited < 0.5 * timeout_s:
+            raise QueryRefused(
+                f"denied or no queryable: {key} answered nothing after {waited:.2f} s (the hub's access control "
+                f"refuses role {self.login_role!r} this key, or no service serves it)"
+            )
         raise QueryTimeout(f"no reply on {key} within {timeout_s:g} s (no queryable, or it did not answer)")
 
     def serve(self, topic: QueryTopic[Req, Rep], handler: Callable[[Req], Rep], *, workers: int = 1) -> None:

@@ -22,6 +22,7 @@ from protocols.messages import (
     FrameReply,
     FrameRequest,
     Heartbeat,
+    HubStatus,
     LocalizeRequest,
     LogEvent,
     Message,
@@ -88,6 +89,8 @@ class QueryTopic(Generic[Req, Rep]):
     request_model: type[Req]
     reply_model: type[Rep]
     description: str = ""
+    #: True when answering it moves nothing and changes no state: a viewer role may call it (issue 14)
+    read_only: bool = False
 
     def key(self, lab_id: str) -> str:
         return keys.make_key(lab_id, self.service, self.name)
@@ -105,6 +108,9 @@ class QueryTopic(Generic[Req, Rep]):
 HEARTBEAT = StreamTopic(EACH_SERVICE, "heartbeat", Heartbeat, description="liveness of each service")
 EVENT = StreamTopic(EACH_SERVICE, "event", LogEvent, description="notable events of each service")
 SERVICE_STATUS = StreamTopic("launcher", "service_status", ServiceStatus, description="supervision state")
+HUB_STATUS = StreamTopic(
+    "launcher", "hub_status", HubStatus, description="the hub: access control, refused operations per role and key"
+)
 ARM_STATE = StreamTopic(
     "robot", "arm_state", ArmState, drop_when_congested=True, description="arm state read over RTDE"
 )
@@ -132,13 +138,16 @@ BENCH_PONG = StreamTopic("bench_echo", "pong", BusProbe, description="bus benchm
 
 # --- queryables -------------------------------------------------------------------------------------
 EXECUTE_PUSH = QueryTopic("robot", "execute_push", PushRequest, PushResult, description="run one push")
-LOCALIZE = QueryTopic("camera", "localize", LocalizeRequest, ObjectPose, description="settled object pose")
+LOCALIZE = QueryTopic(
+    "camera", "localize", LocalizeRequest, ObjectPose, description="settled object pose", read_only=True
+)
 PARK_ARM = QueryTopic("robot", "park", ParkRequest, ParkReply, description="arm to its park point, clear of the view")
 
 STREAMS: tuple[StreamTopic, ...] = (
     HEARTBEAT,
     EVENT,
     SERVICE_STATUS,
+    HUB_STATUS,
     ARM_STATE,
     CAMERA_FRAME,
     OBJECT_POSE,
@@ -154,14 +163,25 @@ STREAMS: tuple[StreamTopic, ...] = (
 RESET_OBJECT = QueryTopic(
     "sim", "reset_object", ResetObjectRequest, ResetObjectReply, description="put the box back (counted)"
 )
-RENDER_FRAME = QueryTopic("sim", "render_frame", FrameRequest, FrameReply, description="publish a frame now")
+RENDER_FRAME = QueryTopic(
+    "sim", "render_frame", FrameRequest, FrameReply, description="publish a frame now", read_only=True
+)
 
 PLACE_BOARD = QueryTopic("sim", "place_board", BoardPlacement, BoardPlaced, description="calibration board")
 PLACE_OBSTACLES = QueryTopic(
     "sim", "place_obstacles", ObstaclesPlacement, ObstaclesPlaced, description="the cell's obstacles on or off"
 )
-PREDICT = QueryTopic("learner", "predict", PredictRequest, PredictReply, description="push model predictions")
-PLAN_PUSHES = QueryTopic("planner", "plan", PlanRequest, PlanReply, description="plan pushes start -> goal")
+PREDICT = QueryTopic(
+    "learner", "predict", PredictRequest, PredictReply, description="push model predictions", read_only=True
+)
+PLAN_PUSHES = QueryTopic(
+    "planner",
+    "plan",
+    PlanRequest,
+    PlanReply,
+    description="plan pushes start -> goal (plans, moves nothing)",
+    read_only=True,
+)
 EXECUTE_PLAN = QueryTopic(
     "planner", "execute", ExecuteRequest, ExecuteReply, description="push the box to a goal, closed loop"
 )

@@ -11,6 +11,7 @@ from rich.console import Console
 from lab_config import LabConfigError
 from protocols.bus import BusError
 from services.commands import build_parser, discover, print_error
+from services.lab_secrets import SecretsError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -25,6 +26,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         hint = " (is another lab using this hub endpoint?)" if "in use" in str(exc) else ""
         print_error(console, f"{exc}{hint}")
         return 1
+    except SecretsError as exc:
+        print_error(console, str(exc))
+        return 2
     except KeyboardInterrupt:
         return 130
 

@@ -18,20 +18,20 @@ from protocols.messages import Heartbeat, LogEvent
 from protocols.messages.event import EventLevel
 from protocols.messages.status import HealthState
 from protocols.wiring import NodeWiring
+from services.lab_access import client_endpoints
 from services.lab_session import LabSession, current_session
 from services.service_config import ServiceConfig
 
 log = logging.getLogger("pushlab.service")
 
-#: how long a starting service waits for its link to the hub before it goes on alone
+#: how long a starting service retries its hub before it gives up (and the launcher restarts it)
 HUB_WAIT_S = 5.0
 
 
-def service_endpoints(lab: LabConfig) -> BusEndpoints:
-    """A service is a loopback peer that connects to the lab's hub (the launcher), and to the farm's router when
-    there is one (Zenoh peers do not forward for each other: each publisher must reach the router itself)."""
-    router = (lab.farm.router_endpoint,) if lab.farm.router_endpoint else ()
-    return BusEndpoints(connect=(lab.bus.hub_endpoint, *router))
+def service_endpoints(lab: LabConfig, name: str) -> BusEndpoints:
+    """A service is a client of the lab's hub, logged in as itself: it never listens, so nothing reaches it but
+    through the hub's access control (a farm's router gets the lab's traffic from the hub)."""
+    return client_endpoints(lab, name)
 
 
 class ServiceNode:
@@ -46,7 +46,7 @@ class ServiceNode:
         self.session = session
         self.wiring = wiring
         self.stop = threading.Event()
-        self.bus = Bus(lab.lab.lab_id, name, service_endpoints(lab), wiring=wiring)
+        self.bus = Bus(lab.lab.lab_id, name, service_endpoints(lab, name), wiring=wiring)
         self._health: HealthState = "starting"
         self._detail = ""
         self._seq = 0
@@ -54,14 +54,7 @@ class ServiceNode:
         self._beat = threading.Thread(target=self._heartbeat_loop, name="heartbeat", daemon=True)
 
     def __enter__(self) -> ServiceNode:
-        self.bus.open()
-        if not self.bus.wait_connected(HUB_WAIT_S):
-            log.warning(
-                "%s: no link to the hub %s after %.0f s; running alone until it appears",
-                self.name,
-                self.lab.bus.hub_endpoint,
-                HUB_WAIT_S,
-            )
+        self.bus.open(retry_for_s=HUB_WAIT_S)  # a client needs its hub: the launcher starts it first
         self._beat.start()
         return self
 

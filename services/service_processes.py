@@ -15,7 +15,7 @@ from pathlib import Path
 
 from lab_config import LabConfig, load_lab_config
 from protocols import topics
-from protocols.bus import Bus, BusEndpoints
+from protocols.bus import Bus
 from protocols.messages import Heartbeat
 
 START_TIMEOUT_S = 60.0
@@ -36,14 +36,18 @@ def lab_file_text(directory: Path, lab_id: str, sections: str, hub_port: int | N
     (TOML: [launcher], [cell], [services.*] ...)."""
     return (
         f'[lab]\nlab_id = "{lab_id}"\nruns_dir = "{directory / "runs"}"\n\n'
-        f'[bus]\nhub_endpoint = "tcp/127.0.0.1:{hub_port or free_port()}"\n\n{sections}\n'
+        f'[bus]\nhub_endpoint = "tcp/127.0.0.1:{hub_port or free_port()}"\nsecrets_dir = "{directory / "secrets"}"\n\n'
+        f"{sections}\n"
     )
 
 
 @contextlib.contextmanager
 def hub_bus(lab: LabConfig, name: str = "test") -> Iterator[Bus]:
-    """A bus session in this process that listens on the lab's hub endpoint (the launcher's role)."""
-    with Bus(lab.lab.lab_id, name, BusEndpoints(listen=(lab.bus.hub_endpoint,))) as bus:
+    """A bus session in this process that is the lab's hub (the launcher's hub child's role): a router on the hub
+    endpoint with the lab's access control; this session's own subscriptions and queries are local to it."""
+    from services.lab_access import hub_endpoints
+
+    with Bus(lab.lab.lab_id, name, hub_endpoints(lab)) as bus:
         yield bus
 
 

@@ -30,7 +30,7 @@ from protocols.messages.sim import (
     ResetObjectReply,
     ResetObjectRequest,
 )
-from protocols.messages.status import Heartbeat, ServiceStatus
+from protocols.messages.status import DeniedOperation, Heartbeat, HubStatus, ServiceStatus
 
 __all__ = [
     "ArmState",
@@ -40,12 +40,14 @@ __all__ = [
     "CameraFrameHeader",
     "CameraIntrinsics",
     "ContactReport",
+    "DeniedOperation",
     "ExecuteReply",
     "ExecuteRequest",
     "ExecutionProgress",
     "FrameReply",
     "FrameRequest",
     "Heartbeat",
+    "HubStatus",
     "LocalizeRequest",
     "LogEvent",
     "Message",

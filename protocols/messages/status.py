@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field
 
 from protocols.messages.base import Message
+from protocols.values import Value
 
 HealthState = Literal["starting", "ok", "degraded", "stopping"]
 SupervisionState = Literal["pending", "starting", "running", "restarting", "failed", "stopped"]
@@ -36,3 +37,24 @@ class ServiceStatus(Message):
     last_heartbeat_age_s: float | None = Field(default=None, ge=0)
     exit_code: int | None = None
     detail: str = ""
+
+
+class DeniedOperation(Value):
+    """Operations of one role on one key that the hub's access control refused."""
+
+    role: str = Field(min_length=1, max_length=120)
+    operation: str = Field(min_length=1, max_length=60, description="Zenoh's name: Put, Query, ...")
+    key: str = Field(min_length=1, max_length=400)
+    count: int = Field(ge=1)
+
+
+class HubStatus(Message):
+    """The hub's view (the launcher's router child): whether access control is on and what it refused."""
+
+    listen: tuple[str, ...] = Field(default=(), max_length=8)
+    access_control: bool
+    pid: int | None = Field(default=None, ge=0, le=2**22, description="the hub router process")
+    running: bool = True
+    restarts: int = Field(default=0, ge=0)
+    denied_total: int = Field(default=0, ge=0)
+    denied: tuple[DeniedOperation, ...] = Field(default=(), max_length=200, description="the largest counts")

@@ -31,13 +31,15 @@ import zenoh
 
 from lab_config import LabConfig, load_lab_config
 from protocols import topics
-from protocols.bus import Bus, BusEndpoints
+from protocols.bus import Bus
 from protocols.mcap_log import ReadReport, read_bus_messages
 from protocols.message_examples import EXAMPLES
 from protocols.messages import CameraFrameHeader, Heartbeat, LogEvent, ObjectPose, PushRequest, ServiceStatus
 from protocols.push_geometry import sample_push
 from services.bench.hostile_payloads import frame_mutations, mutations
 from services.bench.rtde_mutations import rtde_mutations
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 from services.service_processes import REPO, lab_file_text, sim_sections
 
 ADDRESS = "127.0.0.11"
@@ -201,8 +203,7 @@ def run_fuzz_bench(
         stderr=subprocess.STDOUT,
     )
     try:
-        endpoints = BusEndpoints(connect=(lab.bus.hub_endpoint,), mode="client")
-        with Bus(lab.lab.lab_id, "fuzzer", endpoints).open(retry_for_s=60.0) as bus:
+        with lab_client(lab, "fuzzer", OPERATOR_ROLE).open(retry_for_s=60.0) as bus:
             watch = LabWatch(bus)
             _wait(watch.all_running, 120, "every service to run")
             _wait(lambda: bool(watch.truths), 30, "the box pose")

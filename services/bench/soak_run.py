@@ -14,11 +14,14 @@ from pathlib import Path
 
 from lab_config import LabConfig
 from protocols import push_dataset, topics
-from protocols.bus import Bus, BusEndpoints, BusError
-from protocols.messages import ObjectPose, ServiceStatus
+from protocols.bus import Bus, BusError
+from protocols.messages import HubStatus, ObjectPose, ServiceStatus
 from services.bench.soak_figures import ProcessReading, SoakFigures, SoakSample, service_figures, zone_figures
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 
 STARTUP_TIMEOUT_S = 120.0
+SAMPLES_FILE = "samples.csv"  # elapsed_s,pushes,mcap_bytes,service,pid,rss_mb,fds: one line per process sample
 S_PER_PUSH_LIMIT = 3.0  # the longest a push may take on average before the soak gives up (it takes ~0.3 s)
 
 
@@ -39,16 +42,22 @@ class SoakWatch:
 
     lab: LabConfig
     statuses: dict[str, ServiceStatus] = field(default_factory=dict)
+    hub: HubStatus | None = None
     off_table: int = 0
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def attach(self, bus: Bus) -> None:
         bus.subscribe(topics.SERVICE_STATUS, self._status)
+        bus.subscribe(topics.HUB_STATUS, self._hub)
         bus.subscribe(topics.GROUND_TRUTH_POSE, self._truth)
 
     def _status(self, status: ServiceStatus, key: str) -> None:
         with self.lock:
             self.statuses[status.service] = status
+
+    def _hub(self, status: HubStatus, key: str) -> None:
+        with self.lock:
+            self.hub = status
 
     def _truth(self, pose: ObjectPose, key: str) -> None:
         table = self.lab.cell.table
@@ -62,11 +71,17 @@ class SoakWatch:
 
     def pids(self) -> dict[str, int]:
         with self.lock:
-            return {name: s.pid for name, s in self.statuses.items() if s.pid is not None and name != "launcher"}
+            pids = {name: s.pid for name, s in self.statuses.items() if s.pid is not None and name != "launcher"}
+            if self.hub is not None and self.hub.pid is not None:
+                pids["hub"] = self.hub.pid
+            return pids
 
     def restarts(self) -> dict[str, int]:
         with self.lock:
-            return {name: s.restarts for name, s in self.statuses.items() if s.restarts}
+            counts = {name: s.restarts for name, s in self.statuses.items() if s.restarts}
+            if self.hub is not None and self.hub.restarts:
+                counts["hub"] = self.hub.restarts
+            return counts
 
 
 class SoakDriver:
@@ -79,7 +94,7 @@ class SoakDriver:
         self.watch = SoakWatch(lab)
 
     def run(self, stop: threading.Event) -> None:
-        bus = Bus(self.lab.lab.lab_id, "soak", BusEndpoints(connect=(self.lab.bus.hub_endpoint,), mode="client"))
+        bus = lab_client(self.lab, "soak", OPERATOR_ROLE)
         try:
             bus.open(retry_for_s=30)
             with bus:
@@ -115,10 +130,14 @@ class SoakDriver:
             stop.wait(self.period_s)
 
     def _sample(self, elapsed_s: float, pushes: int) -> None:
-        pids = {**self.watch.pids(), "launcher": os.getpid()}  # the hub, the supervisor and this driver
+        pids = {**self.watch.pids(), "launcher": os.getpid()}  # the supervisor and this driver
         readings = tuple(r for name, pid in sorted(pids.items()) if (r := read_process(name, pid)))
         mcap = sum(p.stat().st_size for p in self.out.rglob("*.mcap"))
-        self.samples.append(SoakSample(elapsed_s, pushes, mcap, readings))
+        sample = SoakSample(elapsed_s, pushes, mcap, readings)
+        self.samples.append(sample)
+        with (self.out / SAMPLES_FILE).open("a") as f:  # kept as it goes: a soak cut short still has its curve
+            for r in readings:
+                f.write(f"{elapsed_s:.1f},{pushes},{mcap},{r.service},{r.pid},{r.rss_mb:.1f},{r.fds}\n")
 
     def figures(self) -> SoakFigures:
         dataset = self.out / "dataset"

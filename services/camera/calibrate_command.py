@@ -15,11 +15,12 @@ from rich.progress import track
 from lab_config import LabConfig
 from lab_config.cell import CameraMountConfig
 from protocols import topics
-from protocols.bus import Bus, BusEndpoints
 from protocols.messages import BoardPlacement, CameraFrameHeader, FrameRequest
 from services.camera import calibration
 from services.camera.frame_sources import decode_frame
 from services.camera.localization import nominal_camera_pose
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 
 
 def board_poses(mount: CameraMountConfig, count: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -52,7 +53,7 @@ def run_calibration(lab: LabConfig, out: Path, views: int, console: Console, con
     endpoint = connect or lab.bus.hub_endpoint
     found: list[np.ndarray] = []
     size = (0, 0)
-    bus = Bus(lab.lab.lab_id, "calibrate", BusEndpoints(connect=(endpoint,), mode="client")).open(retry_for_s=10)
+    bus = lab_client(lab, "calibrate", OPERATOR_ROLE, connect=endpoint).open(retry_for_s=10)
     with bus:
         bus.subscribe_frames(topics.CAMERA_FRAME, on_frame)
         try:

@@ -19,7 +19,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from lab_config import LabConfig
 from protocols import push_dataset, topics
-from protocols.bus import Bus, BusEndpoints, BusError
+from protocols.bus import Bus, BusError
 from protocols.messages import (
     ExecuteReply,
     ExecuteRequest,
@@ -35,6 +35,8 @@ from protocols.messages import (
 )
 from services.demo.demo_lab import GOAL_POSE, START_POSE, DemoPaths, DemoSize
 from services.demo.demo_training import TrainedModels, measure_demo_floor, train_demo_models
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 
 STARTUP_TIMEOUT_S = 120.0
 EXPLORE_S_PER_PUSH = 3.0  # the longest a push may take on average before the demo gives up (it takes ~0.3 s)
@@ -121,7 +123,7 @@ class DemoDriver:
         self.services = lab.enabled_services()
 
     def run(self, stop: threading.Event) -> None:
-        bus = Bus(self.lab.lab.lab_id, "demo", BusEndpoints(connect=(self.lab.bus.hub_endpoint,), mode="client"))
+        bus = lab_client(self.lab, "demo", OPERATOR_ROLE)
         try:
             bus.open(retry_for_s=30)
             with bus:

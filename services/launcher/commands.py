@@ -89,8 +89,22 @@ def _graph(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _keys_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
+    p.add_argument("--host", action="append", default=[], help="an address remote viewers connect to (repeat)")
+    p.add_argument("--force", action="store_true", help="make new secrets (the old passwords stop working)")
+    p.add_argument("--export", nargs=2, metavar=("ROLE", "FILE"), help="write ROLE's credential to FILE (0600)")
+
+
+def _keys(args: argparse.Namespace, console: Console) -> int:
+    from services.launcher.keys_command import run_keys
+
+    return run_keys(args, console)
+
+
 COMMANDS = (
     Command("up", "run a lab session from a lab_config file", _up, _up_arguments),
+    Command("keys", "the lab's CA, hub certificate and role passwords; export a credential", _keys, _keys_arguments),
     Command("config", "validate a lab_config file", _config, _config_arguments),
     Command("graph", "the lab's dataflow from the services' wiring declarations", _graph, _graph_arguments),
 )

@@ -66,7 +66,7 @@ def run_lab(
     node = LauncherNode(lab)
     try:
         with CombinedLog(session.logs_dir / "combined.log", console, echo_logs) as combined:
-            node.open()
+            node.open(session.logs_dir, combined.line)
             combined.line(
                 "launcher", f"session {session.session_id} in {session.directory}; hub {lab.bus.hub_endpoint}"
             )

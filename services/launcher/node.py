@@ -1,44 +1,134 @@
-"""Launcher bus wiring: the lab's hub session, heartbeats in, service_status and its own heartbeat out."""
+"""Launcher bus wiring: the lab's hub (a router child process, `services.launcher.hub`), the launcher's own
+client session, heartbeats in, service_status, hub_status and its own heartbeat out."""
 
 from __future__ import annotations
 
+import json
 import os
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
 
 from lab_config import LabConfig
 from protocols import topics
-from protocols.bus import Bus, BusEndpoints
-from protocols.messages import Heartbeat, ServiceStatus
+from protocols.bus import Bus, BusError
+from protocols.messages import DeniedOperation, Heartbeat, HubStatus, ServiceStatus
+from services.lab_access import hub_listen_endpoints, lab_client
+from services.launcher.child_process import ChildProcess
+from services.launcher.hub import DENIED_PREFIX, READY_LINE
+from services.launcher.hub_denials import TRACE_FILTER
 from services.launcher.supervisor import HeartbeatBook
 from services.launcher.wiring import WIRING
 
 SERVICE_NAME = "launcher"
+HUB_NAME = "hub"
+HUB_START_S = 15.0  # router open (~0.5 s) + imports; the launcher's session retries this long
+LOG_FIRST = 5  # refused operations logged per (role, operation, key): the first few, then every LOG_EVERY-th
+LOG_EVERY = 1000
 
 
 class LauncherNode:
     def __init__(self, lab: LabConfig) -> None:
-        listen: tuple[str, ...] = (lab.bus.hub_endpoint,)
-        if lab.bus.remote_listen_endpoint:
-            listen += (lab.bus.remote_listen_endpoint,)
-        connect = (lab.farm.router_endpoint,) if lab.farm.router_endpoint else ()
-        self.bus = Bus(lab.lab.lab_id, SERVICE_NAME, BusEndpoints(listen=listen, connect=connect), wiring=WIRING)
+        self.lab = lab
+        self.bus: Bus = lab_client(lab, SERVICE_NAME, SERVICE_NAME, wiring=WIRING)
         self.heartbeats = HeartbeatBook()
         self.period_s = lab.launcher.status_period_s
         self._seq = 0
+        self._hub: ChildProcess | None = None
+        self._hub_ready = threading.Event()
+        self._hub_restarts = 0
+        self._denied: dict[tuple[str, str, str], int] = {}
+        self._hub_tail: deque[str] = deque(maxlen=3)  # its last lines: why it did not start
+        self._lock = threading.Lock()
+        self._log: Callable[[str, str], None] = lambda service, text: None
 
-    def open(self) -> None:
-        self.bus.open()
+    def open(self, logs_dir: Path, log: Callable[[str, str], None]) -> None:
+        """Start the hub, wait for it, open the launcher's session on it."""
+        self._log = log
+        self._start_hub(logs_dir)
+        deadline = time.monotonic() + HUB_START_S
+        while not self._hub_ready.wait(0.05):
+            hub = self._hub
+            if hub is not None and hub.exit_code() is not None:
+                hub.join_output()
+                raise BusError(f"the hub did not start (exit {hub.exit_code()}): {' | '.join(self._hub_tail)}")
+            if time.monotonic() > deadline:
+                raise BusError(f"the hub did not say it was ready within {HUB_START_S:g} s (see {HUB_NAME}.log)")
+        self.bus.open(retry_for_s=HUB_START_S)
         self.bus.subscribe(topics.HEARTBEAT, self._on_heartbeat)
 
     def close(self) -> None:
         self.bus.close()
+        if self._hub is not None:
+            self._hub.stop(self.lab.launcher.stop_timeout_s)
 
+    # --- the hub -----------------------------------------------------------------------------------------
+    def _start_hub(self, logs_dir: Path) -> None:
+        self._hub_ready.clear()
+        self._hub = ChildProcess(
+            HUB_NAME,
+            [sys.executable, "-m", "services.launcher.hub", "--config", str(Path(self.lab.source).resolve())],
+            {"RUST_LOG": TRACE_FILTER},
+            logs_dir / f"{HUB_NAME}.log",
+            self._on_hub_line,
+        )
+        self._hub.start()
+        self._logs_dir = logs_dir
+
+    def _on_hub_line(self, name: str, line: str) -> None:
+        if line.startswith(DENIED_PREFIX):
+            try:
+                raw = json.loads(line[len(DENIED_PREFIX) :])
+                key = (str(raw["role"]), str(raw["operation"]), str(raw["key"]))
+                total = int(raw["total"])
+            except (ValueError, KeyError, TypeError):
+                self._log(HUB_NAME, line)
+                return
+            with self._lock:
+                before = self._denied.get(key, 0)
+                self._denied[key] = total
+            if before < LOG_FIRST or total // LOG_EVERY > before // LOG_EVERY:
+                self._log(HUB_NAME, f"denied: {key[0]} {key[1]} on {key[2]} ({total} so far)")
+            return
+        if line.startswith(READY_LINE):
+            self._hub_ready.set()
+        self._hub_tail.append(line.strip()[:300])
+        self._log(HUB_NAME, line)
+
+    def _keep_hub(self) -> None:
+        """A hub that exited is started again (clients reconnect and declare again within a second)."""
+        if self._hub is not None and self._hub.exit_code() is not None:
+            self._log(SERVICE_NAME, f"hub exited with {self._hub.exit_code()}: starting it again")
+            self._hub.join_output()
+            self._hub_restarts += 1
+            self._start_hub(self._logs_dir)
+
+    def hub_status(self) -> HubStatus:
+        with self._lock:
+            denied = sorted(self._denied.items(), key=lambda kv: -kv[1])
+        return HubStatus(
+            listen=hub_listen_endpoints(self.lab),
+            access_control=self.lab.bus.access_control,
+            pid=self._hub.pid if self._hub is not None else None,
+            running=self._hub is not None and self._hub.exit_code() is None,
+            restarts=self._hub_restarts,
+            denied_total=sum(n for _, n in denied),
+            denied=tuple(DeniedOperation(role=r, operation=o, key=k, count=n) for (r, o, k), n in denied[:200]),
+        )
+
+    # --- supervision ---------------------------------------------------------------------------------------
     def _on_heartbeat(self, beat: Heartbeat, key: str) -> None:
         if beat.state != "stopping":
             self.heartbeats.record(beat.service, beat.pid, beat.state, detail=beat.detail)
 
     def publish(self, statuses: list[ServiceStatus]) -> None:
+        self._keep_hub()
         for status in statuses:
             self.bus.publish(topics.SERVICE_STATUS, status)
+        self.bus.publish(topics.HUB_STATUS, self.hub_status())
         self.bus.publish(
             topics.HEARTBEAT,
             Heartbeat(service=SERVICE_NAME, pid=os.getpid(), seq=self._seq, period_s=self.period_s),

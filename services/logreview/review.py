@@ -17,10 +17,11 @@ from pathlib import Path
 from rich.console import Console
 
 from lab_config import load_lab_config
-from protocols.bus import Bus, BusEndpoints
 from protocols.key_expr import KeyFilter
 from protocols.mcap_log import LoggedMessage, ReadReport, read_bus_messages
 from services.commands import print_error
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 from services.logreview.dump import dump_lines
 from services.logreview.replay import replay
 from services.logreview.summary import READ_WHOLE, UNREADABLE, print_file_summary, report_problems
@@ -73,7 +74,7 @@ def replay_log(args: argparse.Namespace, console: Console) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    with Bus(args.lab_id or lab.lab.lab_id, "replay", BusEndpoints(connect=(endpoint,))) as bus:
+    with lab_client(lab, "replay", OPERATOR_ROLE, connect=endpoint, lab_id=args.lab_id).open() as bus:
         stop.wait(0.5)  # let the session join the hub before the first message
         sent = replay(
             _filtered(path, args.key, report),

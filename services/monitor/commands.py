@@ -16,6 +16,18 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lab-id", default=None)
     p.add_argument("--duration-s", type=duration_s, default=None, help="stop after this many seconds")
     p.add_argument("--once", action="store_true", help="print one snapshot after --duration-s (default 2 s)")
+    _login_arguments(p, roles=("viewer", "operator"))
+
+
+def _login_arguments(p: argparse.ArgumentParser, roles: tuple[str, ...]) -> None:
+    p.add_argument(
+        "--role", choices=roles, default=roles[0], help="what the hub lets this session do (default: %(default)s)"
+    )
+    p.add_argument(
+        "--credentials",
+        default=None,
+        help="a credential file from `pushlab keys --export` (another machine); default: this machine's lab secrets",
+    )
 
 
 def _run(args: argparse.Namespace, console: Console) -> int:
@@ -34,6 +46,7 @@ def _foxglove_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="WebSocket address (default loopback only)")
     p.add_argument("--port", type=whole_number(1, 65535), default=8765)
     p.add_argument("--duration-s", type=duration_s, default=None, help="stop after this many seconds")
+    _login_arguments(p, roles=("viewer",))
 
 
 def _foxglove(args: argparse.Namespace, console: Console) -> int:
@@ -56,7 +69,7 @@ def _foxglove(args: argparse.Namespace, console: Console) -> int:
 
     try:
         bridge = run_bridge(lab, args.connect or lab.bus.hub_endpoint, args.lab_id or lab.lab.lab_id, args.host,
-                            args.port, stop, ready)  # fmt: skip
+                            args.port, stop, ready, credential_file=args.credentials)  # fmt: skip
     except RuntimeError as exc:  # a busy port
         print_error(console, f"{args.host}:{args.port}: {exc}", "foxglove")
         return 2

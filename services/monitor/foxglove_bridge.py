@@ -16,10 +16,11 @@ from typing import Any
 
 from lab_config import LabConfig
 from protocols import codec, topics
-from protocols.bus import Bus, BusEndpoints
 from protocols.foxglove_view import FoxgloveView, schemas
 from protocols.messages import CameraFrameHeader, Message, ModelAnnouncement, PushSample
 from protocols.topics import StreamTopic
+from services.lab_access import lab_client
+from services.lab_secrets import VIEWER_ROLE
 
 IMAGE_TOPIC = "/camera/image"
 RATES_TOPIC = "/pushlab/push_rate"
@@ -119,12 +120,15 @@ STREAMS: tuple[StreamTopic, ...] = (
 
 
 def run_bridge(lab: LabConfig, endpoint: str, lab_id: str, host: str, port: int, stop: threading.Event,
-               on_ready: Any = lambda bridge: None) -> FoxgloveBridge:  # fmt: skip
+               on_ready: Any = lambda bridge: None, credential_file: str | None = None) -> FoxgloveBridge:  # fmt: skip
     """Serve until `stop` is set; returns the bridge (its counts) after closing it."""
     bridge = FoxgloveBridge(lab, lab_id, host, port)
     try:
         # client mode, subscribe only: the bridge cannot move anything in the lab
-        with Bus(lab_id, "foxglove", BusEndpoints(connect=(endpoint,), mode="client")) as bus:
+        client = lab_client(
+            lab, "foxglove", VIEWER_ROLE, connect=endpoint, credential_file=credential_file, lab_id=lab_id
+        )
+        with client.open() as bus:
             for topic in STREAMS:
                 bus.subscribe(topic, bridge.on_message)
             bus.subscribe_frames(topics.CAMERA_FRAME, bridge.on_frame)

@@ -12,7 +12,7 @@ from rich.live import Live
 
 from lab_config import load_lab_config
 from protocols import keys
-from protocols.bus import Bus, BusEndpoints
+from services.lab_access import lab_client
 from services.monitor.lab_view import LabView
 from services.monitor.render import render
 from services.monitor.wiring import WIRING
@@ -37,7 +37,10 @@ def run_monitor(args: argparse.Namespace, console: Console) -> int:
     duration = args.duration_s if args.duration_s is not None else (2.0 if args.once else None)
     started = time.monotonic()
     # client mode: one link to the hub, nothing to listen on, nothing published
-    with Bus(lab_id, "monitor", BusEndpoints(connect=(endpoint,), mode="client"), wiring=WIRING) as bus:
+    client = lab_client(
+        lab, "monitor", args.role, connect=endpoint, credential_file=args.credentials, lab_id=lab_id, wiring=WIRING
+    )
+    with client.open() as bus:
         bus.subscribe_raw(keys.lab_pattern(lab_id), on_payload)
         if args.once or not console.is_terminal:
             stop.wait(duration if duration is not None else 2.0)

@@ -13,9 +13,11 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from lab_config import load_lab_config
 from protocols import topics
-from protocols.bus import Bus, BusEndpoints, BusError
+from protocols.bus import Bus, BusError
 from protocols.messages import ExecuteRequest, ExecutionProgress, PlanRequest, SE2Pose
 from services.commands import print_error
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 
 
 def parse_pose(text: str) -> SE2Pose:
@@ -35,7 +37,7 @@ def parse_pose(text: str) -> SE2Pose:
 def _bus(args: argparse.Namespace) -> Bus:
     lab = load_lab_config(args.config)
     endpoint = args.connect or lab.bus.hub_endpoint
-    return Bus(args.lab_id or lab.lab.lab_id, "planner_cli", BusEndpoints(connect=(endpoint,), mode="client"))
+    return lab_client(lab, "planner_cli", OPERATOR_ROLE, connect=endpoint, lab_id=args.lab_id or lab.lab.lab_id)
 
 
 def run_plan(args: argparse.Namespace, console: Console) -> int:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -14,7 +15,7 @@ import numpy as np
 
 from services.sim import ur_kinematics as kin
 from services.sim.control_script import ControlScript
-from services.sim.motion import ArmController, MotionFault
+from services.sim.motion import ArmController, MotionFault, ServoMove, SpeedMove
 from services.sim.registers import RegisterStore
 from services.sim.robot_state import RobotState
 from services.sim.script_upload import ScriptProgram
@@ -55,8 +56,20 @@ class _StateIngredients:
 
 
 class SimController:
-    def __init__(self, dh: kin.DH, q0: np.ndarray, joint_limit_rad: float = 2 * math.pi) -> None:
+    def __init__(
+        self,
+        dh: kin.DH,
+        q0: np.ndarray,
+        joint_limit_rad: float = 2 * math.pi,
+        watchdog_timeout_s: float = 0.2,
+        watchdog_decel_rad_s2: float = 10.0,
+    ) -> None:
         self.dh = dh
+        self.watchdog_timeout_s, self.watchdog_decel_rad_s2 = watchdog_timeout_s, watchdog_decel_rad_s2
+        self.watchdog_stops = 0
+        #: called with the reason when the watchdog stops the arm (the sim publishes it as an event)
+        self.on_watchdog: Callable[[str], None] = lambda why: None
+        self._watchdog_tripped = False
         self.registers = RegisterStore()
         self.arm = ArmController(dh, np.array(q0, dtype=float), joint_limit_rad)
         self.script: ControlScript | None = None
@@ -158,7 +171,8 @@ class SimController:
             )
             self._pending = None
         if self.script is not None:
-            self.script.cycle()
+            if not self._watch_inputs():
+                self.script.cycle()
             if not self.script.running and self.arm.busy:
                 self.arm.halt(self._q_actual)
         if self.protective_stop:
@@ -175,6 +189,37 @@ class SimController:
             self._increment = (q_next - start) / steps
         self._since_snapshot_s += period_s
         self._ingredients = self._take_ingredients(self.arm.q)
+
+    def _watch_inputs(self) -> bool:
+        """The RTDE watchdog (UR's rtde_set_watchdog with action "stop"): a client silent for longer than the
+        timeout while the arm is under servo or speed control, or the commanding client gone while the arm moves,
+        stops the arm (servo: at once; speed and moves: at the watchdog's deceleration) and then the program,
+        which the next client uploads again, so stale registers never move the arm. True while it holds the
+        program (which must not run: its registers would command the arm again)."""
+        script, regs, motion = self.script, self.registers, self.arm.motion
+        assert script is not None
+        if self._watchdog_tripped:
+            if not self.arm.busy:
+                script.running = False
+                self._watchdog_tripped = False
+            return True
+        if motion is None or not script.running:
+            return False
+        silent_s = time.monotonic() - regs.last_input_s
+        if isinstance(motion, ServoMove | SpeedMove) and silent_s > self.watchdog_timeout_s:
+            kind, limit = type(motion).__name__, self.watchdog_timeout_s
+            why = f"no RTDE input for {silent_s:.2f} s during {kind} (timeout {limit:g} s)"
+        elif regs.input_owner_lost:
+            why = "the commanding RTDE client disconnected while the arm moved"
+        else:
+            return False
+        self._watchdog_tripped = True
+        self.watchdog_stops += 1
+        self.arm.stop(self.watchdog_decel_rad_s2, isinstance(motion, SpeedMove) and motion.cartesian)
+        self.messages.append(f"rtde watchdog: {why}: arm stopped")
+        log.warning("rtde watchdog: %s: arm stopped", why)
+        self.on_watchdog(why)
+        return True
 
     def _take_ingredients(self, target: np.ndarray) -> _StateIngredients:
         qdd = (self.arm.qd - self._prev_qd) / max(self._since_snapshot_s, 1e-6)

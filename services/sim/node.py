@@ -37,7 +37,7 @@ def run(node: ServiceNode) -> None:
         frames.put_frame(header, data)
 
     def on_event(event: str, message: str) -> None:
-        node.event("warning" if event == "protective_stop" else "info", event, message)
+        node.event("warning" if event in ("protective_stop", "rtde_watchdog") else "info", event, message)
 
     contacts = bus.publisher(topics.CONTACT_REPORT)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 
 from protocols.rtde_wire import REGISTER_COUNT
@@ -28,6 +29,10 @@ class RegisterStore:
         self.outputs_changed = threading.Condition()
         #: called when a client's data package wrote input registers (a command): the sim wakes its idle loop
         self.on_input: Callable[[], None] = lambda: None
+        #: the watchdog's clock: when a client last wrote inputs (time.monotonic), and whether the client that held
+        #: the inputs went away (cleared when a client claims inputs again)
+        self.last_input_s = time.monotonic()
+        self.input_owner_lost = False
 
     def note_outputs(self) -> None:
         with self.outputs_changed:

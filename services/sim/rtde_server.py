@@ -187,12 +187,16 @@ class RtdeServer:
                 return False
             for n in names:
                 self._input_owner[n] = conn_id
+            self.registers.input_owner_lost = False
             return True
 
     def _release_inputs(self, conn_id: int) -> None:
         with self._owner_lock:
-            for n in [n for n, owner in self._input_owner.items() if owner == conn_id]:
+            held = [n for n, owner in self._input_owner.items() if owner == conn_id]
+            for n in held:
                 del self._input_owner[n]
+            if any(n.startswith("input_int_register_") for n in held):  # the client that sends commands
+                self.registers.input_owner_lost = True  # the watchdog stops a moving arm
 
     # --- dashboard ------------------------------------------------------------------------------------
     def _serve_dashboard(self, conn: socket.socket, conn_id: int) -> None:
@@ -354,6 +358,7 @@ class _RtdeSession:
                         doubles.append(reg[2])
             for i in ints:
                 regs.command_doubles[i] = frozenset(doubles)
+            regs.last_input_s = time.monotonic()
         regs.on_input()
 
     # --- streaming ----------------------------------------------------------------------------------

@@ -86,7 +86,14 @@ class SimRunner:
         self.physics = CellPhysics(cell, cfg, self.errors, Path(self._assets.name))
         self.dh = kin.MODELS[cell.robot.model]
         r = cell.robot
-        self.controller = SimController(self.dh, np.array(r.home_joint_positions_rad), r.joint_limit_rad)
+        self.controller = SimController(
+            self.dh,
+            np.array(r.home_joint_positions_rad),
+            r.joint_limit_rad,
+            watchdog_timeout_s=cfg.rtde.watchdog_timeout_s,
+            watchdog_decel_rad_s2=cfg.rtde.watchdog_decel_rad_s2,
+        )
+        self.controller.on_watchdog = lambda why: on_event("rtde_watchdog", f"{why}: arm stopped")
         self.identity = controller_identity(cfg)
         self.control_period_s = 1.0 / self.identity.stream_hz_default
         self.on_event = on_event

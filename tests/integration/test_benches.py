@@ -62,7 +62,7 @@ def test_bench_fidelity_prints_the_sweep_the_reference_the_noise_spread_and_a_ve
 def test_bench_fuzz_keeps_a_running_lab_up_and_counts_every_rejection():
     """The small version of `pushlab bench fuzz` (the full one: 10,000 per key, 100,000 RTDE packets)."""
     text = _bench("fuzz", "--per-key", "40", "--rtde-packets", "1500", "--dashboard-lines", "50")
-    assert "malformed payloads on 34 stream keys" in text and "1,360" in text  # 40 x 34
+    assert "malformed payloads on 35 stream keys" in text and "1,400" in text  # 40 x 35
     assert "400 answered 'bad request'" in text  # 40 x 10 queryables (the learner's and the planner's too)
     assert "push after the fuzz" in text and "problem:" not in text
     assert text.strip().splitlines()[-1].endswith(": met"), text[-3000:]

@@ -20,6 +20,8 @@ from protocols.mcap_log import read_bus_messages
 from protocols.messages import LogEvent, PushSample, ServiceStatus
 from services.explorer.exploration_run import ExploreOutcome, plan_robot_labs, run_exploration
 from services.explorer.farm import RobotLab
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 from services.service_processes import free_port, lab_file_text
 
 
@@ -112,9 +114,7 @@ class MidPushKiller:
         self.robot, self.dataset, self.service, self.after = robot, dataset, service, after
         self.killed_pid: int | None = None
         self._armed = threading.Event()
-        self._bus = Bus(
-            robot.lab.lab.lab_id, "killer", BusEndpoints(connect=(robot.lab.bus.hub_endpoint,), mode="client")
-        )
+        self._bus = lab_client(robot.lab, "killer", OPERATOR_ROLE)
 
     def __enter__(self) -> MidPushKiller:
         self._opener = threading.Thread(target=self._open, daemon=True)  # the hub comes up with the lab

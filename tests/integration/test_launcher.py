@@ -18,6 +18,8 @@ from lab_config import load_lab_config
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints
 from protocols.mcap_log import ReadReport, read_bus_messages
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 from tests.conftest import PYTHON, REPO, wait_for, write_lab_config
 
 
@@ -46,7 +48,7 @@ class BeatLog:
 
 def _client(lab) -> Bus:
     """A read-only test client of the lab's hub, waiting for the launcher to open it."""
-    bus = Bus(lab.lab.lab_id, "testclient", BusEndpoints(connect=(lab.bus.hub_endpoint,), mode="client"))
+    bus = lab_client(lab, "testclient", OPERATOR_ROLE)
     return bus.open(retry_for_s=30.0)
 
 

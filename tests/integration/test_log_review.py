@@ -6,11 +6,12 @@ import json
 import subprocess
 import threading
 
+from lab_config import load_lab_config
 from protocols import codec, topics
-from protocols.bus import Bus, BusEndpoints
 from protocols.mcap_log import SessionLogWriter
 from protocols.message_examples import EXAMPLES
-from tests.conftest import PYTHON, REPO, free_port, wait_for
+from services.service_processes import hub_bus
+from tests.conftest import PYTHON, REPO, wait_for, write_lab_config
 
 LAB = "review"
 
@@ -65,7 +66,8 @@ def test_cat_filters_by_key_expression_and_summarises_frames(tmp_path):
 def test_replay_puts_every_valid_message_back_on_the_bus(tmp_path):
     path = tmp_path / "s.mcap"
     _session_log(path)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    cfg = write_lab_config(tmp_path, "", lab_id="other")
+    lab = load_lab_config(cfg)
     got = []
     lock = threading.Lock()
 
@@ -73,9 +75,10 @@ def test_replay_puts_every_valid_message_back_on_the_bus(tmp_path):
         with lock:
             got.append((key, payload))
 
-    with Bus("other", "hub", BusEndpoints(listen=(endpoint,))) as bus:
+    with hub_bus(lab, "hub") as bus:  # the lab's hub, access control on: replay logs in as the operator
         bus.subscribe_raw("pushlab/other/**", on_raw)
-        out = _pushlab("logs", "replay", str(path), "--rate", "0", "--connect", endpoint, "--lab-id", "other")
+        replay = ("logs", "replay", str(path), "--rate", "0", "--config", str(cfg), "--lab-id", "other")
+        out = _pushlab(*replay)
         assert out.returncode == 0, out.stderr
         assert "replayed 41 messages" in out.stdout
         wait_for(lambda: len(got) == 41, 10, "41 replayed messages")

@@ -5,20 +5,23 @@ from __future__ import annotations
 import subprocess
 import threading
 
+from lab_config import load_lab_config
 from protocols import topics
-from protocols.bus import Bus, BusEndpoints
 from protocols.message_examples import EXAMPLES
 from protocols.messages import Heartbeat
-from tests.conftest import PYTHON, REPO, free_port
+from services.service_processes import hub_bus
+from tests.conftest import PYTHON, REPO, write_lab_config
 
 LAB = "watched"
 
 
 def test_monitor_shows_the_lab_and_publishes_nothing(tmp_path):
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    cfg = write_lab_config(tmp_path, "", lab_id=LAB)
+    lab = load_lab_config(cfg)
+    endpoint = lab.bus.hub_endpoint
     seen_keys = set()
     stop = threading.Event()
-    with Bus(LAB, "sim", BusEndpoints(listen=(endpoint,))) as bus:
+    with hub_bus(lab, "sim") as bus:  # the lab's hub, access control on: the monitor logs in as a viewer
         bus.subscribe_raw("**", lambda key, payload: seen_keys.add(key))
 
         def lab_traffic():
@@ -39,6 +42,8 @@ def test_monitor_shows_the_lab_and_publishes_nothing(tmp_path):
                     "-m",
                     "services.cli",
                     "monitor",
+                    "--config",
+                    str(cfg),
                     "--connect",
                     endpoint,
                     "--lab-id",

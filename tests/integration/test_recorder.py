@@ -11,9 +11,11 @@ from mcap.reader import NonSeekingReader, make_reader
 
 from lab_config import load_lab_config
 from protocols import codec, topics
-from protocols.bus import Bus, BusEndpoints, QueryTimeout
+from protocols.bus import Bus, QueryTimeout
 from protocols.mcap_log import ReadReport, read_bus_messages
 from protocols.messages import LocalizeRequest, LogEvent, ObjectPose, SE2Pose
+from services.lab_access import lab_client
+from services.lab_secrets import OPERATOR_ROLE
 from services.lab_session import SESSION_DIR_ENV, SESSION_ID_ENV
 from services.service_processes import hub_bus, service_process
 from tests.conftest import wait_for, write_lab_config
@@ -113,7 +115,7 @@ def test_served_queries_are_logged_as_request_and_reply_pairs(lab_dir):
     answer = ObjectPose(pose=SE2Pose(x_m=0.1, y_m=0.0, yaw_rad=0.5), quality=1.0, settled=True)
     with (
         hub_bus(lab, "camera") as server,
-        Bus(lab.lab.lab_id, "client", BusEndpoints(connect=(lab.bus.hub_endpoint,))) as client,
+        lab_client(lab, "client", OPERATOR_ROLE).open() as client,
         _recorder(server, cfg, session_dir) as recorder,
     ):
         server.serve(topics.LOCALIZE, lambda request: answer)

@@ -1,0 +1,31 @@
+"""`pushlab keys`: the lab's bus secrets made on purpose (the launcher makes them on first start anyway), with the
+addresses remote viewers use in the hub's certificate, and a role's credential exported for another machine."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from rich.console import Console
+
+from lab_config import load_lab_config
+from services import lab_secrets
+
+
+def run_keys(args: argparse.Namespace, console: Console) -> int:
+    lab = load_lab_config(args.config)
+    folder = lab_secrets.ensure_lab_secrets(lab, tuple(args.host), force=args.force)
+    made = "made" if args.force else "ready"
+    console.print(f"lab secrets {made}: {folder} (0700; keys and passwords 0600)")
+    console.print(f"roles: {', '.join(sorted(lab_secrets.read_users(folder)))}")
+    console.print(f"hub certificate names: {', '.join(lab_secrets.hub_hosts(lab, tuple(args.host)))}")
+    if args.export:
+        role, out = args.export
+        credential = lab_secrets.local_credential(lab, role)
+        path = Path(out)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(credential.to_json())
+        console.print(f"credential of {role!r} written to {path} (0600): `--credentials {path}` on the other machine")
+    return 0
