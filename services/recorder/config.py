@@ -15,6 +15,13 @@ class RecorderConfig(ServiceConfig):
         default=1.0, gt=0, le=60, description="longest a message waits in memory: what a SIGKILL can lose"
     )
 
+    max_file_bytes: int = Field(
+        default=1 << 30,
+        ge=1 << 20,
+        le=1 << 40,
+        description="start the next <session>.<n>.mcap past this size: the writer keeps every chunk's index in "
+        "memory until the file ends (about 2 MB per 1000 pushes); 1 GiB is ~5,000 pushes here",
+    )
     stop_quiet_s: float = Field(
         default=0.3, gt=0, le=10, description="on stop, keep recording until nothing arrived for this long"
     )

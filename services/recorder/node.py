@@ -19,15 +19,22 @@ log = logging.getLogger("pushlab.recorder")
 def run(node: ServiceNode) -> None:
     config = node.config
     assert isinstance(config, RecorderConfig)
-    path = next_log_path(node.session.directory, node.session.session_id)
     inbox: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
     node.bus.subscribe_raw(
         keys.lab_pattern(node.lab.lab.lab_id), lambda key, payload: inbox.put((key, payload, time.time_ns()))
     )
+    sim = node.lab.services.get("sim")
+    view = FoxgloveView(node.lab.cell, obstacles_on_table=getattr(sim, "obstacles_on_table", True))
+    while not node.stop.is_set():  # one file, then the next once it is past max_file_bytes
+        _record_one_file(node, config, inbox, view)
+
+
+def _record_one_file(
+    node: ServiceNode, config: RecorderConfig, inbox: queue.SimpleQueue[tuple[str, bytes, int]], view: FoxgloveView
+) -> None:
+    path = next_log_path(node.session.directory, node.session.session_id)
     metadata = {"session_id": node.session.session_id, "lab_id": node.lab.lab.lab_id, "file": path.name}
     with open(path, "wb") as stream:
-        sim = node.lab.services.get("sim")
-        view = FoxgloveView(node.lab.cell, obstacles_on_table=getattr(sim, "obstacles_on_table", True))
         writer = SessionLogWriter(stream, chunk_size_bytes=config.chunk_size_bytes, metadata=metadata, foxglove=view)
         log.info("recording %s into %s", keys.lab_pattern(node.lab.lab.lab_id), path)
         node.ready(path.name)
@@ -47,7 +54,10 @@ def run(node: ServiceNode) -> None:
                     log.warning("%d payloads could not be logged so far; last: %s", unwritable, writer.last_problem)
                     reported = unwritable
                 node.set_health("ok", _detail(path.name, writer))
-        _drain(inbox, writer, config)
+                if stream.tell() >= config.max_file_bytes:
+                    break
+        if node.stop.is_set():
+            _drain(inbox, writer, config)
         writer.finish()
     log.info("closed %s: %s", path, _detail(path.name, writer))
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import secrets
 import signal
 import threading
 import time
@@ -132,3 +133,39 @@ def test_served_queries_are_logged_as_request_and_reply_pairs(lab_dir):
     assert [t for t in asked if t != PROBE_S] == [1.0, 2.0, 3.0]
     assert [codec.decode(ObjectPose, m.payload) for m in replies] == [answer] * len(asked)
     assert {m.role for m in requests + replies} == {"message"}, "typed on their declared streams"
+
+
+def test_a_file_past_max_file_bytes_is_closed_and_the_next_one_goes_on_without_a_gap(lab_dir):
+    """Rotation bounds the writer's memory (it keeps every chunk's index until the file ends): each file is
+    finished (indexed), and together they hold every message in order."""
+    cfg = write_lab_config(lab_dir, "[services.recorder]\nflush_period_s = 0.1\nmax_file_bytes = 1048576\n")
+    lab = load_lab_config(cfg)
+    session_dir = lab_dir / "session"
+    session_dir.mkdir()
+    with hub_bus(lab, "source") as bus, _recorder(bus, cfg, session_dir) as recorder:
+        publisher = bus.publisher(topics.EVENT)
+        publisher.wait_for_subscribers(5)
+        for seq in range(3000):  # ~3 MB compressed: three files of 1 MiB and the start of a fourth
+            padding = secrets.token_hex(1000)  # 2000 characters that compress to about half (chunks are compressed)
+            publisher.put(
+                LogEvent(service="source", level="info", event="n", message=padding, fields={"seq": str(seq)})
+            )
+            if seq % 100 == 0:
+                time.sleep(0.15)  # the recorder checks the size at each flush
+        time.sleep(0.5)
+        recorder.send_signal(signal.SIGTERM)
+        assert recorder.wait(20) == 0
+    files = sorted(session_dir.glob("s1.*.mcap"))
+    assert len(files) >= 3, files
+    seqs = []
+    for path in files:
+        with open(path, "rb") as stream:
+            reader = make_reader(stream)
+            summary = reader.get_summary()
+            assert summary is not None and summary.statistics is not None, f"{path.name} was not finished"
+            seqs += [
+                int(LogEvent.model_validate_json(m.data).fields["seq"])
+                for _, ch, m in reader.iter_messages()
+                if ch.topic.endswith("/source/event")
+            ]
+    assert seqs == list(range(3000))
