@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from protocols import codec, topics
 from protocols.keys import split_key
-from protocols.messages import ArmState, Heartbeat, LogEvent, ObjectPose, ServiceStatus
+from protocols.messages import ArmState, Heartbeat, HubStatus, LogEvent, ObjectPose, ServiceStatus
 
 RATE_WINDOW_S = 5.0
 
@@ -50,6 +50,7 @@ class LabView:
     traffic: dict[str, KeyTraffic] = field(default_factory=dict)
     arm: ArmState | None = None
     object_pose: ObjectPose | None = None
+    hub: HubStatus | None = None
     sample_count: int = 0
     events: deque[LogEvent] = field(default_factory=lambda: deque(maxlen=8))
     invalid_count: int = 0
@@ -72,6 +73,8 @@ class LabView:
             health.state, health.detail = message.state, message.detail
         elif isinstance(message, ServiceStatus):
             self._service(message.service).supervision = message
+        elif isinstance(message, HubStatus):
+            self.hub = message
         elif isinstance(message, ArmState):
             self.arm = message
         elif isinstance(message, ObjectPose) and topic is topics.OBJECT_POSE:

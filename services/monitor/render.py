@@ -50,6 +50,15 @@ def render(view: LabView, now_s: float, endpoint: str) -> Group:
         )
     else:
         state.add_row("object pose", "-")
+    if view.hub is not None:
+        h = view.hub
+        guard = "access control on" if h.access_control else "[red]access control OFF[/]"
+        worst = (
+            f"; most: {h.denied[0].role} {h.denied[0].operation} {h.denied[0].key} x{h.denied[0].count}"
+            if h.denied
+            else ""
+        )
+        state.add_row("hub", f"{guard}, {h.denied_total} refused{worst}")
     state.add_row("push samples", str(view.sample_count))
     state.add_row("invalid payloads", str(view.invalid_count))
     for ev in list(view.events)[-3:]:

@@ -58,3 +58,19 @@ def test_latest_state_sample_count_and_rates():
     rows = {k: (c, r) for k, c, r in view.key_rows(now_s=1.0)}
     assert rows["robot/arm_state"][0] == 11
     assert 9.0 < rows["robot/arm_state"][1] < 12.0
+
+
+def test_the_hubs_refusals_show_in_the_view():
+    from rich.console import Console
+
+    from protocols.message_examples import EXAMPLES
+    from protocols.messages import HubStatus
+    from services.monitor.render import render
+
+    view = LabView(LAB)
+    view.observe(topics.HUB_STATUS.key(LAB), codec.encode(EXAMPLES[HubStatus]), now_s=1.0)
+    assert view.hub is not None and view.hub.denied_total == 6
+    console = Console(width=200, record=True)
+    console.print(render(view, 1.0, "tcp/127.0.0.1:7447"))
+    text = console.export_text()
+    assert "access control on, 6 refused; most: viewer Put pushlab/demo/robot/execute_push x5" in text
