@@ -236,3 +236,21 @@ def _push_request(running: RunningLab) -> PushRequest:
     zoned = draw_push(np.random.default_rng(7), lab.cell.box.footprint, 2, lab.cell.zones, pose, 50)
     assert zoned is not None, "the box is in the emergency zone"
     return PushRequest(request_id=f"acl-{time.monotonic_ns()}", object_pose=pose, push=zoned.push, snapshots=False)
+
+
+def test_a_killed_hub_is_started_again_and_the_lab_goes_on_guarded(running_lab: RunningLab) -> None:
+    """Last in this module: SIGKILL of the hub. The launcher starts it again, every client reconnects, no service
+    is restarted for the gap, and the new hub refuses a viewer's push as the first did."""
+    lab, watched = running_lab.lab, running_lab.watched
+    hub = watched.hub
+    assert hub is not None and hub.pid is not None and hub.restarts == 0
+    pids = {name: watched.statuses[name].pid for name in SERVICES}
+    os.kill(hub.pid, signal.SIGKILL)
+    wait_for(lambda: watched.hub is not None and watched.hub.restarts == 1 and watched.hub.running, 30, "a new hub")
+    assert watched.hub is not None and watched.hub.pid != hub.pid
+    heard = len(watched.tcp)
+    wait_for(lambda: len(watched.tcp) > heard + 10, 20, "arm states through the new hub")
+    assert {name: watched.statuses[name].pid for name in SERVICES} == pids
+    assert all(watched.statuses[name].restarts == 0 for name in SERVICES)
+    with lab_client(lab, "monitor", VIEWER_ROLE).open() as viewer, pytest.raises(QueryRefused):
+        viewer.query(topics.EXECUTE_PUSH, _push_request(running_lab), timeout_s=10)
