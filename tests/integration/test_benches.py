@@ -111,3 +111,31 @@ def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, pl
         cwd=REPO, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert bad.returncode == 2 and "not a plan bench results file" in bad.stdout
+
+
+def test_bench_soak_samples_every_service_and_ends_with_a_goal_line(tmp_path):
+    """A short soak (the 10,000-push run is the command's default): every process of the lab is sampled, the
+    curve and the figure are written, the last line is the verdict."""
+    from services.service_processes import lab_file_text, sim_sections
+
+    address = "127.0.0.65"
+    sections = sim_sections(address, 0.0) + f'[services.robot]\narm_host = "{address}"\n[services.camera]\n'
+    sections += "[services.recorder]\n[services.explorer]\nenabled = false\n"
+    config = tmp_path / "lab.toml"
+    config.write_text(lab_file_text(tmp_path, "soaktest", sections))
+    out = tmp_path / "soak"
+    run = subprocess.run(
+        [PYTHON, "-m", "services.cli", "bench", "soak", "--pushes", "30", "--config", str(config), "--out", str(out),
+         "--sample-period-s", "1"],
+        cwd=REPO, capture_output=True, text=True, timeout=300, env={**os.environ, "COLUMNS": "200"},
+    )  # fmt: skip
+    text = run.stdout
+    assert run.returncode in (0, 1), text + run.stderr
+    for process in ("recorder", "sim", "robot", "camera", "explorer", "hub", "launcher"):
+        assert f"│ {process:>8} │" in text, process
+    assert "pushes: 3" in text and "restarts: none" in text
+    assert (out / "soak.png").stat().st_size > 10_000
+    lines = (out / "samples.csv").read_text().splitlines()
+    assert len(lines) >= 7 and {line.split(",")[3] for line in lines} >= {"hub", "explorer", "sim"}
+    last = text.strip().splitlines()[-1]
+    assert last.startswith("goal (30 pushes;") and (": met (" in last) == (run.returncode == 0)
