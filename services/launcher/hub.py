@@ -12,6 +12,7 @@ router (the farm sees the lab; nothing from the farm reaches it)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -44,17 +45,23 @@ def _take_stdout() -> tuple[IO[str], IO[str]]:
 
 
 def _read_trace(pipe: IO[str], out: IO[str], book: DenialBook, lock: threading.Lock, raw: IO[str] | None) -> None:
+    """Read Zenoh's stdout for as long as the hub lives: if this stopped, the pipe would fill and Zenoh's own
+    threads would block on their next log line, so no line may end it."""
     reader = TraceReader()
     for line in pipe:
-        if not reader.is_trace(line):
-            out.write(line)
-            continue
-        if raw is not None:
-            raw.write(line)
-        decision = reader.read(line)
-        if decision is not None:
-            with lock:
-                book.add(decision)
+        try:
+            if not reader.is_trace(line):
+                out.write(line)
+                continue
+            if raw is not None:
+                raw.write(line)
+            decision = reader.read(line)
+            if decision is not None:
+                with lock:
+                    book.add(decision)
+        except Exception as exc:  # a closed stdout (the launcher gone), a line nobody foresaw: keep draining
+            with contextlib.suppress(Exception):
+                sys.stderr.write(f"hub: trace line skipped: {exc}\n")
 
 
 def _report(book: DenialBook, lock: threading.Lock, out: IO[str], reported: dict[tuple[str, str, str], int]) -> None:
