@@ -209,7 +209,7 @@ class SimController:
         if isinstance(motion, ServoMove | SpeedMove) and silent_s > self.watchdog_timeout_s:
             kind, limit = type(motion).__name__, self.watchdog_timeout_s
             why = f"no RTDE input for {silent_s:.2f} s during {kind} (timeout {limit:g} s)"
-        elif regs.input_owner_lost:
+        elif f"input_int_register_{script.program.int_offset}" in regs.released_inputs:
             why = "the commanding RTDE client disconnected while the arm moved"
         else:
             return False

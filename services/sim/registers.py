@@ -29,10 +29,10 @@ class RegisterStore:
         self.outputs_changed = threading.Condition()
         #: called when a client's data package wrote input registers (a command): the sim wakes its idle loop
         self.on_input: Callable[[], None] = lambda: None
-        #: the watchdog's clock: when a client last wrote inputs (time.monotonic), and whether the client that held
-        #: the inputs went away (cleared when a client claims inputs again)
+        #: the watchdog's clock: when a client last wrote inputs (time.monotonic), and the input registers whose
+        #: client went away (until a client claims them again): the watchdog looks for the program's command one
         self.last_input_s = time.monotonic()
-        self.input_owner_lost = False
+        self.released_inputs: set[str] = set()
 
     def note_outputs(self) -> None:
         with self.outputs_changed:

@@ -187,7 +187,7 @@ class RtdeServer:
                 return False
             for n in names:
                 self._input_owner[n] = conn_id
-            self.registers.input_owner_lost = False
+            self.registers.released_inputs.difference_update(names)
             return True
 
     def _release_inputs(self, conn_id: int) -> None:
@@ -195,8 +195,7 @@ class RtdeServer:
             held = [n for n, owner in self._input_owner.items() if owner == conn_id]
             for n in held:
                 del self._input_owner[n]
-            if any(n.startswith("input_int_register_") for n in held):  # the client that sends commands
-                self.registers.input_owner_lost = True  # the watchdog stops a moving arm
+            self.registers.released_inputs.update(held)  # the command register among them: the watchdog stops the arm
 
     # --- dashboard ------------------------------------------------------------------------------------
     def _serve_dashboard(self, conn: socket.socket, conn_id: int) -> None:

@@ -105,3 +105,35 @@ def _stopped_at(receive, deadline_s: float) -> float | None:
             return time.monotonic()
         time.sleep(0.002)
     return None
+
+
+def test_another_client_that_claims_a_spare_register_and_leaves_does_not_stop_the_arm(sim):
+    """Only the client holding the program's command register is the commanding one (found by the fuzz bench:
+    its mutated packets claim spare registers and close; that must not stop a push in progress)."""
+    import socket
+
+    from protocols import rtde_wire as wire
+
+    events: list[str] = []
+    sub = sim.bus.subscribe(topics.EVENT, lambda e, k: events.append(e.message) if e.event == "rtde_watchdog" else 0)
+    receive = rtde_receive.RTDEReceiveInterface(ADDRESS)
+    control = rtde_control.RTDEControlInterface(ADDRESS)
+    try:
+        q0 = receive.getActualQ()
+        target = list(q0)
+        target[0] -= 0.6
+        assert control.moveJ(target, 0.3, 1.0, True)  # asynchronous: about 2 s on its way
+        wait_for(lambda: np.max(np.abs(receive.getActualQd())) > 0.1, 10, "the arm moving")
+        with socket.create_connection((ADDRESS, 30004), timeout=2.0) as stray:
+            stray.sendall(wire.packet(wire.CONTROL_PACKAGE_SETUP_INPUTS, b"input_int_register_40,"))
+            assert stray.recv(65536)  # the recipe was granted: the spare register is this client's
+        time.sleep(0.3)
+        assert np.max(np.abs(receive.getActualQd())) > 0.1, "the arm stopped when a stray client left"
+        wait_for(lambda: np.max(np.abs(np.array(receive.getActualQ()) - np.array(target))) < 1e-3, 10, "the target")
+        assert not events, events
+        assert control.moveJ(q0, 1.0, 1.4)
+    finally:
+        control.stopScript()
+        control.disconnect()
+        sub.close()
+        receive.disconnect()

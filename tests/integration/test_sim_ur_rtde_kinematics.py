@@ -76,7 +76,7 @@ def test_forward_kinematics_equals_the_tcp_pose_the_arm_reports_there(clients):
         q = list(np.array(home) + rng.uniform(-0.3, 0.3, 6))
         assert control.moveJ(q, 1.5, 3.0)
         wait_for(control.isSteady, 3, "the arm to settle")
-        actual = receive.getActualQ()
+        actual = _settled(receive)  # standing still: the pose and the joints of two packages agree
         assert _same_pose(receive.getActualTCPPose(), _fk(actual, TOOL))
         assert _same_pose(control.getForwardKinematics(actual), _fk(actual, TOOL))
     assert control.moveJ(home, 1.5, 3.0)
