@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Sequence
 from typing import IO
 
@@ -85,9 +86,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     die_with_parent()
     lab = load_lab_config(args.config)
-    stop = threading.Event()
+    # a flag, not an Event: a second signal arriving while the handler holds the Event's lock (the parent-death
+    # SIGTERM right after the launcher's own) deadlocked the hub in Event.set (seen with py-spy)
+    stopping: list[int] = []
     for signum in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(signum, lambda *_: stop.set())
+        signal.signal(signum, lambda signum, frame: stopping.append(signum))
     pipe, out = _take_stdout()
     book, lock = DenialBook(), threading.Lock()
     raw = open(args.trace_file, "a", buffering=1) if args.trace_file else None  # noqa: SIM115 (lives as long as the hub)
@@ -103,7 +106,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.write(f"{READY_LINE}: router on {', '.join(hub.endpoints.listen)}; {access}\n")
     reported: dict[tuple[str, str, str], int] = {}
     try:
-        while not stop.wait(REPORT_PERIOD_S / 4):
+        while not stopping:
+            time.sleep(REPORT_PERIOD_S / 4)
             _report(book, lock, out, reported)
     finally:
         if uplink is not None:
