@@ -123,7 +123,7 @@ def test_a_viewer_sees_the_lab_but_its_put_and_query_on_execute_push_move_nothin
     with lab_client(lab, "monitor", VIEWER_ROLE).open() as viewer:
         seen.attach(viewer)
         wait_for(lambda: {"sim", "robot", "camera"} <= {k.split("/")[2] for k in set(seen.keys)}, 10, "the lab")
-        assert any(k.endswith("/robot/arm_state") for k in seen.keys)
+        wait_for(lambda: any(k.endswith("/robot/arm_state") for k in set(seen.keys)), 10, "the arm's state")
         request = _push_request(running_lab)
         for _ in range(3):
             viewer.put_raw(topics.EXECUTE_PUSH.key(lab.lab.lab_id), codec.encode(request))
