@@ -21,6 +21,7 @@ from protocols.wiring import NodeWiring
 from services.lab_access import client_endpoints
 from services.lab_session import LabSession, current_session
 from services.service_config import ServiceConfig
+from services.stop_signals import stop_on_signals
 
 log = logging.getLogger("pushlab.service")
 
@@ -135,12 +136,10 @@ def service_main(
         return 2
     node = ServiceNode(args.service, lab, lab.services[args.service], current_session(lab), wiring)
 
-    def on_signal(signum: int, frame: object) -> None:
+    def on_signal(signum: int) -> None:
         log.info("%s: got %s, stopping", args.service, signal.Signals(signum).name)
-        node.stop.set()
 
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    stop_on_signals(node.stop, on_signal=on_signal)
     try:
         with node:
             body(node)

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import threading
 
 import zenoh
 
 from protocols import keys, topics
 from protocols.bus import Bus, BusEndpoints
+from services.stop_signals import stop_on_signals
 
 SERVICE = "bench_echo"
 
@@ -25,8 +25,7 @@ def main() -> int:
     parser.add_argument("--lab-id", required=True)
     args = parser.parse_args()
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop_on_signals(stop)
     with Bus(args.lab_id, SERVICE, BusEndpoints(connect=(args.connect,))) as bus:
         ping_key, pong_key = raw_keys(args.lab_id)
         raw_pub = bus.session.declare_publisher(pong_key, congestion_control=zenoh.CongestionControl.BLOCK)

@@ -4,7 +4,6 @@ for, on Ctrl-C, or when every lab has ended."""
 
 from __future__ import annotations
 
-import signal
 import threading
 import time
 from dataclasses import dataclass, field
@@ -18,6 +17,7 @@ from lab_config import LabConfig
 from protocols import push_dataset
 from protocols.messages import PushSample
 from services.explorer.farm import RobotLab, shares, write_robot_labs
+from services.stop_signals import stop_on_signals
 
 POLL_S = 0.2
 
@@ -158,7 +158,7 @@ def run_exploration(
         with lock:
             results.append((session.directory, code))
 
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    restore_signals = stop_on_signals(stop)
     threads = [threading.Thread(target=one_lab, args=(r,), name=f"lab-{r.robot_id}", daemon=True) for r in labs]
     started = time.monotonic()
     start_count = _robot_counts(dataset).get("samples", 0)
@@ -203,8 +203,7 @@ def run_exploration(
         stop.set()
         for t in threads:
             t.join(timeout=60)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        restore_signals()
     if (dataset / push_dataset.CARD_FILE).exists():
         counts = push_dataset.refresh_card_counts(dataset)
     n = counts.get("samples", 0)

@@ -15,10 +15,8 @@ import argparse
 import contextlib
 import json
 import os
-import signal
 import sys
 import threading
-import time
 from collections.abc import Sequence
 from typing import IO
 
@@ -29,6 +27,7 @@ from services.child_death import die_with_parent
 from services.lab_access import hub_endpoints
 from services.lab_secrets import SecretsError
 from services.launcher.hub_denials import TRACE_FILTER, DenialBook, TraceReader
+from services.stop_signals import stop_on_signals
 
 DENIED_PREFIX = "hub-denied "
 READY_LINE = "hub ready"
@@ -86,11 +85,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     die_with_parent()
     lab = load_lab_config(args.config)
-    # a flag, not an Event: a second signal arriving while the handler holds the Event's lock (the parent-death
-    # SIGTERM right after the launcher's own) deadlocked the hub in Event.set (seen with py-spy)
-    stopping: list[int] = []
-    for signum in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(signum, lambda signum, frame: stopping.append(signum))
+    stop = threading.Event()
+    stop_on_signals(stop)
     pipe, out = _take_stdout()
     book, lock = DenialBook(), threading.Lock()
     raw = open(args.trace_file, "a", buffering=1) if args.trace_file else None  # noqa: SIM115 (lives as long as the hub)
@@ -106,8 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.write(f"{READY_LINE}: router on {', '.join(hub.endpoints.listen)}; {access}\n")
     reported: dict[tuple[str, str, str], int] = {}
     try:
-        while not stopping:
-            time.sleep(REPORT_PERIOD_S / 4)
+        while not stop.wait(REPORT_PERIOD_S / 4):
             _report(book, lock, out, reported)
     finally:
         if uplink is not None:

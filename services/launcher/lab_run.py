@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import threading
 import time
 from collections.abc import Callable
@@ -17,6 +16,7 @@ from services.lab_session import LabSession, new_session
 from services.launcher.node import LauncherNode
 from services.launcher.status_view import status_table
 from services.launcher.supervisor import Supervised, Supervisor
+from services.stop_signals import stop_on_signals
 
 TICK_S = 0.05
 
@@ -61,8 +61,8 @@ def run_lab(
     console = console or Console()
     session = new_session(lab)
     stop = stop or threading.Event()
-    signals = (signal.SIGINT, signal.SIGTERM) if handle_signals else ()  # off: a lab of a farm, run on a thread
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in signals}
+    # off: a lab of a farm, run on a thread
+    restore_signals = stop_on_signals(stop) if handle_signals else lambda: None
     node = LauncherNode(lab)
     try:
         with CombinedLog(session.logs_dir / "combined.log", console, echo_logs) as combined:
@@ -86,8 +86,7 @@ def run_lab(
                     live.stop()
     finally:
         node.close()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        restore_signals()
     return session, 1 if any(st.state == "failed" for st in statuses) else 0
 
 

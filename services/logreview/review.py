@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import threading
 from collections.abc import Iterator
@@ -25,6 +24,7 @@ from services.lab_secrets import OPERATOR_ROLE
 from services.logreview.dump import dump_lines
 from services.logreview.replay import replay
 from services.logreview.summary import READ_WHOLE, UNREADABLE, print_file_summary, report_problems
+from services.stop_signals import stop_on_signals
 
 
 def _filtered(path: Path, key_filter: KeyFilter, report: ReadReport) -> Iterator[LoggedMessage]:
@@ -72,8 +72,7 @@ def replay_log(args: argparse.Namespace, console: Console) -> int:
     lab = load_lab_config(args.config)
     endpoint = args.connect or lab.bus.hub_endpoint
     stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop_on_signals(stop)
     with lab_client(lab, "replay", OPERATOR_ROLE, connect=endpoint, lab_id=args.lab_id).open() as bus:
         stop.wait(0.5)  # let the session join the hub before the first message
         sent = replay(

@@ -8,6 +8,7 @@ from rich.console import Console
 
 from lab_config import DEFAULT_CONFIG
 from services.commands import Command, duration_s, print_error, whole_number
+from services.stop_signals import stop_on_signals
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
@@ -50,7 +51,6 @@ def _foxglove_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _foxglove(args: argparse.Namespace, console: Console) -> int:
-    import signal
     import threading
 
     from lab_config import load_lab_config
@@ -58,8 +58,7 @@ def _foxglove(args: argparse.Namespace, console: Console) -> int:
 
     lab = load_lab_config(args.config)
     stop = threading.Event()
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stop.set())
+    stop_on_signals(stop)
     if args.duration_s is not None:
         threading.Timer(args.duration_s, stop.set).start()
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import threading
 import time
 
@@ -16,6 +15,7 @@ from services.lab_access import lab_client
 from services.monitor.lab_view import LabView
 from services.monitor.render import render
 from services.monitor.wiring import WIRING
+from services.stop_signals import stop_on_signals
 
 REFRESH_S = 0.5
 
@@ -27,8 +27,7 @@ def run_monitor(args: argparse.Namespace, console: Console) -> int:
     view = LabView(lab_id)
     lock = threading.Lock()
     stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop_on_signals(stop)
 
     def on_payload(key: str, payload: bytes) -> None:
         with lock:
