@@ -7,7 +7,7 @@ import argparse
 from rich.console import Console
 from rich.table import Table
 
-from services.commands import Command, whole_number
+from services.commands import Command, number, whole_number
 
 P50_RATIO_GOAL = 1.5
 P50_ABS_GOAL_US = 500.0
@@ -146,7 +146,12 @@ def _soak_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pushes", type=whole_number(10, 1_000_000), default=10_000, help="pushes the explorer makes")
     p.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
     p.add_argument("--out", default=None, help="soak folder (default: runs/soak-<date>-<time>)")
-    p.add_argument("--sample-period-s", type=float, default=5.0, help="how often every service is sampled")
+    p.add_argument(
+        "--sample-period-s",
+        type=number(0, 600, above_minimum=True),
+        default=5.0,
+        help="how often every process is sampled",
+    )
 
 
 COMMANDS = (

@@ -89,9 +89,20 @@ def _graph(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _host(text: str) -> str:
+    from services.service_config import check_host
+
+    try:
+        return check_host(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _keys_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
-    p.add_argument("--host", action="append", default=[], help="an address remote viewers connect to (repeat)")
+    p.add_argument(
+        "--host", action="append", default=[], type=_host, help="an address remote viewers connect to (repeat)"
+    )
     p.add_argument("--force", action="store_true", help="make new secrets (the old passwords stop working)")
     p.add_argument("--export", nargs=2, metavar=("ROLE", "FILE"), help="write ROLE's credential to FILE (0600)")
 

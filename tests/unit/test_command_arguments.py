@@ -23,6 +23,10 @@ from services.cli import main
         (["demo", "--pushes", "5"], "--pushes: must be 20 to 100000"),
         (["monitor", "--duration-s", "nan"], "--duration-s: must be more than 0"),
         (["logs", "replay", "f.mcap", "--rate", "-1"], "--rate: must be at least 0 and at most 1000"),
+        (["bench", "soak", "--pushes", "5"], "--pushes: must be 10 to 1000000"),
+        (["bench", "soak", "--sample-period-s", "nan"], "--sample-period-s: must be more than 0 and at most 600"),
+        (["keys", "--host", ""], "--host: '' is neither an IP address nor a host name"),
+        (["monitor", "--role", "admin"], "--role: invalid choice: 'admin'"),
     ],
 )
 def test_bad_numbers_on_the_command_line_are_usage_errors(argv, says, capsys):
