@@ -9,16 +9,16 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from lab_config import LabConfig
 from protocols import push_dataset, topics
 from protocols.bus import Bus, BusError
-from protocols.messages import HubStatus, ObjectPose, ServiceStatus
+from protocols.messages import HubStatus, ObjectPose
 from services.bench.soak_figures import ProcessReading, SoakFigures, SoakSample, service_figures, zone_figures
 from services.lab_access import lab_client
 from services.lab_secrets import OPERATOR_ROLE
+from services.lab_watch import ServiceStatusWatch
 
 STARTUP_TIMEOUT_S = 120.0
 SAMPLES_FILE = "samples.csv"  # elapsed_s,pushes,mcap_bytes,service,pid,rss_mb,fds: one line per process sample
@@ -36,24 +36,17 @@ def read_process(service: str, pid: int) -> ProcessReading | None:
     return ProcessReading(service, pid, rss_kb / 1024, fds)
 
 
-@dataclass
-class SoakWatch:
-    """What the driver hears: the launcher's view of each service, and the true box poses off the table."""
+class SoakWatch(ServiceStatusWatch):
+    """What the driver hears: the launcher's view of each service and of the hub, and true box poses off the
+    table."""
 
-    lab: LabConfig
-    statuses: dict[str, ServiceStatus] = field(default_factory=dict)
-    hub: HubStatus | None = None
-    off_table: int = 0
-    lock: threading.Lock = field(default_factory=threading.Lock)
-
-    def attach(self, bus: Bus) -> None:
-        bus.subscribe(topics.SERVICE_STATUS, self._status)
+    def __init__(self, bus: Bus, lab: LabConfig) -> None:
+        super().__init__(bus)
+        self.lab = lab
+        self.hub: HubStatus | None = None
+        self.off_table = 0
         bus.subscribe(topics.HUB_STATUS, self._hub)
         bus.subscribe(topics.GROUND_TRUTH_POSE, self._truth)
-
-    def _status(self, status: ServiceStatus, key: str) -> None:
-        with self.lock:
-            self.statuses[status.service] = status
 
     def _hub(self, status: HubStatus, key: str) -> None:
         with self.lock:
@@ -65,10 +58,6 @@ class SoakWatch:
             with self.lock:
                 self.off_table += 1
 
-    def running(self, services: list[str]) -> bool:
-        with self.lock:
-            return all(self.statuses.get(s) is not None and self.statuses[s].state == "running" for s in services)
-
     def pids(self) -> dict[str, int]:
         with self.lock:
             pids = {name: s.pid for name, s in self.statuses.items() if s.pid is not None and name != "launcher"}
@@ -77,11 +66,11 @@ class SoakWatch:
             return pids
 
     def restarts(self) -> dict[str, int]:
+        counts = super().restarts()
         with self.lock:
-            counts = {name: s.restarts for name, s in self.statuses.items() if s.restarts}
             if self.hub is not None and self.hub.restarts:
                 counts["hub"] = self.hub.restarts
-            return counts
+        return counts
 
 
 class SoakDriver:
@@ -91,26 +80,26 @@ class SoakDriver:
         self.lab, self.out, self.wanted, self.period_s, self.progress = lab, out, pushes, sample_period_s, progress
         self.samples: list[SoakSample] = []
         self.error = ""
-        self.watch = SoakWatch(lab)
+        self.watch: SoakWatch | None = None  # made once the bus is open
 
     def run(self, stop: threading.Event) -> None:
         bus = lab_client(self.lab, "soak", OPERATOR_ROLE)
         try:
             bus.open(retry_for_s=30)
             with bus:
-                self.watch.attach(bus)
-                self._soak(stop)
+                self.watch = SoakWatch(bus, self.lab)
+                self._soak(stop, self.watch)
         except (BusError, OSError, RuntimeError) as exc:
             self.error = str(exc)
         finally:
             stop.set()
 
-    def _soak(self, stop: threading.Event) -> None:
+    def _soak(self, stop: threading.Event, watch: SoakWatch) -> None:
         from services.explorer.exploration_run import DatasetProgress
 
         services = self.lab.enabled_services()
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while not self.watch.running(services):
+        while not watch.running(services):
             if stop.wait(0.2) or time.monotonic() > deadline:
                 raise RuntimeError(f"the lab did not start within {STARTUP_TIMEOUT_S:.0f} s")
         dataset = self.out / "dataset"
@@ -124,13 +113,13 @@ class SoakDriver:
             if time.monotonic() > deadline:
                 raise RuntimeError(f"{n} of {self.wanted} pushes after {time.monotonic() - started:.0f} s")
             n = counts.counts().get("samples", 0) if (dataset / push_dataset.CARD_FILE).exists() else 0
-            self._sample(time.monotonic() - started, n)
-            restarts = self.watch.restarts()
+            self._sample(time.monotonic() - started, n, watch)
+            restarts = watch.restarts()
             self.progress(n, f"restarts {restarts}" if restarts else "")
             stop.wait(self.period_s)
 
-    def _sample(self, elapsed_s: float, pushes: int) -> None:
-        pids = {**self.watch.pids(), "launcher": os.getpid()}  # the supervisor and this driver
+    def _sample(self, elapsed_s: float, pushes: int, watch: SoakWatch) -> None:
+        pids = {**watch.pids(), "launcher": os.getpid()}  # the supervisor and this driver
         readings = tuple(r for name, pid in sorted(pids.items()) if (r := read_process(name, pid)))
         mcap = sum(p.stat().st_size for p in self.out.rglob("*.mcap"))
         sample = SoakSample(elapsed_s, pushes, mcap, readings)
@@ -145,8 +134,8 @@ class SoakDriver:
         return SoakFigures(
             wanted=self.wanted,
             samples=self.samples,
-            zones=zone_figures(samples, self.lab.cell.zones, self.watch.off_table),
-            restarts=self.watch.restarts(),
+            zones=zone_figures(samples, self.lab.cell.zones, self.watch.off_table if self.watch else 0),
+            restarts=self.watch.restarts() if self.watch else {},
             services=service_figures(self.samples, self.wanted),
             error=self.error,
         )

@@ -31,12 +31,12 @@ from protocols.messages import (
     PushRequest,
     ResetObjectRequest,
     SE2Pose,
-    ServiceStatus,
 )
 from services.demo.demo_lab import GOAL_POSE, START_POSE, DemoPaths, DemoSize
 from services.demo.demo_training import TrainedModels, measure_demo_floor, train_demo_models
 from services.lab_access import lab_client
 from services.lab_secrets import OPERATOR_ROLE
+from services.lab_watch import ServiceStatusWatch
 
 STARTUP_TIMEOUT_S = 120.0
 EXPLORE_S_PER_PUSH = 3.0  # the longest a push may take on average before the demo gives up (it takes ~0.3 s)
@@ -62,16 +62,14 @@ class DemoOutcome:
     error: str = ""
 
 
-class LabWatch:
+class LabWatch(ServiceStatusWatch):
     """What the driver hears from the lab: service states and restarts, events, plans, execution progress."""
 
     def __init__(self, bus: Bus) -> None:
-        self.lock = threading.Lock()
-        self.statuses: dict[str, ServiceStatus] = {}
+        super().__init__(bus)
         self.events: list[LogEvent] = []
         self.plans: list[Plan] = []
         self.progress: list[ExecutionProgress] = []
-        bus.subscribe(topics.SERVICE_STATUS, lambda m, k: self._keep(self.statuses.__setitem__, m.service, m))
         bus.subscribe(topics.EVENT, lambda m, k: self._keep(self.events.append, m))
         bus.subscribe(topics.PLAN, lambda m, k: self._keep(self.plans.append, m))
         bus.subscribe(topics.EXECUTION_PROGRESS, lambda m, k: self._keep(self.progress.append, m))
@@ -79,14 +77,6 @@ class LabWatch:
     def _keep(self, add: Callable[..., None], *args: object) -> None:
         with self.lock:
             add(*args)
-
-    def running(self, services: list[str]) -> bool:
-        with self.lock:
-            return all(s in self.statuses and self.statuses[s].state == "running" for s in services)
-
-    def restarts(self) -> dict[str, int]:
-        with self.lock:
-            return {s: st.restarts for s, st in self.statuses.items() if st.restarts}
 
     def states(self) -> str:
         with self.lock:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from lab_config import LabConfig
 from protocols import topics
-from protocols.bus import Bus, BusError
+from protocols.bus import LOG_EVERY, LOG_FIRST, Bus, BusError
 from protocols.messages import DeniedOperation, Heartbeat, HubStatus, ServiceStatus
 from services.lab_access import hub_listen_endpoints, lab_client
 from services.launcher.child_process import ChildProcess
@@ -26,8 +26,6 @@ from services.launcher.wiring import WIRING
 SERVICE_NAME = "launcher"
 HUB_NAME = "hub"
 HUB_START_S = 15.0  # router open (~0.5 s) + imports; the launcher's session retries this long
-LOG_FIRST = 5  # refused operations logged per (role, operation, key): the first few, then every LOG_EVERY-th
-LOG_EVERY = 1000
 
 
 class LauncherNode:
@@ -38,6 +36,7 @@ class LauncherNode:
         self.period_s = lab.launcher.status_period_s
         self._seq = 0
         self._hub: ChildProcess | None = None
+        self._logs_dir = Path(".")  # the session's, once open() has it
         self._hub_ready = threading.Event()
         self._hub_restarts = 0
         self._denied: dict[tuple[str, str, str], int] = {}
