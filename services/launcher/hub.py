@@ -102,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.write(f"{READY_LINE}: router on {', '.join(hub.endpoints.listen)}; {access}\n")
     reported: dict[tuple[str, str, str], int] = {}
     try:
-        while not stop.wait(REPORT_PERIOD_S / 4):
+        while not stop.wait(REPORT_PERIOD_S):
             _report(book, lock, out, reported)
     finally:
         if uplink is not None:
