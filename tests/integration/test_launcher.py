@@ -19,7 +19,8 @@ from protocols import topics
 from protocols.bus import Bus, BusEndpoints
 from protocols.mcap_log import ReadReport, read_bus_messages
 from services.lab_access import lab_client
-from services.lab_secrets import OPERATOR_ROLE
+from services.lab_secrets import OPERATOR_ROLE, ensure_lab_secrets
+from services.service_processes import free_port
 from tests.conftest import PYTHON, REPO, wait_for, write_lab_config
 
 
@@ -252,3 +253,24 @@ def test_a_second_lab_on_the_same_hub_endpoint_is_a_clear_error(lab_dir):
     assert out.returncode == 1
     text = out.stdout + out.stderr
     assert "Address already in use" in text and "another lab" in text and "Traceback" not in text
+
+
+def test_a_damaged_hub_certificate_is_a_clear_error_and_starts_nothing(lab_dir):
+    cfg = write_lab_config(lab_dir, "[services.recorder]\n")
+    cfg.write_text(
+        cfg.read_text().replace("[bus]\n", f'[bus]\nremote_listen_endpoint = "tls/127.0.0.67:{free_port()}"\n')
+    )
+    lab = load_lab_config(cfg)
+    folder = ensure_lab_secrets(lab)
+    (folder / "hub.pem").write_text("-----BEGIN CERTIFICATE-----\nnot base64 at all\n")
+    out = subprocess.run(
+        [PYTHON, "-m", "services.cli", "up", str(cfg), "--duration-s", "5"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    text = out.stdout + out.stderr
+    assert out.returncode == 1, text
+    assert "the hub did not start" in text and "TLS listener" in text and "Traceback" not in text
+    assert not list((lab_dir / "runs").glob("*/*.mcap")), "no service was started"
