@@ -18,7 +18,7 @@ from protocols.messages import ObjectPose, PushSpec, SE2Pose
 from services.camera.config import CameraServiceConfig
 from services.robot.camera_view import rest_points_after_push
 from services.robot.config import RobotConfig
-from services.robot.push_path import push_waypoints, workspace_problems
+from services.robot.push_path import PushWaypoints, base_to_table, push_waypoints, workspace_problems
 from services.sim.config import SimConfig
 
 MAX_LOCALIZE_FRAMES = 30
@@ -28,6 +28,11 @@ MAX_REST_CANDIDATES = 8
 
 class PushRefused(ValueError):
     """The robot would refuse this push (outside its workspace), as the robot service does."""
+
+
+class ProtectiveStop(RuntimeError):
+    """The arm or the pusher touched the world during a push: the controller stopped it where it was, as the
+    sim's controller (and a UR's safety system) does."""
 
 
 @dataclass
@@ -45,9 +50,8 @@ class InProcessCell:
     sim_cfg: SimConfig
     robot_cfg: RobotConfig
     stack: ExitStack
-    box_obstacle_contacts: int = 0  # control periods in which the box touched an obstacle
     pushes_count: int = 0
-    _touching: bool = field(default=False, repr=False)
+    _stopped: tuple[str, ...] = field(default=(), repr=False)  # the arm-world contacts that stopped the arm
 
     def _open(self) -> None:
         from services.camera.tag_detectors import make_detector
@@ -58,23 +62,58 @@ class InProcessCell:
 
         cam_cfg = self.lab.services["camera"]
         assert isinstance(cam_cfg, CameraServiceConfig)
+        from services.sim.collision_watch import CollisionWatch
+
         errors = draw_errors(self.sim_cfg.errors, len(self.cell.tags.bundle_tag_ids))
         self.rendered = self.stack.enter_context(rendered_cell(self.cell, self.sim_cfg, errors))
         self.arm = InProcessArm.for_cell(self.rendered.physics)
-        self.localizer = TagLocalizer(
-            cam_cfg, self.cell, make_detector(cam_cfg.detector, cam_cfg.pupil_quad_decimate_ratio), None
-        )
-        if self.cell.obstacles:
-            self.arm.watch = self._watch_obstacles
+        self._detector = make_detector(cam_cfg.detector, cam_cfg.pupil_quad_decimate_ratio)
+        self._new_localizer = lambda: TagLocalizer(cam_cfg, self.cell, self._detector, None)
+        self.localizer = self._new_localizer()
+        self.collisions = CollisionWatch(self.rendered.physics)
+        self.arm.step_watch = self._watch_collisions
 
-    def _watch_obstacles(self) -> None:
-        touching = self.rendered.physics.box_obstacle_contact()
-        if touching and not self._touching:
-            self.box_obstacle_contacts += 1
-        self._touching = touching
+    def _watch_collisions(self) -> None:
+        """Every physics step: count collisions; an arm part or the pusher touching the world stops the arm."""
+        from services.sim.collision_watch import ARM_WORLD_KINDS
+
+        started = self.collisions.step()
+        hits = tuple(k for k in started if k in ARM_WORLD_KINDS)
+        if hits and not self._stopped:
+            self._stopped = hits
+            self.arm.arm.halt(self.rendered.physics.arm_q())
+
+    def start_run(self, pose: SE2Pose, seed: int) -> SE2Pose:
+        """A benchmark run's fresh start: the arm at home, the box at `pose`, the process noise and the camera's
+        sensor noise drawn from `seed`, a fresh localiser (the camera pose learnt anew), collisions at zero. A
+        run's numbers then depend on its seed alone, not on the runs before it in this process."""
+        from services.sim.collision_watch import CollisionWatch
+        from services.sim.scripted_push import InProcessArm
+
+        physics = self.rendered.physics
+        physics.restart(pose, seed)
+        self.arm = InProcessArm.for_cell(physics)
+        self.arm.step_watch = self._watch_collisions
+        self.rendered.renderer.reseed_sensor(seed)
+        self.localizer = self._new_localizer()
+        self.collisions = CollisionWatch(physics)
+        self._stopped = ()
+        return physics.box_pose()
 
     def move(self, point: tuple[float, float, float], speed_m_s: float) -> None:
+        """A linear move; raises ProtectiveStop when the arm touched the world on the way (it stops there)."""
         self.arm.move_l(np.array(point), speed_m_s, self.robot_cfg.accel_m_s2, settle_s=0.0)
+        if self._stopped:
+            raise ProtectiveStop(f"protective stop: {', '.join(self._stopped)}")
+
+    def _make_safe(self) -> None:
+        """After a protective stop, as the robot service does: release it and lift straight up to retreat height
+        (contacts on the way up are counted, they stop nothing)."""
+        self._stopped = ("released",)  # the lift itself is not stopped again
+        x, y, _ = base_to_table(list(self.arm.arm.tcp_pose()), self.cell)
+        self.arm.move_l(np.array((x, y, self.robot_cfg.retreat_height_m)), self.robot_cfg.transit_speed_m_s,
+                        self.robot_cfg.accel_m_s2, settle_s=0.0)  # fmt: skip
+        self._stopped = ()
 
     def localize(self) -> tuple[ObjectPose, bytes]:
         """A settled pose from fresh frames (the camera service's rule), with the frame it settled on."""
@@ -96,10 +135,17 @@ class InProcessCell:
         problems = workspace_problems(wp, self.cell, self.robot_cfg)
         if problems:
             raise PushRefused("; ".join(problems))
-        cfg = self.robot_cfg
         unreachable = [name for name in ("start", "target", "retreat") if not self._reachable(getattr(wp, name))]
         if unreachable:  # the robot service asks its controller the same before it pushes
             raise PushRefused(f"no inverse kinematics for {', '.join(unreachable)}")
+        try:
+            return self._push_moves(object_pose, push, wp, frames)
+        except ProtectiveStop:
+            self._make_safe()
+            raise
+
+    def _push_moves(self, object_pose: SE2Pose, push: PushSpec, wp: PushWaypoints, frames: bool) -> PushFrames:
+        cfg = self.robot_cfg
         out = PushFrames()
         # the arm rests at retreat height (above transit height) after every push: no lift, as in the robot
         self.move(wp.above_start, cfg.transit_speed_m_s)
@@ -132,8 +178,9 @@ class InProcessCell:
         return bool(kin.inverse_all(self.arm.arm.dh, target, self.arm.arm.tcp))
 
     def reset_box(self, pose: SE2Pose) -> SE2Pose:
-        self._touching = False
-        return self.rendered.reset_box(pose)
+        placed = self.rendered.reset_box(pose)
+        self.collisions.reset()
+        return placed
 
     def true_pose(self) -> SE2Pose:
         """Evaluation only: where the box really is."""

@@ -52,6 +52,7 @@ class CameraRenderer:
         self._thread = threading.Thread(target=self._run, name="camera", daemon=True)
         self.render_ms: list[float] = []
         self.error: BaseException | None = None
+        self._sensor_seed: int | None = None  # a new seed for the sensor noise of the frames requested after it
 
     def start(self) -> None:
         self._thread.start()
@@ -68,6 +69,10 @@ class CameraRenderer:
             return True
         except queue.Full:
             return False
+
+    def reseed_sensor(self, seed: int) -> None:
+        """The sensor noise of every frame requested from now on drawn from `seed` (a benchmark run's own)."""
+        self._sensor_seed = seed
 
     @property
     def last_frame(self) -> tuple[int, int]:
@@ -100,6 +105,9 @@ class CameraRenderer:
             if item is None:
                 break
             (qpos, mocap_pos, mocap_quat), stamp_ns, done = item
+            if self._sensor_seed is not None:
+                sensor.reseed(self._sensor_seed)
+                self._sensor_seed = None
             t0 = time.perf_counter()
             data.qpos[:] = qpos
             data.mocap_pos[:] = mocap_pos

@@ -66,6 +66,10 @@ class SensorErrors:
                 self._bank.append(field)
         self.shape = shape
 
+    def reseed(self, seed: int) -> None:
+        """Which noise field and offset each later frame gets, from a new generator (the fields stay)."""
+        self._rng = np.random.default_rng(seed)
+
     def apply(self, image: np.ndarray) -> np.ndarray:
         if image.shape != self.shape:
             raise ValueError(f"frame of shape {image.shape}, the sensor model was built for {self.shape}")

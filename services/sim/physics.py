@@ -264,6 +264,20 @@ class CellPhysics:
         self._contact_memo = (-1, False)
         self._update_friction_field()
 
+    def restart(self, box: SE2Pose, seed: int) -> None:
+        """The cell as just built, but for the table's friction field: MuJoCo's state (time, solver warm start)
+        and the step count from zero, the arm at home, the box at `box`, the per-push process noise drawn from
+        `seed`. A benchmark run started so depends on its seed alone, not on what ran before it."""
+        mujoco.mj_resetData(self.model, self.data)
+        self._steps = 0
+        self._field_at = None
+        self.noise.reseed(seed)
+        self._in_push = False
+        self._last_touch_s = -np.inf
+        self.push_draw = self._apply_draw(self.noise.next_push())
+        self.set_arm(np.array(self.cell.robot.home_joint_positions_rad))
+        self.reset_box(box)
+
     def warning_counts(self) -> dict[str, int]:
         out = {}
         for i in range(int(mujoco.mjtWarning.mjNWARNING)):

@@ -62,6 +62,11 @@ class ProcessNoise:
         self.n_supports = n_supports
         self.pushes_drawn = 0
 
+    def reseed(self, seed: int) -> None:
+        """Per-push draws from a new generator from here on (a benchmark run's own seed); the table's friction
+        field stays as it was drawn: it belongs to the table, not to a run."""
+        self.rng = np.random.default_rng(seed)
+
     def next_push(self) -> PushDraw:
         """Draw the next push's state. Every part draws its numbers even when switched off, so switching one part
         off leaves the others' sequences unchanged."""

@@ -65,8 +65,8 @@ class InProcessArm:
         self.first_contact_box_m: tuple[float, float] | None = None
         self.last_contact_box_m: tuple[float, float] | None = None
         self._steps = 0
-        #: called once per control period when set (an evaluation watching the physics, e.g. for collisions)
-        self.watch: Callable[[], None] | None = None
+        #: called after every physics step when set (an evaluation watching the physics, e.g. for collisions)
+        self.step_watch: Callable[[], None] | None = None
 
     @classmethod
     def for_cell(cls, physics: CellPhysics) -> InProcessArm:
@@ -83,8 +83,8 @@ class InProcessArm:
         tick = self._steps % self.steps_per_tick == 0
         q = self.controller.cycle(self.dt, ph.arm_q(), ph.arm_qd(), tick, self.steps_per_tick)
         ph.step(q, self.arm.qd)
-        if tick and self.watch is not None:
-            self.watch()
+        if self.step_watch is not None:
+            self.step_watch()
         if tick and ph.pusher_box_contact():  # once per control period, as the sim service checks
             self.contact_seen = True
             point = ph.pusher_box_contact_point()
