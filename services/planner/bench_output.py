@@ -12,15 +12,16 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from services.goal_line import Goal
+from services.planner.config import PlanScenario
 from services.planner.plan_bench import (
-    GOAL_TEXT,
     SIZES,
     BenchSize,
     Row,
     RunResult,
     bench_runs,
     combination_rows,
-    goal_verdict,
+    judge,
     obstacle_runs,
     row_of,
     run_bench,
@@ -32,17 +33,20 @@ RESULTS_FILE = "plan_runs.json"
 def rows_table(title: str, rows: list[Row]) -> Table:
     t = Table(title=title, title_justify="left")
     # short headers: the table fits 80 columns (a log, a CI page); the caption says what they are
-    for col in ("executor / strategy", "runs", "ok %", "pushes", "err mm", "coll", "solves", "kept", "med s", "p95 s"):
+    columns = ("executor / strategy", "runs", "ok %", "cam %", "pushes", "err mm", "coll", "plans", "kept", "med s",
+               "p95 s", "solve p95")  # fmt: skip
+    for col in columns:
         t.add_column(col, justify="left" if col.startswith("executor") else "right", no_wrap=True)
     t.caption = (
-        "pushes and err: medians (err: the true pose vs the goal); coll: box-obstacle contacts; kept: plans "
-        "reused; med/p95: seconds per OMPL solve"
+        "ok: reached by the true pose; cam: by the camera's (the executor's verdict); pushes and err: medians (err: "
+        "the true pose vs the goal); coll: collisions of any part with an obstacle or the table, the box off the "
+        "table; kept: plans reused; med/p95: seconds per plan (all its attempts); solve p95: per OMPL solve"
     )
     for r in rows:
         t.add_row(
-            r.label, str(r.runs), f"{100 * r.success:.0f}", f"{r.pushes_median:.0f}",
-            f"{1000 * r.true_error_median_m:.1f}", str(r.collisions), str(r.solves), str(r.reused),
-            f"{r.solve_median_s:.2f}", f"{r.solve_p95_s:.2f}",
+            r.label, str(r.runs), f"{100 * r.success:.0f}", f"{100 * r.camera_success:.0f}", f"{r.pushes_median:.0f}",
+            f"{1000 * r.true_error_median_m:.1f}", str(r.collisions), str(r.plans), str(r.reused),
+            f"{r.plan_median_s:.2f}", f"{r.plan_p95_s:.2f}", f"{r.solve_p95_s:.2f}",
         )  # fmt: skip
     return t
 
@@ -66,11 +70,7 @@ def read_results(path: Path) -> tuple[dict[str, object], list[RunResult]]:
 
 def print_tables(console: Console, results: list[RunResult]) -> None:
     console.print(rows_table("all scenarios (final error: the true pose vs the goal)", combination_rows(results)))
-    console.print(
-        rows_table(
-            "obstacle scenarios (around an obstacle, through a gap)", combination_rows(results, ("obstacle", "gap"))
-        )
-    )
+    console.print(rows_table("obstacle scenarios", combination_rows(results, obstacles_only=True)))
     loop = [
         row_of("open loop / chained", [r for r in results if r.run.executor == "open_loop"]),
         row_of(
@@ -95,6 +95,33 @@ def print_tables(console: Console, results: list[RunResult]) -> None:
     console.print(rows_table("plan reuse (thesis chapter 6: consecutive plans agree)", reuse))
 
 
+def load_scenarios_file(path: Path) -> tuple[PlanScenario, ...]:
+    """`[[scenarios]]` tables, each a PlanScenario (name, kind, start, goal, obstacles), from a TOML file."""
+    import tomllib
+
+    from pydantic import ValidationError
+
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read a scenarios file: {exc}") from None
+    tables = raw.get("scenarios")
+    if not isinstance(tables, list) or not tables:
+        raise ValueError(f"{path}: no [[scenarios]] tables")
+    out = []
+    for i, table in enumerate(tables):
+        try:
+            out.append(PlanScenario.model_validate(table))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            where = ".".join(str(p) for p in first["loc"])
+            raise ValueError(f"{path}: scenarios[{i}].{where}: {first['msg']}") from None
+    names = [s.name for s in out]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: scenario names must be unique: {names}")
+    return tuple(out)
+
+
 def run_plan_bench(
     config_path: str,
     artifact: Path | None,
@@ -102,10 +129,12 @@ def run_plan_bench(
     workers: int,
     out: Path,
     console: Console,
+    goal: Goal,
     *,
     seeds: int | None = None,
     goal_seeds: int | None = None,
     scenarios: list[str] | None = None,
+    scenarios_file: Path | None = None,
 ) -> int:
     from lab_config import load_lab_config
     from services.planner.config import PlannerConfig
@@ -114,27 +143,30 @@ def run_plan_bench(
     lab = load_lab_config(config_path)
     cfg = lab.services.get("planner")
     cfg = cfg if isinstance(cfg, PlannerConfig) else PlannerConfig()
-    if not console.is_terminal and console.width < 120:  # a log file: room for the tables' columns
-        console = Console(file=console.file, width=120)
+    if not console.is_terminal and console.width < 130:  # a log file: room for the tables' columns
+        console = Console(file=console.file, width=130)
+    available = load_scenarios_file(scenarios_file) if scenarios_file else cfg.scenarios
+    chosen = available
+    if scenarios is not None:
+        unknown = sorted(set(scenarios) - {s.name for s in available})
+        if unknown:
+            raise ValueError(f"unknown scenario(s) {unknown}; there are: {[s.name for s in available]}")
+        chosen = tuple(s for s in available if s.name in scenarios)
+    if not chosen:
+        raise ValueError(f"{scenarios_file or config_path}: no scenarios to run")
     if artifact is None:
         with console.status("training N2 on the repository's 400-push fixture (about 10 s)"):
             artifact = train_fixture_model(out / "model")
     size = SIZES["full" if full else "default"]
     size = BenchSize(seeds or size.seeds, max(goal_seeds or size.goal_seeds, seeds or size.seeds))
-    chosen = cfg.scenarios
-    if scenarios is not None:
-        unknown = sorted(set(scenarios) - {s.name for s in cfg.scenarios})
-        if unknown:
-            raise ValueError(f"unknown scenario(s) {unknown}; configured: {[s.name for s in cfg.scenarios]}")
-        chosen = tuple(s for s in cfg.scenarios if s.name in scenarios)
-    if not chosen:
-        raise ValueError(f"{config_path}: no [[services.planner.scenarios]] to run")
     runs = bench_runs(chosen, size)
     console.print(
-        f"model {artifact.name}; {len(chosen)} scenarios; {len(runs)} executions against the in-process sim "
+        f"model {artifact.name}; {len(chosen)} scenarios ({sum(s.has_obstacles for s in chosen)} with obstacles)"
+        f"{f' from {scenarios_file}' if scenarios_file else ''}; {len(runs)} executions against the in-process sim "
         f"(process noise on, tag localisation on rendered frames) in {workers} worker process(es)"
     )
     t0 = time.perf_counter()
+    definitions = [s.model_dump(mode="json") for s in chosen]
     with Progress(
         TextColumn("[bold]executions[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[note]}"),
         TimeElapsedColumn(), console=console,
@@ -144,19 +176,22 @@ def run_plan_bench(
 
         def on_done(batch: list[RunResult]) -> None:
             done.extend(batch)
-            write_results(out, done, {"model": str(artifact), "partial": True})  # a stopped bench keeps its runs
+            partial = {"model": str(artifact), "partial": True, "scenario_definitions": definitions}
+            write_results(out, done, partial)  # a stopped bench keeps its runs
             ok = sum(r.reached for r in done)
-            progress.update(task, advance=len(batch), note=f"reached {ok}/{len(done)}")
+            progress.update(task, advance=len(batch), note=f"reached {ok}/{len(done)} (true pose)")
 
-        results = run_bench(config_path, artifact, runs, workers, on_done)
+        results = run_bench(config_path, artifact, chosen, runs, workers, on_done)
     wall = time.perf_counter() - t0
     meta = {"model": str(artifact), "seeds": size.seeds, "goal_seeds": size.goal_seeds,
-            "scenarios": [s.name for s in chosen], "wall_s": wall}  # fmt: skip
+            "scenarios": [s.name for s in chosen], "scenario_definitions": definitions, "wall_s": wall}  # fmt: skip
     path = write_results(out, results, meta)
     print_tables(console, results)
     console.print(f"{len(results)} executions in {wall:.0f} s; results: {path}")
-    met, detail = goal_verdict(results, cfg.goal_threshold_m)
-    if not obstacle_runs(results):
-        detail = "no obstacle scenario in [services.planner].scenarios"
-    console.print(f"{GOAL_TEXT}: {'met' if met else 'NOT met'} ({detail})", soft_wrap=True)
-    return 0
+    if obstacle_runs(results):
+        detail = judge(results, goal)
+    else:
+        goal.require("obstacle scenarios run", False, "no scenario with obstacles was run")
+        detail = ""
+    console.print(goal.line(goal.text(), detail), soft_wrap=True)
+    return goal.exit_code

@@ -10,6 +10,14 @@ from rich.console import Console
 
 from lab_config import DEFAULT_CONFIG
 from services.commands import Command, number, print_error, whole_number
+from services.goal_line import Limit, goal_argument, goal_of
+
+PLAN_LIMITS = (
+    Limit("success_ratio", "multi-step MPC + chained >= {limit} success by the true pose", 0.97, at_most=False),
+    Limit("collisions", "at most {limit} collisions of any part", 0),
+    Limit("plan_median_s", "time per plan median <= {limit} s", 1.0),
+    Limit("plan_p95_s", "p95 <= {limit} s (all attempts of a plan together), on obstacle scenarios", 5.0),
+)
 
 
 def _bench_arguments(p: argparse.ArgumentParser) -> None:
@@ -18,9 +26,15 @@ def _bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--full", action="store_true", help="5 seeds per combination and 50 per obstacle scenario")
     p.add_argument("--seeds", type=whole_number(1, 1000), default=None, help="seeds per combination (overrides)")
     p.add_argument("--goal-seeds", type=whole_number(1, 10_000), default=None, help="multi-step + chained seeds")
-    p.add_argument("--scenarios", default=None, help="comma-separated scenario names (default: all configured)")
+    p.add_argument("--scenarios", default=None, help="comma-separated scenario names (default: all of them)")
+    p.add_argument(
+        "--scenarios-file",
+        default=None,
+        help="a TOML file of [[scenarios]] (name, kind, start, goal, obstacles) instead of the lab_config's",
+    )
     p.add_argument("--workers", type=whole_number(1, 64), default=2, help="worker processes (default 2)")
     p.add_argument("--out", default="runs/bench-plan", help="results folder (default runs/bench-plan)")
+    goal_argument(p, PLAN_LIMITS)
 
 
 def _bench(args: argparse.Namespace, console: Console) -> int:
@@ -30,8 +44,9 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
     try:
         return run_plan_bench(
             args.config, Path(args.model) if args.model else None, args.full, args.workers, Path(args.out), console,
-            seeds=args.seeds, goal_seeds=args.goal_seeds,
+            goal_of(args, PLAN_LIMITS), seeds=args.seeds, goal_seeds=args.goal_seeds,
             scenarios=[n.strip() for n in args.scenarios.split(",")] if args.scenarios else None,
+            scenarios_file=Path(args.scenarios_file) if args.scenarios_file else None,
         )  # fmt: skip
     except (ArtifactFormatError, ValueError) as exc:
         print_error(console, str(exc), "bench plan")

@@ -18,7 +18,11 @@ class PlanScenario(ConfigBlock):
     on the table (they replace the cell's for the run)."""
 
     name: str = Field(min_length=1, max_length=40, pattern=r"^[a-z0-9_]+$")
-    kind: Literal["translation", "rotation", "obstacle", "gap"]
+    #: what the scenario asks of the planner (the report groups by it); any scenario with obstacles counts in the
+    #: bench's goal
+    kind: Literal[
+        "translation", "rotation", "obstacle", "gap", "narrow_gap", "turn_in_place", "edge", "park", "u_turn", "slalom"
+    ]
     start: tuple[float, float, float]
     goal: tuple[float, float, float]
     obstacles: tuple[ObstacleConfig, ...] = Field(default=(), max_length=16)

@@ -1,9 +1,14 @@
-"""`pushlab bench plan`: every strategy x executor on the scenarios of `[services.planner]` (translations,
-rotations, around an obstacle, through a gap), executed closed loop against the in-process cell (the sim's
-physics with its process noise on, the robot's motions, tag localisation on rendered frames), in worker
-processes. Per run: reached or not, pushes, the final SE(2) error (true pose, and as the camera measured it),
-box-obstacle collisions (the sim's contacts), the time of every OMPL solve. Also open-loop execution of one
-plan (thesis figure 5.13) and MPC without plan reuse, to measure what reuse does."""
+"""`pushlab bench plan`: every strategy x executor on the scenarios of `[services.planner]` (or a scenarios file),
+executed closed loop against the in-process cell (the sim's physics with its process noise on, the robot's
+motions, tag localisation on rendered frames), in worker processes. Per run: reached or not by the sim's ground
+truth (the executor stops on the camera's pose; the camera's verdict is kept beside), pushes, the final SE(2)
+error of the true pose and of the measured one, collisions of any part (box, pusher, arm) with any obstacle or
+the table, and the box leaving the table top, checked at every physics step; the time of every OMPL solve and
+of every plan (all its attempts). Also open-loop execution of one plan (thesis figure 5.13) and MPC without
+plan reuse, to measure what reuse does.
+
+Each run starts from its own seed alone (the arm at home, the process and sensor noise, the planner's and
+OMPL's generators seeded per run), so a run's numbers do not depend on which worker ran it or what ran before."""
 
 from __future__ import annotations
 
@@ -18,12 +23,11 @@ from typing import Any
 import numpy as np
 
 from protocols.messages.plan import ExecutorName, PlanningStrategy
+from services.goal_line import Goal
 from services.planner.config import PlannerConfig, PlanScenario
 
 STRATEGIES: tuple[PlanningStrategy, ...] = ("random", "directed", "steered", "chained")
 CLOSED_LOOP: tuple[ExecutorName, ...] = ("mpc", "multi_step")
-GOAL_SUCCESS_RATIO = 0.97
-GOAL_MEDIAN_S, GOAL_P95_S = 1.0, 5.0
 
 
 @dataclass(frozen=True)
@@ -45,12 +49,16 @@ class BenchRun:
 class RunResult:
     run: BenchRun
     kind: str
-    reached: bool
+    with_obstacles: bool
+    reached: bool  # by the sim's ground truth: the true pose within the goal threshold
+    camera_reached: bool  # the executor's own verdict, by the camera's pose
     pushes: int
     true_error: float
     measured_error: float
-    collisions: int
+    collisions: int  # of any part, every kind (`collisions_by_kind`)
+    collisions_by_kind: dict[str, int]
     solve_times_s: list[float]
+    plan_times_s: list[float]
     plans: int
     reused_plans: int
     failed_solves: int
@@ -94,18 +102,29 @@ def bench_runs(scenarios: tuple[PlanScenario, ...], size: BenchSize) -> list[Ben
 
 
 # --- in a worker process --------------------------------------------------------------------------------------
-_ompl_seeded = False
+def seed_ompl(seed: int) -> None:
+    """OMPL's generators from `seed`: every planner and sampler made after this draws from a sequence that
+    depends on it alone. OMPL reseeds its seed generator on every call but says, after the first, that sampling
+    already started; a run makes every OMPL object it uses after this call, so the warning does not apply."""
+    from services.planner.ompl_bindings import ou
+
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(seed % (2**31 - 1) + 1)
+    finally:
+        ou.setLogLevel(level)
 
 
-def run_chunk(config_path: str, artifact: str, scenario_name: str, runs: list[BenchRun]) -> list[RunResult]:
-    """Runs of one scenario in this process: one in-process cell with the scenario's obstacles."""
+def run_chunk(config_path: str, artifact: str, scenario: PlanScenario, runs: list[BenchRun]) -> list[RunResult]:
+    """Runs of one scenario in this process: one in-process cell with the scenario's obstacles, each run from
+    its own seed."""
     import time
 
     from lab_config import load_lab_config
     from protocols.messages import SE2Pose
     from protocols.se2 import se2_distance
     from services.in_process_cell import in_process_cell
-    from services.planner.ompl_bindings import ou
     from services.planner.plan_execution import PlanExecutor
     from services.planner.planner_model import push_model
     from services.planner.planning_cell import PlanningCell
@@ -115,11 +134,6 @@ def run_chunk(config_path: str, artifact: str, scenario_name: str, runs: list[Be
     lab = load_lab_config(config_path)
     cfg = lab.services.get("planner")
     cfg = cfg if isinstance(cfg, PlannerConfig) else PlannerConfig()
-    scenario = next(s for s in cfg.scenarios if s.name == scenario_name)
-    global _ompl_seeded
-    if not _ompl_seeded:  # OMPL's own state sampler: seeded once per process, before any sampler exists (facts)
-        ou.RNG.setSeed(runs[0].rng_seed % (2**31) or 1)
-        _ompl_seeded = True
     model = push_model(lab, Path(artifact))
     cell_cfg = lab.cell.model_copy(update={"obstacles": scenario.obstacles})
     goal = SE2Pose.of(*scenario.goal)
@@ -128,24 +142,28 @@ def run_chunk(config_path: str, artifact: str, scenario_name: str, runs: list[Be
         planning_cell = PlanningCell.for_lab(lab, cfg, cell_cfg)
         for run in runs:
             t0 = time.perf_counter()
-            cell.reset_box(SE2Pose.of(*scenario.start))
-            cell.box_obstacle_contacts = 0
+            seed_ompl(run.rng_seed)
+            cell.start_run(SE2Pose.of(*scenario.start), run.rng_seed)
             link = InProcessLink(cell)
             planner = PushPlanner(model, planning_cell, cfg, seed=run.rng_seed)
             record = PlanExecutor(planner, link, cfg).run(
                 run.executor, scenario.goal, strategy=run.strategy, reuse_plans=run.reuse
             )
-            truth = link.truth[-1] if link.truth else cell.true_pose()
+            true_error = se2_distance(cell.true_pose(), goal, cfg.rotation_weight_m_per_rad)
             out.append(
                 RunResult(
                     run=run,
                     kind=scenario.kind,
-                    reached=record.reached,
+                    with_obstacles=scenario.has_obstacles,
+                    reached=true_error <= cfg.goal_threshold_m,
+                    camera_reached=record.reached,
                     pushes=record.pushes_count,
-                    true_error=se2_distance(truth, goal, cfg.rotation_weight_m_per_rad),
+                    true_error=true_error,
                     measured_error=record.final_distance(cfg.rotation_weight_m_per_rad),
-                    collisions=cell.box_obstacle_contacts,
+                    collisions=cell.collisions.total,
+                    collisions_by_kind=dict(cell.collisions.counts),
                     solve_times_s=record.solve_times_s,
+                    plan_times_s=record.plan_times_s,
                     plans=len(record.plans),
                     reused_plans=record.reused_plans_count,
                     failed_solves=record.failed_solves_count,
@@ -172,26 +190,28 @@ def chunks(runs: list[BenchRun], per_chunk: int) -> list[tuple[str, list[BenchRu
 def run_bench(
     config_path: str,
     artifact: Path,
+    scenarios: tuple[PlanScenario, ...],
     runs: list[BenchRun],
     workers: int,
     on_done: Callable[[list[RunResult]], None] = lambda r: None,
     per_chunk: int = 4,
 ) -> list[RunResult]:
+    by_name = {s.name: s for s in scenarios}
     results: list[RunResult] = []
     parts = chunks(runs, per_chunk)
     if workers <= 1:
         for name, rs in parts:
-            done = run_chunk(config_path, str(artifact), name, rs)
+            done = run_chunk(config_path, str(artifact), by_name[name], rs)
             results += done
             on_done(done)
         return results
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(run_chunk, config_path, str(artifact), name, rs) for name, rs in parts]
+        futures = [pool.submit(run_chunk, config_path, str(artifact), by_name[name], rs) for name, rs in parts]
         for f in as_completed(futures):
             done = f.result()
             results += done
             on_done(done)
-    return results
+    return sorted(results, key=lambda r: runs.index(r.run))
 
 
 # --- figures of merit -------------------------------------------------------------------------------------------
@@ -199,7 +219,8 @@ def run_bench(
 class Row:
     label: str
     runs: int
-    success: float
+    success: float  # by the true pose
+    camera_success: float  # by the camera's pose (the executor's verdict)
     pushes_median: float
     true_error_median_m: float
     collisions: int
@@ -207,31 +228,43 @@ class Row:
     reused: int
     solve_median_s: float
     solve_p95_s: float
+    plans: int  # plans solved for (each may take several solves)
+    plan_median_s: float
+    plan_p95_s: float
+
+
+def _stat(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else 0.0
 
 
 def row_of(label: str, results: list[RunResult]) -> Row:
     times = [t for r in results for t in r.solve_times_s]
+    plan_times = [t for r in results for t in r.plan_times_s]
     return Row(
         label=label,
         runs=len(results),
         success=float(np.mean([r.reached for r in results])) if results else 0.0,
-        pushes_median=float(np.median([r.pushes for r in results])) if results else 0.0,
-        true_error_median_m=float(np.median([r.true_error for r in results])) if results else 0.0,
+        camera_success=float(np.mean([r.camera_reached for r in results])) if results else 0.0,
+        pushes_median=_stat([r.pushes for r in results], 50),
+        true_error_median_m=_stat([r.true_error for r in results], 50),
         collisions=sum(r.collisions for r in results),
         solves=len(times),
         reused=sum(r.reused_plans for r in results),
-        solve_median_s=float(np.median(times)) if times else 0.0,
-        solve_p95_s=float(np.percentile(times, 95)) if times else 0.0,
+        solve_median_s=_stat(times, 50),
+        solve_p95_s=_stat(times, 95),
+        plans=len(plan_times),
+        plan_median_s=_stat(plan_times, 50),
+        plan_p95_s=_stat(plan_times, 95),
     )
 
 
 def obstacle_runs(results: list[RunResult]) -> list[RunResult]:
-    return [r for r in results if r.kind in ("obstacle", "gap")]
+    return [r for r in results if r.with_obstacles]
 
 
-def combination_rows(results: list[RunResult], kinds: tuple[str, ...] | None = None) -> list[Row]:
-    """One row per executor x strategy (reuse on), then open loop and no-reuse (over the given scenario kinds)."""
-    chosen = [r for r in results if kinds is None or r.kind in kinds]
+def combination_rows(results: list[RunResult], obstacles_only: bool = False) -> list[Row]:
+    """One row per executor x strategy (reuse on), then open loop and no-reuse."""
+    chosen = obstacle_runs(results) if obstacles_only else results
     rows = []
     keys = sorted({(r.run.executor, r.run.strategy, r.run.reuse) for r in chosen}, key=lambda k: (not k[2], k[0], k[1]))
     for ex, st, reuse in keys:
@@ -240,30 +273,44 @@ def combination_rows(results: list[RunResult], kinds: tuple[str, ...] | None = N
     return rows
 
 
-def goal_verdict(results: list[RunResult], threshold: float) -> tuple[bool, str]:
-    """Success as the lab judges it (the camera's pose within the goal threshold); the truth is reported."""
+def collision_kinds(results: list[RunResult]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for r in results:
+        for kind, n in r.collisions_by_kind.items():
+            out[kind] = out.get(kind, 0) + n
+    return out
+
+
+def judge(results: list[RunResult], goal: Goal) -> str:
+    """The goal's conditions over the obstacle scenarios; returns the detail the goal line carries (the camera's
+    verdict beside the truth's, collisions by kind, time per solve beside time per plan)."""
     obstacles = obstacle_runs(results)
     winner = [r for r in obstacles if (r.run.executor, r.run.strategy, r.run.reuse) == ("multi_step", "chained", True)]
     row = row_of("goal", winner)
     times = row_of("all", obstacles)
-    met = (
-        bool(winner)
-        and row.success >= GOAL_SUCCESS_RATIO
-        and row.collisions == 0
-        and times.solves > 0
-        and times.solve_median_s <= GOAL_MEDIAN_S
-        and times.solve_p95_s <= GOAL_P95_S
+    truly = sum(r.reached for r in winner)
+    scenarios = len({r.run.scenario for r in winner})
+    goal.judge(
+        "success_ratio",
+        row.success if winner else None,
+        f"multi-step MPC + chained {truly}/{len(winner)} = {100 * row.success:.1f} % by the true pose over "
+        f"{scenarios} obstacle scenarios",
     )
-    truly = sum(r.reached and r.true_error <= threshold for r in winner)
-    detail = (
-        f"multi-step MPC + chained {sum(r.reached for r in winner)}/{len(winner)} = {100 * row.success:.1f} % "
-        f"with {row.collisions} collision(s), the true pose within {threshold:g} in {truly}; planning on obstacle "
-        f"scenarios: median {times.solve_median_s:.2f} s, p95 {times.solve_p95_s:.2f} s over {times.solves} solves"
+    kinds = collision_kinds(winner)
+    listed = ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) or "none"
+    goal.judge("collisions", row.collisions if winner else None, f"{row.collisions} collision(s) ({listed})")
+    goal.judge(
+        "plan_median_s",
+        times.plan_median_s if times.plans else None,
+        f"per plan median {times.plan_median_s:.2f} s",
     )
-    return met, detail
-
-
-GOAL_TEXT = (
-    "goal (multi-step MPC + chained >= 97 % success with zero collisions on obstacle scenarios; "
-    "planning time per plan on obstacle scenarios median <= 1 s and p95 <= 5 s)"
-)
+    goal.judge(
+        "plan_p95_s",
+        times.plan_p95_s if times.plans else None,
+        f"p95 {times.plan_p95_s:.2f} s over {times.plans} plans",
+    )
+    camera = sum(r.camera_reached for r in winner)
+    return (
+        f"the camera's verdict: {camera}/{len(winner)} reached; per OMPL solve: median {times.solve_median_s:.2f} s, "
+        f"p95 {times.solve_p95_s:.2f} s over {times.solves} solves"
+    )

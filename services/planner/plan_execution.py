@@ -51,6 +51,8 @@ class ExecutionRecord:
     predicted: list[Vec] = field(default_factory=list)  # what the executed plan promised after each push
     plans: list[PlannedPath] = field(default_factory=list)  # every plan used (solved or kept)
     solve_times_s: list[float] = field(default_factory=list)  # every OMPL solve, failed ones too
+    #: every time the executor needed a new plan and solved for it: all its attempts together, failed ones too
+    plan_times_s: list[float] = field(default_factory=list)
     failed_solves_count: int = 0
     reused_plans_count: int = 0
     failed_pushes_count: int = 0
@@ -157,18 +159,21 @@ class PlanExecutor:
         self._escapes_in_a_row = 0
         self.progress("planning", record, "")
         best: PlannedPath | None = None
+        attempts_s: list[float] = []
         for _ in range(cfg.plan_attempts_count):
             try:
                 path = self.planner.plan(start, record.goal, record.strategy, record.planner)
             except ValueError as exc:
                 raise LinkError(f"cannot plan from {np.round(start, 3).tolist()}: {exc}") from None
             record.solve_times_s.append(path.planning_time_s)
+            attempts_s.append(path.planning_time_s)
             if path.exact and path.pushes_count:
                 best = path
                 break
             record.failed_solves_count += 1
             if path.pushes_count and (best is None or path.end_distance(1.0) < best.end_distance(1.0)):
                 best = path
+        record.plan_times_s.append(sum(attempts_s))
         if (
             best is not None
             and not best.exact

@@ -87,9 +87,12 @@ def tree_figure(lab: LabConfig, cfg: PlannerConfig, scenario: PlanScenario, arti
     return target
 
 
-def trajectories_figure(lab: LabConfig, cfg: PlannerConfig, results: list[RunResult], out: Path) -> Path | None:
+def trajectories_figure(
+    lab: LabConfig, cfg: PlannerConfig, scenarios_run: tuple[PlanScenario, ...], results: list[RunResult], out: Path
+) -> Path | None:
     """Per obstacle scenario: the first plan and where the box really went, multi-step MPC vs open loop."""
-    scenarios = [s for s in cfg.scenarios if s.has_obstacles]
+    ran = {r.run.scenario for r in results}
+    scenarios = [s for s in scenarios_run if s.has_obstacles and s.name in ran]
     executors = ("multi_step", "open_loop")
     picks = {
         (row, col): next((r for r in _group(results, ex, "chained", True) if r.run.scenario == sc.name), None)
@@ -98,7 +101,7 @@ def trajectories_figure(lab: LabConfig, cfg: PlannerConfig, results: list[RunRes
     }
     if not any(picks.values()):
         return None
-    fig, axes = plt.subplots(len(scenarios), 2, figsize=(12, 5 * len(scenarios)), squeeze=False)
+    fig, axes = plt.subplots(len(scenarios), 2, figsize=(11, 4.2 * len(scenarios)), squeeze=False)
     for (row, col), run in picks.items():
         ax, sc = axes[row, col], scenarios[row]
         if run is None:
@@ -183,12 +186,17 @@ def write_plan_report(lab: LabConfig, results_file: Path, artifact: Path | None,
     cfg = lab.services.get("planner")
     cfg = cfg if isinstance(cfg, PlannerConfig) else PlannerConfig()
     artifact = artifact or Path(str(meta["model"]))
+    definitions = meta.get("scenario_definitions")
+    # the scenarios the bench ran (a scenarios file's, too); older results files: the lab_config's
+    scenarios = (
+        tuple(PlanScenario.model_validate(d) for d in definitions) if isinstance(definitions, list) else cfg.scenarios
+    )
     out.mkdir(parents=True, exist_ok=True)
     figures = []
-    tree_scenario = next((s for s in cfg.scenarios if s.has_obstacles), cfg.scenarios[0] if cfg.scenarios else None)
+    tree_scenario = next((s for s in scenarios if s.has_obstacles), scenarios[0] if scenarios else None)
     if tree_scenario is not None:
         figures.append(tree_figure(lab, cfg, tree_scenario, artifact, out))
-    trajectories = trajectories_figure(lab, cfg, results, out)
+    trajectories = trajectories_figure(lab, cfg, scenarios, results, out)
     if trajectories is not None:
         figures.append(trajectories)
     figures.append(comparison_figure(results, out))

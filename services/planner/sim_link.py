@@ -5,7 +5,7 @@ noise, the robot's push motions and the camera's tag localisation on rendered fr
 from __future__ import annotations
 
 from protocols.messages import PushSpec, SE2Pose
-from services.in_process_cell import InProcessCell, PushRefused
+from services.in_process_cell import InProcessCell, ProtectiveStop, PushRefused
 from services.planner.plan_execution import LinkError
 
 
@@ -35,3 +35,5 @@ class InProcessLink:
             self.cell.push(object_pose, push)
         except PushRefused as exc:
             raise LinkError(f"push refused: {exc}") from None
+        except ProtectiveStop as exc:  # the robot service answers such a push as failed, after making it safe
+            raise LinkError(f"push failed: {exc}") from None

@@ -1,7 +1,8 @@
 """The planner as a process beside the sim, robot and camera processes: `planner/plan` answers with a plan it
 also publishes (with its tree); `planner/execute` runs multi-step MPC through the robot's `execute_push` and the
-camera's `localize` until the sim's ground truth is at the goal, with progress on the bus; hostile requests get
-error replies naming what is wrong and the node goes on; a second execution while one runs is told 'busy'."""
+camera's `localize` until the camera's pose is within the goal threshold (the executor's rule), and the sim's
+ground truth is there too, give or take the camera's error; progress on the bus; hostile requests get error
+replies naming what is wrong and the node goes on; a second execution while one runs is told 'busy'."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from protocols import topics
 from protocols.bus import BusError
 from protocols.messages import ExecuteRequest, ExecutionProgress, ObjectPose, Plan, PlanRequest, SE2Pose
 from protocols.se2 import se2_distance
-from tests.conftest import wait_for
+from tests.conftest import CAMERA_SE2_TOLERANCE_M, wait_for
 from tests.lab_processes import lab_service, running_cell
 
 ADDRESS = "127.0.0.50"
@@ -69,8 +70,11 @@ def test_plan_and_execute_over_the_bus(tmp_path, planner_artifact):
             wait_for(lambda: states()[-1:] == ["reached"], 10, "the execution's last progress message")
             assert states()[0] == "localizing" and "pushing" in states()
             with lock:
+                seen = len(truths)
+            wait_for(lambda: len(truths) > seen, 10, "the sim's ground truth after the execution")
+            with lock:
                 truth = truths[-1].pose
-            assert se2_distance(truth, goal) < 0.08, "the sim's ground truth near the goal as well"
+            assert se2_distance(truth, goal) <= 0.05 + CAMERA_SE2_TOLERANCE_M, "the sim's ground truth at the goal"
             wait_for(lambda: any(p.plan_id.startswith("e1-plan") for p in plans), 10, "the execution's plans published")
 
 

@@ -18,6 +18,7 @@ from services.planner.planning_cell import PlanningCell
 from services.planner.push_controls import ControlMap
 from services.planner.push_planner import PushPlanner
 from services.planner.sim_link import InProcessLink
+from tests.conftest import CAMERA_SE2_TOLERANCE_M
 
 LAB = load_lab_config()
 CFG = LAB.services["planner"]
@@ -33,12 +34,11 @@ def test_multi_step_mpc_reaches_the_goal_in_the_sim(planner_artifact, scenario):
         link = InProcessLink(cell)
         planner = PushPlanner(push_model(LAB, planner_artifact), PlanningCell.for_lab(LAB, CFG, cell_cfg), CFG, seed=2)
         record = PlanExecutor(planner, link, CFG).run("multi_step", sc.goal, strategy="chained")
-        assert record.reached, record.reason
+        assert record.reached, record.reason  # the executor's verdict: the camera's pose within the threshold
         truth = cell.true_pose()
-        assert se2_distance(truth, SE2Pose.of(*sc.goal)) < 2 * CFG.goal_threshold_m, (
-            "the camera's pose is near the truth"
-        )
-        assert cell.box_obstacle_contacts == 0
+        # the truth within the threshold, give or take the camera's error
+        assert se2_distance(truth, SE2Pose.of(*sc.goal)) <= CFG.goal_threshold_m + CAMERA_SE2_TOLERANCE_M
+        assert cell.collisions.total == 0, cell.collisions.counts  # no part touched an obstacle or the table
         assert cell.pushes_count == record.pushes_count
         assert cell.rendered.physics.warning_counts() == {}
         measured = np.array([p.as_tuple() for p in link.truth])
