@@ -18,7 +18,7 @@ import numpy as np
 from lab_config import LabConfig
 from protocols import codec, push_dataset
 from protocols.mcap_log import read_bus_messages
-from protocols.messages import PushSample
+from protocols.messages import PushSample, SE2Pose
 from protocols.model_artifact import load_artifact
 from protocols.se2 import se2_distance
 from services.demo.demo_lab import GOAL_POSE, START_POSE, DemoPaths
@@ -47,10 +47,12 @@ def summary_of(outcome: DemoOutcome, paths: DemoPaths, session: Path, lab: LabCo
     rows = push_dataset.read_table(paths.dataset).num_rows if (paths.dataset / push_dataset.CARD_FILE).exists() else 0
     steady = outcome.phase_s.get("explore_steady_pushes", 0.0)
     mpc = outcome.mpc
-    goal = np.array(GOAL_POSE)
     open_end = outcome.open_loop[-1] if outcome.open_loop else None
     cfg = lab.services.get("planner")
     threshold = cfg.goal_threshold_m if isinstance(cfg, PlannerConfig) else 0.05
+    goal_pose = SE2Pose.of(*GOAL_POSE)
+    mpc_true = se2_distance(outcome.mpc_truth, goal_pose) if outcome.mpc_truth is not None else None
+    open_true = se2_distance(outcome.open_loop_truth, goal_pose) if outcome.open_loop_truth is not None else None
     return {
         "session": str(session),
         "dataset_rows": rows,
@@ -62,21 +64,28 @@ def summary_of(outcome: DemoOutcome, paths: DemoPaths, session: Path, lab: LabCo
         "noise_floor_any_start_se2_m": models.floor_any_start_se2_m if models else None,
         "learning_curve": models.curve if models else {},
         "training_s": models.seconds if models else {},
+        # reached: by the sim's ground truth where it is known; the executor stops on the camera's pose
         "mpc": None if mpc is None else {
-            "reached": mpc.reached, "reason": mpc.reason, "pushes": mpc.pushes_count, "plans": mpc.plans_count,
-            "kept_plans": mpc.reused_plans_count, "distance_to_goal": mpc.distance_to_goal,
-            "planning_s": mpc.planning_time_s,
+            "reached": _reached(mpc_true, threshold) if mpc_true is not None else mpc.reached,
+            "camera_reached": mpc.reached, "reason": mpc.reason, "pushes": mpc.pushes_count,
+            "plans": mpc.plans_count, "kept_plans": mpc.reused_plans_count, "distance_to_goal": mpc.distance_to_goal,
+            "true_distance_to_goal": mpc_true, "planning_s": mpc.planning_time_s,
         },
         "open_loop": None if open_end is None else {
             "pushes": len(outcome.open_loop) - 1,
-            "distance_to_goal": se2_distance(open_end, type(open_end).of(*goal)),
-            "reached": se2_distance(open_end, type(open_end).of(*goal)) <= threshold,
+            "distance_to_goal": se2_distance(open_end, goal_pose),
+            "true_distance_to_goal": open_true,
+            "reached": _reached(open_true if open_true is not None else se2_distance(open_end, goal_pose), threshold),
             "reason": outcome.open_loop_reason,
         },
         "restarts": outcome.restarts,
         "phase_s": outcome.phase_s,
         "error": outcome.error,
     }  # fmt: skip
+
+
+def _reached(distance: float, threshold: float) -> bool:
+    return distance <= threshold
 
 
 # --- figures ---------------------------------------------------------------------------------------------------
@@ -198,17 +207,23 @@ def _lines(summary: dict[str, Any]) -> list[str]:
         out.append(f"noise floor: {1000 * floor:.1f} mm from one start, {anywhere:.1f} mm from any start (inner zone)")
     mpc = summary.get("mpc")
     if mpc:
-        verdict = "reached the goal" if mpc["reached"] else f"did not reach the goal: {mpc['reason']}"
+        why = mpc["reason"] or "the true pose is not within the threshold"
+        verdict = "reached the goal" if mpc["reached"] else f"did not reach the goal: {why}"
+        truth = mpc.get("true_distance_to_goal")
+        camera = f"camera {mpc['distance_to_goal']:.3f}"
+        truly = f"true pose {truth:.3f}, {camera}" if truth is not None else camera
         out.append(f"multi-step MPC (chained): {verdict} in {mpc['pushes']} pushes, {mpc['plans']} plans "
-                   f"({mpc['kept_plans']} kept), final SE(2) distance {mpc['distance_to_goal']:.3f}")  # fmt: skip
+                   f"({mpc['kept_plans']} kept), final SE(2) distance {truly}")  # fmt: skip
     else:
         out.append("multi-step MPC: not run" + (f" ({summary['error']})" if summary["error"] else ""))
     blind = summary.get("open_loop")
     if blind:
         why = f" ({blind['reason']})" if blind["reason"] else ""
+        truth = blind.get("true_distance_to_goal")
+        where = f"true pose {truth:.3f}, camera " if truth is not None else ""
         out.append(
             f"open loop, the same first plan: {blind['pushes']} pushes, final SE(2) distance "
-            f"{blind['distance_to_goal']:.3f}{why}"
+            f"{where}{blind['distance_to_goal']:.3f}{why}"
         )
     out.append("restarts: " + (", ".join(f"{s} {n}" for s, n in summary["restarts"].items()) or "none"))
     if summary["error"]:

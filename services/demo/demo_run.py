@@ -26,6 +26,7 @@ from protocols.messages import (
     ExecutionProgress,
     LocalizeRequest,
     LogEvent,
+    ObjectPose,
     ObstaclesPlacement,
     Plan,
     PushRequest,
@@ -55,8 +56,10 @@ class DemoOutcome:
     explore_s: float = 0.0
     models: TrainedModels | None = None
     mpc: ExecuteReply | None = None
+    mpc_truth: SE2Pose | None = None  # the sim's ground truth after the execution (evaluation only)
     mpc_plans: list[Plan] = field(default_factory=list)
     open_loop: list[SE2Pose] = field(default_factory=list)  # localised after each push of the first plan
+    open_loop_truth: SE2Pose | None = None  # the sim's ground truth after the last of them
     open_loop_reason: str = ""
     restarts: dict[str, int] = field(default_factory=dict)
     error: str = ""
@@ -70,13 +73,32 @@ class LabWatch(ServiceStatusWatch):
         self.events: list[LogEvent] = []
         self.plans: list[Plan] = []
         self.progress: list[ExecutionProgress] = []
+        self.truths = 0  # ground-truth poses heard (the sim's evaluation key)
+        self.truth: SE2Pose | None = None
         bus.subscribe(topics.EVENT, lambda m, k: self._keep(self.events.append, m))
+        bus.subscribe(topics.GROUND_TRUTH_POSE, lambda m, k: self._keep(self._truth, m))
         bus.subscribe(topics.PLAN, lambda m, k: self._keep(self.plans.append, m))
         bus.subscribe(topics.EXECUTION_PROGRESS, lambda m, k: self._keep(self.progress.append, m))
 
     def _keep(self, add: Callable[..., None], *args: object) -> None:
         with self.lock:
             add(*args)
+
+    def _truth(self, pose: ObjectPose) -> None:
+        self.truth = pose.pose
+        self.truths += 1
+
+    def fresh_truth(self, stop: threading.Event, timeout_s: float = 10.0) -> SE2Pose | None:
+        """The sim's ground truth taken after this call (two poses later: one may have been in flight); None if
+        the sim says nothing within the timeout (a lab without a sim: the truth is not known)."""
+        with self.lock:
+            seen = self.truths
+        try:
+            _wait("the sim's ground truth", lambda: self.truths >= seen + 2, timeout_s, stop)
+        except DemoError:
+            return None
+        with self.lock:
+            return self.truth
 
     def states(self) -> str:
         with self.lock:
@@ -214,6 +236,7 @@ class DemoDriver:
         if reply is None:
             raise DemoError(self.outcome.error or "no reply from planner/execute")
         self.outcome.mpc = reply
+        self.outcome.mpc_truth = watch.fresh_truth(stop)
         with watch.lock:
             self.outcome.mpc_plans = [p for p in watch.plans if p.plan_id.startswith(f"{reply.request_id}-plan")]
         if self.outcome.mpc_plans:
@@ -282,10 +305,11 @@ class DemoDriver:
                 )
                 if not reply.ok:
                     self.outcome.open_loop_reason = f"push {i + 1} refused: {reply.reason}"
-                    return
+                    break
                 pose = bus.query(topics.LOCALIZE, localize, timeout_s=15).pose
                 self.outcome.open_loop.append(pose)
                 bar.advance(task)
+        self.outcome.open_loop_truth = watch.fresh_truth(stop)
 
 
 def run_demo(base: LabConfig, paths: DemoPaths, size: DemoSize, console: Console) -> tuple[DemoOutcome, Path, int]:
