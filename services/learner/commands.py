@@ -13,6 +13,7 @@ from rich.table import Table
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
 from services.commands import Command, print_error, whole_number
+from services.goal_line import Limit, goal_argument, goal_of
 from services.learner.config import LearnerConfig
 
 
@@ -126,10 +127,14 @@ def _report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--storage", default=None, help="the study's Optuna storage URL (default: search.storage)")
     p.add_argument("--workers", type=whole_number(1, 256), default=None, help="training processes (default: 2)")
     p.add_argument("--floor-repeats", type=whole_number(0, 1000), default=30, help="sim repeats for the noise floor")
+    from services.learner.report_goals import REPORT_LIMITS
+
+    goal_argument(p, REPORT_LIMITS)
 
 
 def _report(args: argparse.Namespace, console: Console) -> int:
     from services.learner.report import write_model_report
+    from services.learner.report_goals import REPORT_LIMITS
 
     cfg = _learner_config(args.config)
     if args.storage:
@@ -137,13 +142,17 @@ def _report(args: argparse.Namespace, console: Console) -> int:
     out = Path(args.out) if args.out else Path(args.datasets[0]) / "report" / "models"
     return write_model_report(
         [Path(d) for d in args.datasets], cfg, args.runs, out, args.quick, args.study, args.floor_repeats,
-        load_lab_config(args.config), console, args.workers or cfg.search.workers_count,
+        load_lab_config(args.config), console, goal_of(args, REPORT_LIMITS), args.workers or cfg.search.workers_count,
     )  # fmt: skip
+
+
+PREDICT_LIMITS = (Limit("ratio", "predictor >= {limit}x the fastest bare forward pass", 0.5, at_most=False),)
 
 
 def _bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("model", nargs="?", default=None, help="a model artifact folder (default: an N2 of random weights)")
     p.add_argument("--batch", type=whole_number(1, 1_000_000), default=1000)
+    goal_argument(p, PREDICT_LIMITS)
 
 
 def _bench(args: argparse.Namespace, console: Console) -> int:
@@ -151,7 +160,8 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
     from services.learner.predict_bench import run_predict_bench
 
     try:
-        return run_predict_bench(Path(args.model) if args.model else None, args.batch, console)
+        goal = goal_of(args, PREDICT_LIMITS)
+        return run_predict_bench(Path(args.model) if args.model else None, args.batch, console, goal)
     except ArtifactFormatError as exc:
         print_error(console, str(exc), "bench predict")
         return 2

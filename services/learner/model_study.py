@@ -1,6 +1,9 @@
 """The experiments of the model report (thesis 5.2): each model trained `runs` times on the same split (the test
 set fixed, the training seeds varied), filtered and unfiltered; a learning curve over training-set sizes; the
-goals of the learner issue judged from them. No figures here (report.py draws them)."""
+goals of the learner issue judged from them. No figures here (report.py draws them).
+
+Every choice (the best model, the learned model set against the analytic one) is made on the validation set; the
+test set is evaluated once per trained model, at the end, and only reported."""
 
 from __future__ import annotations
 
@@ -14,31 +17,32 @@ from pathlib import Path
 import numpy as np
 
 from protocols.push_predictor import PushPredictor
+from services.goal_line import Goal as GoalLine
 from services.learner.config import LearnerConfig
 from services.learner.evaluation import Errors, evaluate
 from services.learner.features import Split
 from services.learner.model_runs import train_model
 from services.learner.networks import NetSpec
+from services.learner.report_goals import LEARNED_VS_ANALYTIC_PUSHES, N2_VS_B0_PUSHES
 from services.learner.training_data import TrainingData, load_training_data
 
 CURVE_SIZES = (30, 100, 300, 1000, 3000)
-#: goals (learner issue): the best model within this factor of the noise floor on the full dataset ...
-FLOOR_FACTOR = 1.25
-#: ... N2 better than B0 with this many training pushes; a learned model better than the analytic one with at most
-N2_VS_B0_PUSHES = 300
-LEARNED_VS_ANALYTIC_PUSHES = 100
 
 
 @dataclass
 class ModelRuns:
     name: str
     filtered: bool
-    errors: list[Errors] = field(default_factory=list)
+    errors: list[Errors] = field(default_factory=list)  # on the test set
     seconds: list[float] = field(default_factory=list)
     validation_curves: list[list[float]] = field(default_factory=list)
+    validation_errors: list[Errors] = field(default_factory=list)  # what choices are made on
 
     def mean(self, what: str) -> float:
         return float(np.mean([getattr(e, what) for e in self.errors]))
+
+    def validation_mean(self, what: str = "se2_m") -> float:
+        return float(np.mean([getattr(e, what) for e in self.validation_errors]))
 
     def std(self, what: str) -> float:
         return float(np.std([getattr(e, what) for e in self.errors]))
@@ -58,9 +62,10 @@ class RunTask:
 @dataclass(frozen=True)
 class RunOutcome:
     task: RunTask
-    errors: Errors
+    errors: Errors  # test set
     seconds: float
     validation_curve: tuple[float, ...]
+    validation: Errors  # the validation set: choices are made on it
 
 
 class RunContext:
@@ -82,8 +87,10 @@ class RunContext:
             data = TrainingData(small, data.ref, data.footprint, data.filtered, data.dropped_count)
         spec = self.searched if task.name == "searched" else None
         trained = train_model(task.name, data, self.cfg, task.seed, spec=spec)
-        err = evaluate(PushPredictor(trained.artifact), data.split.test, self.cfg.rotation_weight_m_per_rad)
-        return RunOutcome(task, err, trained.seconds, tuple(trained.validation_losses))
+        predictor, w = PushPredictor(trained.artifact), self.cfg.rotation_weight_m_per_rad
+        validation = evaluate(predictor, data.split.validation, w)
+        test = evaluate(predictor, data.split.test, w)
+        return RunOutcome(task, test, trained.seconds, tuple(trained.validation_losses), validation)
 
 
 _context: RunContext | None = None
@@ -144,6 +151,7 @@ def comparison_of(outcomes: list[RunOutcome]) -> list[ModelRuns]:
     for o in sorted((o for o in outcomes if o.task.train_pushes is None), key=lambda o: o.task.seed):
         runs = found.setdefault((o.task.filtered, o.task.name), ModelRuns(o.task.name, o.task.filtered))
         runs.errors.append(o.errors)
+        runs.validation_errors.append(o.validation)
         runs.seconds.append(o.seconds)
         if o.validation_curve:
             runs.validation_curves.append(list(o.validation_curve))
@@ -155,7 +163,8 @@ def comparison_of(outcomes: list[RunOutcome]) -> list[ModelRuns]:
 class CurvePoint:
     name: str
     train_pushes: int
-    se2_m: list[float] = field(default_factory=list)
+    se2_m: list[float] = field(default_factory=list)  # test
+    validation_se2_m: list[float] = field(default_factory=list)
 
 
 def curve_sizes(train_count: int) -> list[int]:
@@ -175,6 +184,7 @@ def curve_of(outcomes: list[RunOutcome]) -> list[CurvePoint]:
         if o.task.train_pushes is not None:
             point = found.setdefault((o.task.train_pushes, o.task.name), CurvePoint(o.task.name, o.task.train_pushes))
             point.se2_m.append(o.errors.se2_m)
+            point.validation_se2_m.append(o.validation.se2_m)
     return [found[k] for k in sorted(found)]
 
 
@@ -186,47 +196,48 @@ def curve_at(points: list[CurvePoint], name: str, pushes: int) -> float | None:
     return float(np.mean(max(found, key=lambda p: p.train_pushes).se2_m))
 
 
-@dataclass(frozen=True)
-class Goal:
-    text: str
-    met: bool | None  # None: could not be judged (too little data)
-    detail: str
-
-    def line(self) -> str:
-        verdict = "met" if self.met else ("NOT met" if self.met is False else "not judged")
-        return f"goal ({self.text}): {verdict} ({self.detail})"
+#: models whose predictions are learned alone (the hybrid carries the analytic fit inside it)
+LEARNED_MODELS = ("B0", "N1", "N2", "searched")
 
 
-def judge_goals(comparison: list[ModelRuns], curve: list[CurvePoint], floor_se2_m: float | None) -> list[Goal]:
-    goals = []
+def best_on_validation(runs: list[ModelRuns]) -> ModelRuns:
+    """The model with the lowest mean validation SE(2) error: the only choice the report makes."""
+    return min(runs, key=lambda r: r.validation_mean())
+
+
+def judge_goals(
+    comparison: list[ModelRuns], curve: list[CurvePoint], floor_se2_m: float | None, goal: GoalLine
+) -> None:
+    """The learner's goals into `goal`: every choice on validation, every figure judged a test error."""
     unfiltered = [r for r in comparison if not r.filtered]
-    if floor_se2_m is not None and unfiltered:
-        best = min(unfiltered, key=lambda r: r.mean("se2_m"))
+    best = best_on_validation(unfiltered) if unfiltered else None
+    if best is not None and floor_se2_m:
         ratio = best.mean("se2_m") / floor_se2_m
-        goals.append(Goal(f"the best model within {FLOOR_FACTOR}x of the noise floor on the whole dataset",
-                          ratio <= FLOOR_FACTOR,
-                          f"{best.name} {best.mean('se2_m') * 1000:.2f} mm = {ratio:.2f}x the floor "
-                          f"{floor_se2_m * 1000:.2f} mm"))  # fmt: skip
-    n2, b0 = curve_at(curve, "N2", N2_VS_B0_PUSHES), curve_at(curve, "B0", N2_VS_B0_PUSHES)
-    has_size = any(p.train_pushes == N2_VS_B0_PUSHES for p in curve)
-    if n2 is not None and b0 is not None and has_size:
-        goals.append(Goal(f"N2 better than B0 with {N2_VS_B0_PUSHES} training pushes", n2 < b0,
-                          f"N2 {n2 * 1000:.2f} mm, B0 {b0 * 1000:.2f} mm"))  # fmt: skip
+        goal.judge("floor_factor", ratio, f"{best.name} (best on validation) test {best.mean('se2_m') * 1000:.2f} "
+                   f"mm = {ratio:.2f}x the floor {floor_se2_m * 1000:.2f} mm")  # fmt: skip
     else:
-        goals.append(Goal(f"N2 better than B0 with {N2_VS_B0_PUSHES} training pushes", None, "no curve point there"))
-    analytic = {p.train_pushes: float(np.mean(p.se2_m)) for p in curve if p.name == "analytic"}
-    wins = [
-        (p.name, p.train_pushes, float(np.mean(p.se2_m)))
-        for p in curve
-        if p.name != "analytic" and p.train_pushes <= LEARNED_VS_ANALYTIC_PUSHES and p.train_pushes in analytic
-        and float(np.mean(p.se2_m)) < analytic[p.train_pushes]
-    ]  # fmt: skip
-    judged = any(p.train_pushes <= LEARNED_VS_ANALYTIC_PUSHES for p in curve)
-    detail = (
-        (", ".join(f"{n} {e * 1000:.2f} mm at {s}" for n, s, e in wins) or "no learned model")
-        + "; analytic "
-        + ", ".join(f"{e * 1000:.2f} mm at {s}" for s, e in sorted(analytic.items()) if s <= LEARNED_VS_ANALYTIC_PUSHES)
-    )
-    goals.append(Goal(f"a learned model better than the analytic baseline with <= {LEARNED_VS_ANALYTIC_PUSHES} pushes",
-                      bool(wins) if judged else None, detail if judged else "no curve point there"))  # fmt: skip
-    return goals
+        goal.judge("floor_factor", None, "no noise floor measured" if best else "no model trained")
+    at_size = [p for p in curve if p.train_pushes == N2_VS_B0_PUSHES]
+    n2 = next((p for p in at_size if p.name == "N2"), None)
+    b0 = next((p for p in at_size if p.name == "B0"), None)
+    if n2 is not None and b0 is not None:
+        n2_m, b0_m = float(np.mean(n2.se2_m)), float(np.mean(b0.se2_m))
+        goal.judge(
+            "n2_vs_b0_ratio", n2_m / b0_m, f"at {N2_VS_B0_PUSHES}: N2 {n2_m * 1000:.2f} mm, B0 {b0_m * 1000:.2f} mm"
+        )
+    else:
+        goal.judge("n2_vs_b0_ratio", None, f"no curve point at {N2_VS_B0_PUSHES} training pushes")
+    at_size = [p for p in curve if p.train_pushes == LEARNED_VS_ANALYTIC_PUSHES]
+    analytic = next((p for p in at_size if p.name == "analytic"), None)
+    learned = [p for p in at_size if p.name in LEARNED_MODELS]
+    if analytic is not None and learned:
+        chosen = min(learned, key=lambda p: float(np.mean(p.validation_se2_m)))
+        chosen_m, analytic_m = float(np.mean(chosen.se2_m)), float(np.mean(analytic.se2_m))
+        goal.judge(
+            "learned_vs_analytic_ratio",
+            chosen_m / analytic_m,
+            f"at {LEARNED_VS_ANALYTIC_PUSHES}: {chosen.name} (best learned on validation) {chosen_m * 1000:.2f} mm, "
+            f"analytic {analytic_m * 1000:.2f} mm",
+        )
+    else:
+        goal.judge("learned_vs_analytic_ratio", None, f"no curve point at {LEARNED_VS_ANALYTIC_PUSHES} pushes")

@@ -15,8 +15,8 @@ from rich.table import Table
 
 from protocols import model_artifact as ma
 from protocols.push_predictor import PushPredictor
+from services.goal_line import Goal
 
-GOAL_RATIO = 0.5
 SINGLE_CALLS = 5000
 BATCH_CALLS = 200
 
@@ -50,7 +50,8 @@ def _rate(fn: Callable[[np.ndarray], object], inputs: list[np.ndarray], per_call
     return best
 
 
-def run_predict_bench(model: Path | None, batch: int, console: Console) -> int:
+def run_predict_bench(model: Path | None, batch: int, console: Console, goal: Goal) -> int:
+    """The bench; `goal` holds the limit `ratio` (predictor / the fastest bare pass, `pushlab bench predict`)."""
     import torch
 
     torch.set_num_threads(1)
@@ -109,8 +110,7 @@ def run_predict_bench(model: Path | None, batch: int, console: Console) -> int:
     single_ratio = rows["predictor (PushPredictor.predict)"][0] / best_single
     batch_ratio = rows["predictor (PushPredictor.predict)"][1] / best_batch
     console.print(f"predictor / fastest bare pass: single {single_ratio:.2f}x, batched {batch_ratio:.2f}x")
-    met = single_ratio >= GOAL_RATIO and batch_ratio >= GOAL_RATIO
-    console.print(
-        f"goal (predictor >= {GOAL_RATIO}x the fastest bare pass, single and batched): {'met' if met else 'NOT met'}"
-    )
-    return 0 if met else 1
+    goal.judge("ratio", single_ratio, f"single {single_ratio:.2f}x", "single")
+    goal.judge("ratio", batch_ratio, f"batched {batch_ratio:.2f}x", "batched")
+    console.print(goal.line(f"{goal.text()}, single and batched"), soft_wrap=True)
+    return goal.exit_code

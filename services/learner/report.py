@@ -22,12 +22,14 @@ from rich.table import Table
 
 from lab_config import LabConfig
 from protocols.push_predictor import PushPredictor
+from services.goal_line import Goal as GoalLine
 from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.features import FeatureError, PushData
 from services.learner.model_runs import MODEL_NAMES, train_model
 from services.learner.model_study import (
     CurvePoint,
     ModelRuns,
+    best_on_validation,
     comparison_of,
     comparison_tasks,
     curve_of,
@@ -53,21 +55,28 @@ COLOURS = {
 }
 
 
-def _searched_spec(study: str | None, cfg: LearnerConfig) -> NetSpec | None:
+def _searched_spec(study: str | None, cfg: LearnerConfig, data: dict[bool, TrainingData]) -> NetSpec | None:
+    """The winner of a search study, if the study was searched on this report's data and split (its data hash,
+    filter, split seed, ratios and sizes); else ValueError naming what differs."""
     if study is None:
         return None
     import optuna
 
-    from services.learner.search import storage_for
+    from services.learner.search import SIGNATURE_ATTR, check_signature, storage_for
 
     loaded = optuna.load_study(study_name=study, storage=storage_for(cfg.search))
+    recorded = loaded.user_attrs.get(SIGNATURE_ATTR)
+    if not isinstance(recorded, dict):
+        raise ValueError(f"study {study!r} records no data signature: it cannot be matched to this data; search anew")
+    check_signature(loaded, data[bool(recorded.get("filtered"))].split_signature(cfg))
     return NetSpec.from_dict(loaded.best_trial.user_attrs["spec"])
 
 
 def write_model_report(
     datasets: list[Path], cfg: LearnerConfig, runs: int, out: Path, quick: bool, study: str | None,
-    floor_repeats: int, lab: LabConfig, console: Console, workers: int = 2,
+    floor_repeats: int, lab: LabConfig, console: Console, goal: GoalLine, workers: int = 2,
 ) -> int:  # fmt: skip
+    """The report; exit code 1 when a goal of `goal` (REPORT_LIMITS) is not met, 2 on data it cannot use."""
     import torch
 
     torch.set_num_threads(1)
@@ -75,7 +84,7 @@ def write_model_report(
         cfg = cfg.model_copy(update={"protocol": QUICK_PROTOCOL})
     try:
         data = {f: load_training_data(datasets, cfg, filtered=f) for f in (False, True)}
-        searched = _searched_spec(study, cfg)
+        searched = _searched_spec(study, cfg, data)
     except (FeatureError, ValueError, OSError, KeyError) as exc:
         console.print(f"[red]report models:[/] {exc}")
         return 2
@@ -108,7 +117,7 @@ def write_model_report(
         if floor_repeats >= 2:
             w = cfg.rotation_weight_m_per_rad
             floor = measure_noise_floor(lab, floor_pushes, floor_repeats, rotation_weight=w, progress=advance)
-    best = min((r for r in comparison if not r.filtered), key=lambda r: r.mean("se2_m"))
+    best = best_on_validation([r for r in comparison if not r.filtered])
     map_model = train_model(best.name, data[False], cfg, 0, spec=searched if best.name == "searched" else None)
     figures = [
         _errors_figure(comparison, floor, out / "model_errors.png"),
@@ -116,11 +125,11 @@ def write_model_report(
         _validation_figure(comparison, out / "validation_curves.png"),
         *_feature_maps(data[False], PushPredictor(map_model.artifact), best.name, out),
     ]
-    goals = judge_goals(comparison, curve, floor.recorded.se2_m if floor else None)
-    _summary(comparison, curve, floor, goals, figures, cfg, out, console)
-    for g in goals:
-        console.print(g.line())
-    return 0
+    judge_goals(comparison, curve, floor.recorded.se2_m if floor else None, goal)
+    line = goal.line(goal.text())
+    _summary(comparison, curve, floor, best, line, figures, cfg, out, console)
+    console.print(line, soft_wrap=True)
+    return goal.exit_code
 
 
 def _errors_figure(comparison: list[ModelRuns], floor: NoiseFloor | None, path: Path) -> Path:
@@ -305,15 +314,19 @@ def _feature_maps(data: TrainingData, model: PushPredictor, model_name: str, out
 
 
 def _summary(
-    comparison: list[ModelRuns], curve: list[CurvePoint], floor: NoiseFloor | None, goals: list, figures: list[Path],
-    cfg: LearnerConfig, out: Path, console: Console,
+    comparison: list[ModelRuns], curve: list[CurvePoint], floor: NoiseFloor | None, best: ModelRuns, goal_line: str,
+    figures: list[Path], cfg: LearnerConfig, out: Path, console: Console,
 ) -> None:  # fmt: skip
-    table = Table(title="test-set errors: mean (std) over the runs", title_justify="left")
-    for col in ("model", "data", "translation cm", "rotation rad", "SE(2) mm", "s/run"):
+    table = Table(
+        title="errors: mean (std) over the runs; the test set is the same pushes for both columns",
+        title_justify="left",
+    )
+    for col in ("model", "data", "validation SE(2) mm", "translation cm", "rotation rad", "test SE(2) mm", "s/run"):
         table.add_column(col, justify="left" if col in ("model", "data") else "right")
     for r in comparison:
         table.add_row(
-            r.name, "filtered" if r.filtered else "unfiltered",
+            r.name + (" (best on validation)" if r is best else ""), "filtered" if r.filtered else "unfiltered",
+            f"{r.validation_mean() * 1000:.2f}",
             f"{r.mean('translation_cm'):.3f} ({r.std('translation_cm'):.3f})",
             f"{r.mean('rotation_rad'):.4f} ({r.std('rotation_rad'):.4f})",
             f"{r.mean('se2_m') * 1000:.2f} ({r.std('se2_m') * 1000:.2f})", f"{np.mean(r.seconds):.1f}",
@@ -330,13 +343,16 @@ def _summary(
         "protocol": cfg.protocol.model_dump(),
         "models": [
             {"model": r.name, "filtered": r.filtered, "runs": len(r.errors),
+             "validation_se2_m_mean": r.validation_mean(),
              **{f"{k}_mean": r.mean(k) for k in ("translation_cm", "rotation_rad", "se2_m")},
              **{f"{k}_std": r.std(k) for k in ("translation_cm", "rotation_rad", "se2_m")}}
             for r in comparison
         ],
-        "learning_curve": [{"model": p.name, "train_pushes": p.train_pushes, "se2_m": p.se2_m} for p in curve],
+        "best_on_validation": best.name,
+        "learning_curve": [{"model": p.name, "train_pushes": p.train_pushes, "se2_m": p.se2_m,
+                            "validation_se2_m": p.validation_se2_m} for p in curve],
         "noise_floor": asdict(floor) if floor else None,
-        "goals": [g.line() for g in goals],
+        "goal": goal_line,
         "figures": [p.name for p in figures],
     }  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

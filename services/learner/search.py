@@ -130,6 +130,27 @@ def create_study(search: SearchConfig, name: str, seed: int) -> optuna.Study:
     )
 
 
+#: the study's user attribute holding what it was searched on (`TrainingData.split_signature`)
+SIGNATURE_ATTR = "data_signature"
+
+
+def check_signature(study: optuna.Study, signature: dict[str, Any]) -> None:
+    """Record the data and split a study searches on; refuse to go on (or to be used) with other data."""
+    recorded = study.user_attrs.get(SIGNATURE_ATTR)
+    if recorded is None:
+        if study.get_trials(deepcopy=False):
+            raise ValueError(
+                f"study {study.study_name!r} records no data signature (made before studies did): its trials "
+                "cannot be matched to a dataset and split; search anew under another name"
+            )
+        study.set_user_attr(SIGNATURE_ATTR, signature)
+        return
+    differ = sorted(k for k in set(recorded) | set(signature) if recorded.get(k) != signature.get(k))
+    if differ:
+        shown = ", ".join(f"{k}: study {recorded.get(k)!r}, here {signature.get(k)!r}" for k in differ)
+        raise ValueError(f"study {study.study_name!r} was searched on other data or another split ({shown})")
+
+
 def make_pruner(search: SearchConfig) -> optuna.pruners.BasePruner:
     """Median pruning on the first run's validation curve (after `prune_after_epochs`), once `prune_startup_trials`
     trials have finished: a trial far behind the median stops early instead of costing three full runs."""

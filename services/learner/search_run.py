@@ -16,7 +16,14 @@ from services.learner.config import LearnerConfig
 from services.learner.evaluation import evaluate
 from services.learner.model_runs import save_model, train_model
 from services.learner.networks import NetSpec
-from services.learner.search import SearchJob, create_study, start_workers, sweep_stale, worker_shares
+from services.learner.search import (
+    SearchJob,
+    check_signature,
+    create_study,
+    start_workers,
+    sweep_stale,
+    worker_shares,
+)
 from services.learner.training_data import load_training_data
 
 POLL_S = 1.0
@@ -40,6 +47,7 @@ def run_search(
     search = cfg.search
     name = study or study_name(data.ref.sha256, filtered)
     created = create_study(search, name, cfg.seed)  # the schema and the study, before any worker
+    check_signature(created, data.split_signature(cfg))
     before = len(created.get_trials(deepcopy=False))
     shares = [n for n in worker_shares(search.trials_count, search.workers_count) if n > 0]
     console.print(

@@ -18,11 +18,27 @@ from services.learner.features import FeatureError, PushData, Split, moved, push
 
 @dataclass(frozen=True)
 class TrainingData:
+    """`split.test` is the same pushes whether `filtered` or not: the filter drops failed attempts from the
+    training and validation sets only."""
+
     split: Split
     ref: ma.DataRef
     footprint: Footprint
     filtered: bool
-    dropped_count: int  # by the filter
+    dropped_count: int  # by the filter, from training and validation
+
+    def split_signature(self, cfg: LearnerConfig) -> dict[str, object]:
+        """What makes two trainings comparable: the data (its hash, the filter) and the split (seed, ratios,
+        sizes). A search study records it; a report refuses a study whose signature differs."""
+        s = self.split
+        return {
+            "data_sha256": self.ref.sha256,
+            "filtered": self.filtered,
+            "split_seed": cfg.seed,
+            "test_ratio": cfg.test_ratio,
+            "validation_ratio": cfg.validation_ratio,
+            "sizes": [len(s.train), len(s.validation), len(s.test)],
+        }
 
 
 def load_training_data(datasets: list[Path], cfg: LearnerConfig, filtered: bool) -> TrainingData:
@@ -46,14 +62,22 @@ def load_training_data(datasets: list[Path], cfg: LearnerConfig, filtered: bool)
         np.concatenate([p.y for p in parts]),
         tuple(i for p in parts for i in p.sample_ids),
     )
+    # the split first, over every push: the test set is the same pushes filtered or not (figure 5.7's two
+    # columns compare like with like); the filter then drops failed attempts from training and validation only
+    parts_split = split(data, cfg.test_ratio, cfg.validation_ratio, cfg.seed)
     dropped = 0
     if filtered:
-        keep = moved(data, cfg.filter_min_movement_m, cfg.rotation_weight_m_per_rad)
-        dropped = int((~keep).sum())
-        data = data.subset(np.flatnonzero(keep))
+        w = cfg.rotation_weight_m_per_rad
+        kept = []
+        for part in (parts_split.train, parts_split.validation):
+            keep = moved(part, cfg.filter_min_movement_m, w)
+            dropped += int((~keep).sum())
+            kept.append(part.subset(np.flatnonzero(keep)))
+        if len(kept[0]) < 2 or len(kept[1]) < 1:
+            raise FeatureError(f"the filter leaves {len(kept[0])} training and {len(kept[1])} validation pushes")
+        parts_split = Split(kept[0], kept[1], parts_split.test)
     digest = hashlib.sha256((("filtered:" if filtered else "all:") + ",".join(hashes)).encode()).hexdigest()
-    ref = ma.DataRef(datasets=tuple(names), sha256=digest, rows=len(data))
+    used = len(parts_split.train) + len(parts_split.validation) + len(parts_split.test)
+    ref = ma.DataRef(datasets=tuple(names), sha256=digest, rows=used)
     ((length, width),) = footprints
-    return TrainingData(
-        split(data, cfg.test_ratio, cfg.validation_ratio, cfg.seed), ref, Footprint(length, width), filtered, dropped
-    )
+    return TrainingData(parts_split, ref, Footprint(length, width), filtered, dropped)

@@ -58,9 +58,12 @@ def test_train_refuses_unknown_models_and_broken_datasets(tmp_path: Path) -> Non
 
 
 def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
+    """A goal set to fail (`--goal floor_factor=0.001`): the line names it and the command exits 1."""
     run = pushlab("report", "models", str(FIXTURE), "--quick", "--runs", "1", "--floor-repeats", "2", "--out",
-                  str(tmp_path))  # fmt: skip
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+                  str(tmp_path), "--goal", "floor_factor=0.001")  # fmt: skip
+    assert run.returncode == 1, run.stdout[-3000:] + run.stderr[-3000:]
+    last = run.stdout.strip().splitlines()[-1]
+    assert last.startswith("goal (") and ": NOT met: the best model (chosen on validation) within 0.001x" in last
     for name in ("model_errors", "learning_curve", "validation_curves", "feature_map", "approach_rotation",
                  "approach_effects"):  # fmt: skip
         data = (tmp_path / f"{name}.png").read_bytes()
@@ -69,14 +72,14 @@ def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
     assert {m["model"] for m in summary["models"]} == {"analytic", "hybrid", "B0", "N1", "N2"}
     assert {m["filtered"] for m in summary["models"]} == {True, False}
     assert summary["noise_floor"]["recorded"]["se2_m"] > 0
-    assert len(summary["goals"]) == 3 and all(g.startswith("goal (") for g in summary["goals"])
+    assert summary["goal"] == last and summary["best_on_validation"] in {m["model"] for m in summary["models"]}
 
 
-def test_bench_predict_ends_with_its_goal_line() -> None:
-    run = pushlab("bench", "predict")
+def test_bench_predict_ends_with_its_goal_line_and_exits_1_when_not_met() -> None:
+    run = pushlab("bench", "predict", "--goal", "ratio=1000")  # a thousand times a bare pass: cannot be met
     last = run.stdout.strip().splitlines()[-1]
-    assert last.startswith("goal (predictor >= 0.5x") and last.endswith(("met", "NOT met")), run.stdout
-    assert run.returncode == (0 if last.endswith(": met") else 1)
+    assert last.startswith("goal (predictor >= 1000x") and ": NOT met: single: predictor >= 1000x" in last, run.stdout
+    assert run.returncode == 1
 
 
 def test_search_and_bench_refuse_what_is_not_there(tmp_path: Path) -> None:

@@ -59,3 +59,20 @@ def test_the_split_is_seeded_disjoint_and_complete() -> None:
     assert (len(a.test), len(a.validation)) == (80, 64)
     with pytest.raises(FeatureError, match="too few"):
         split(data.subset(np.arange(3)), 0.2, 0.2, seed=0)
+
+
+def test_filtered_and_unfiltered_training_data_share_their_test_pushes() -> None:
+    """Figure 5.7's two columns: the filter drops failed attempts from training and validation, never from the
+    test set (it used to filter first and split after, so the columns were judged on different pushes)."""
+    from services.learner.config import LearnerConfig
+    from services.learner.training_data import load_training_data
+
+    cfg = LearnerConfig()
+    every, kept = (load_training_data([FIXTURE], cfg, filtered=f) for f in (False, True))
+    assert every.split.test.sample_ids == kept.split.test.sample_ids
+    assert kept.dropped_count > 0
+    assert len(kept.split.train) + len(kept.split.validation) + kept.dropped_count == len(every.split.train) + len(
+        every.split.validation
+    )
+    assert set(kept.split.train.sample_ids) <= set(every.split.train.sample_ids)
+    assert every.split_signature(cfg) != kept.split_signature(cfg)

@@ -3,9 +3,17 @@
 import numpy as np
 import pytest
 
+from services.goal_line import Goal
 from services.learner.evaluation import Errors
-from services.learner.model_study import CurvePoint, ModelRuns, curve_sizes, judge_goals
+from services.learner.model_study import (
+    CurvePoint,
+    ModelRuns,
+    best_on_validation,
+    curve_sizes,
+    judge_goals,
+)
 from services.learner.noise_floor import spread
+from services.learner.report_goals import REPORT_LIMITS
 
 
 def test_the_spread_is_the_mean_distance_to_each_pushs_mean_outcome() -> None:
@@ -24,19 +32,56 @@ def test_the_curve_ends_at_the_whole_training_set() -> None:
     assert curve_sizes(240) == [30, 100, 240]
 
 
-def _runs(name: str, se2_m: float) -> ModelRuns:
-    return ModelRuns(name, False, [Errors(se2_m * 30, se2_m / 2, se2_m)] * 3)
+def _runs(name: str, test_m: float, validation_m: float | None = None) -> ModelRuns:
+    validation = validation_m if validation_m is not None else test_m
+    return ModelRuns(
+        name, False, [Errors(test_m * 30, test_m / 2, test_m)] * 3,
+        validation_errors=[Errors(validation * 30, validation / 2, validation)] * 3,
+    )  # fmt: skip
 
 
-def test_goals_are_judged_from_the_runs_and_the_curve() -> None:
+def _point(name: str, pushes: int, test_m: float, validation_m: float | None = None) -> CurvePoint:
+    return CurvePoint(name, pushes, [test_m], [validation_m if validation_m is not None else test_m])
+
+
+def test_the_best_model_is_chosen_on_validation_never_on_test() -> None:
+    """The old report took the lowest test error; a model that is worse on validation is not chosen for being
+    lucky on the test set."""
+    lucky, sound = _runs("N1", test_m=0.0040, validation_m=0.0060), _runs("N2", test_m=0.0045, validation_m=0.0050)
+    assert best_on_validation([lucky, sound]) is sound
+    goal = Goal(REPORT_LIMITS)
+    judge_goals([_runs("analytic", 0.006), lucky, sound], [], 0.004, goal)
+    assert "N2 (best on validation) test 4.50 mm = 1.12x the floor 4.00 mm" in goal.line("t")
+
+
+def test_goals_are_judged_at_their_curve_sizes_without_the_hybrid() -> None:
     comparison = [_runs("analytic", 0.006), _runs("N2", 0.0049)]
     curve = [
-        CurvePoint("B0", 300, [0.011]), CurvePoint("N2", 300, [0.008]), CurvePoint("analytic", 30, [0.006]),
-        CurvePoint("N1", 30, [0.009]), CurvePoint("analytic", 100, [0.006]), CurvePoint("N1", 100, [0.0055]),
+        _point("B0", 300, 0.011), _point("N2", 300, 0.008), _point("analytic", 100, 0.006),
+        _point("N1", 100, 0.0055, validation_m=0.0050), _point("N2", 100, 0.0070, validation_m=0.0060),
     ]  # fmt: skip
-    floor, n2_b0, learned = judge_goals(comparison, curve, floor_se2_m=0.004)
-    assert floor.met is True and "N2 4.90 mm = 1.22x" in floor.line()
-    assert n2_b0.met is True and learned.met is True and "N1 5.50 mm at 100" in learned.line()
-    floor, n2_b0, learned = judge_goals(comparison, curve[:2], floor_se2_m=0.003)
-    assert floor.met is False and floor.line().endswith("the floor 3.00 mm)")
-    assert learned.met is None and "not judged" in learned.line()
+    goal = Goal(REPORT_LIMITS)
+    judge_goals(comparison, curve, floor_se2_m=0.004, goal=goal)
+    assert goal.met, goal.line("t")
+    assert "N1 (best learned on validation) 5.50 mm, analytic 6.00 mm" in goal.line("t")
+
+
+def test_a_win_only_at_another_size_or_by_the_hybrid_does_not_count() -> None:
+    """The old goal passed if any model at any size <= 100 beat the analytic one, the hybrid (the analytic fit
+    plus a correction) included."""
+    curve = [
+        _point("B0", 300, 0.011), _point("N2", 300, 0.008),
+        _point("analytic", 30, 0.006), _point("N1", 30, 0.005),  # a win at 30 pushes: not the goal's size
+        _point("analytic", 100, 0.006), _point("hybrid", 100, 0.004, validation_m=0.003),  # not learned alone
+        _point("N1", 100, 0.0065),
+    ]  # fmt: skip
+    goal = Goal(REPORT_LIMITS)
+    judge_goals([_runs("analytic", 0.006), _runs("N2", 0.0049)], curve, floor_se2_m=0.004, goal=goal)
+    assert not goal.met and "N1 (best learned on validation) 6.50 mm, analytic 6.00 mm" in goal.line("t")
+
+
+def test_a_goal_without_its_data_is_not_met() -> None:
+    goal = Goal(REPORT_LIMITS)
+    judge_goals([_runs("N2", 0.0049)], [], floor_se2_m=None, goal=goal)
+    line = goal.line("t")
+    assert goal.exit_code == 1 and "no noise floor measured" in line and "no curve point at 300" in line

@@ -39,3 +39,26 @@ def test_worker_shares_add_up() -> None:
     assert worker_shares(600, 2) == [300, 300]
     assert worker_shares(7, 3) == [3, 2, 2]
     assert sum(worker_shares(5, 8)) == 5
+
+
+def test_a_study_is_refused_for_other_data_or_another_split(tmp_path) -> None:
+    """The report loaded a searched model by study name alone; now a study records what it was searched on."""
+    import optuna
+    import pytest
+
+    from services.learner.search import SIGNATURE_ATTR, check_signature
+
+    study = optuna.create_study(study_name="s", storage=f"sqlite:///{tmp_path / 's.db'}")
+    signature = {"data_sha256": "ab" * 32, "filtered": False, "split_seed": 0, "test_ratio": 0.2,
+                 "validation_ratio": 0.2, "sizes": [256, 64, 80]}  # fmt: skip
+    check_signature(study, signature)  # a new study: recorded
+    assert study.user_attrs[SIGNATURE_ATTR] == signature
+    check_signature(study, dict(signature))  # the same data: fine
+    with pytest.raises(ValueError, match=r"other data or another split \(data_sha256: study 'abab"):
+        check_signature(study, {**signature, "data_sha256": "cd" * 32})
+    with pytest.raises(ValueError, match="split_seed: study 0, here 1"):
+        check_signature(study, {**signature, "split_seed": 1})
+    old = optuna.create_study(study_name="old", storage=f"sqlite:///{tmp_path / 's.db'}")
+    old.enqueue_trial({"x": 1.0})
+    with pytest.raises(ValueError, match="records no data signature"):
+        check_signature(old, signature)
