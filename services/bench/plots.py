@@ -12,13 +12,17 @@ import numpy as np
 
 
 def error_cdf_plot(series: dict[str, list[float]], scale: float, unit: str, title: str, path: Path) -> Path:
-    """Cumulative distribution of errors per pipeline (the thesis's before/after comparison as a figure)."""
+    """Cumulative distribution of errors per pipeline (the thesis's before/after comparison as a figure); an inf
+    value is a case that failed: it counts in the fractions and the curve stops short of 1."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
     for name, values in series.items():
-        v = np.sort(np.asarray(values) * scale)
+        every = np.sort(np.asarray(values, dtype=float) * scale)  # inf: a case that failed (never reaches 1)
+        v = every[np.isfinite(every)]
         if v.size:
-            ax.plot(v, np.arange(1, v.size + 1) / v.size, label=f"{name} (median {np.median(v):.2f} {unit})")
+            median = float(np.percentile(every, 50, method="inverted_cdf"))
+            failed = f", {every.size - v.size} failed" if every.size > v.size else ""
+            ax.plot(v, np.arange(1, v.size + 1) / every.size, label=f"{name} (median {median:.2f} {unit}{failed})")
     ax.set_xscale("log")
     ax.set_xlabel(f"error [{unit}]")
     ax.set_ylabel("fraction of poses")

@@ -10,13 +10,20 @@ from rich.table import Table
 
 from lab_config import DEFAULT_CONFIG
 from services.commands import Command, whole_number
+from services.goal_line import Limit, goal_argument, goal_of
 
-LOCALIZE_GOALS = {"median_mm": 1.0, "p95_mm": 3.0, "yaw_rad": 0.01, "rate_hz": 30.0}
+LOCALIZE_LIMITS = (
+    Limit("median_mm", "median position error <= {limit} mm", 1.0),
+    Limit("p95_mm", "p95 <= {limit} mm", 3.0),
+    Limit("yaw_rad", "median yaw error <= {limit} rad (a pose that never settles: a failure)", 0.01),
+    Limit("rate_hz", "pupil detection >= {limit} Hz", 30.0, at_most=False),
+)
 
 
 def _localize(args: argparse.Namespace, console: Console) -> int:
     from services.camera.localize_bench import run_localize_bench
 
+    goal = goal_of(args, LOCALIZE_LIMITS)
     modes, rates, calib = run_localize_bench(
         args.poses, args.frames_per_pose, progress=lambda s: console.print(f"[dim]{s}[/]")
     )
@@ -26,12 +33,13 @@ def _localize(args: argparse.Namespace, console: Console) -> int:
         "(true lens: 600, 600, 324, 237)"
     )
     table = Table(title=f"box position / yaw error vs ground truth, {args.poses} random poses (default errors)")
-    for col in ("pipeline", "n", "median mm", "p95 mm", "median yaw rad"):
+    for col in ("pipeline", "settled", "median mm", "p95 mm", "median yaw rad"):
         table.add_column(col, justify="right")
+    table.caption = "over every pose tried: one that never settled counts as an error larger than any (inf)"
     for m in modes:
         table.add_row(
             m.name,
-            str(len(m.position_errors_m)),
+            f"{len(m.position_errors_m)}/{len(m.position_errors_m) + m.unsettled}",
             f"{m.stat(m.position_errors_m, 50) * 1000:.2f}",
             f"{m.stat(m.position_errors_m, 95) * 1000:.2f}",
             f"{m.stat(m.yaw_errors_rad, 50):.4f}",
@@ -48,7 +56,7 @@ def _localize(args: argparse.Namespace, console: Console) -> int:
     from services.bench.plots import error_cdf_plot
 
     figure = error_cdf_plot(
-        {m.name.split(",")[0]: m.position_errors_m for m in modes},
+        {m.name.split(",")[0]: m.errors_with_failures() for m in modes},
         1000.0,
         "mm",
         "box position error vs ground truth",
@@ -59,25 +67,22 @@ def _localize(args: argparse.Namespace, console: Console) -> int:
     for err, (x, y, yaw) in modes[-1].worst():
         console.print(f"  worst: {err * 1000:.2f} mm at box x {x:.3f} y {y:.3f} m, yaw {yaw:.2f} rad")
     best = modes[-1]
-    g = LOCALIZE_GOALS
-    ok = (
-        best.stat(best.position_errors_m, 50) * 1000 <= g["median_mm"]
-        and best.stat(best.position_errors_m, 95) * 1000 <= g["p95_mm"]
-        and best.stat(best.yaw_errors_rad, 50) <= g["yaw_rad"]
-    )
+    median_mm, p95_mm = (best.stat(best.position_errors_m, q) * 1000 for q in (50, 95))
+    yaw = best.stat(best.yaw_errors_rad, 50)
+    goal.judge("median_mm", median_mm, f"median {median_mm:.2f} mm")
+    goal.judge("p95_mm", p95_mm, f"p95 {p95_mm:.2f} mm ({best.unsettled} of {args.poses} poses unsettled)")
+    goal.judge("yaw_rad", yaw, f"yaw {yaw:.4f} rad")
     pupil = next(r for r in rates if r.name == "pupil")
-    console.print(
-        f"goals (median <= 1 mm, p95 <= 3 mm, yaw <= 0.01 rad): {'met' if ok else 'NOT met'}; "
-        f"pupil detection {pupil.frames_per_s:.0f} Hz (goal >= 30 Hz: "
-        f"{'met' if pupil.frames_per_s >= g['rate_hz'] else 'NOT met'})"
-    )
-    return 0
+    goal.judge("rate_hz", pupil.frames_per_s, f"pupil {pupil.frames_per_s:.0f} Hz")
+    console.print(goal.line(goal.text()), soft_wrap=True)
+    return goal.exit_code
 
 
 def _localize_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--poses", type=whole_number(), default=60)
     p.add_argument("--frames-per-pose", type=whole_number(), default=3)
     p.add_argument("--plot", default="runs/bench/localize_errors.png", help="where the error figure goes")
+    goal_argument(p, LOCALIZE_LIMITS)
 
 
 def _calibrate(args: argparse.Namespace, console: Console) -> int:

@@ -36,13 +36,20 @@ class ModeResult:
     position_errors_m: list[float] = field(default_factory=list)
     yaw_errors_rad: list[float] = field(default_factory=list)
     poses: list[tuple[float, float, float]] = field(default_factory=list)
-    unsettled: int = 0  # poses without a settled estimate (e.g. the bundle hidden before the camera was placed)
+    unsettled: int = 0  # poses tried without a (settled) estimate: failures, counted in every statistic
 
     def worst(self, n: int = 3) -> list[tuple[float, tuple[float, float, float]]]:
         return sorted(zip(self.position_errors_m, self.poses, strict=True), reverse=True)[:n]
 
     def stat(self, values: list[float], q: float) -> float:
-        return float(np.percentile(values, q)) if values else float("nan")
+        """The q-th percentile of `values` over every pose tried: a pose that never settled is a failure, an
+        error larger than any (inf), not a pose left out. nan when nothing was tried."""
+        every = [*values, *([math.inf] * self.unsettled)]
+        return float(np.percentile(every, q, method="inverted_cdf")) if every else float("nan")
+
+    def errors_with_failures(self) -> list[float]:
+        """Position errors of every pose tried, inf for each one that never settled."""
+        return [*self.position_errors_m, *([math.inf] * self.unsettled)]
 
     def add(self, estimate: SE2Pose, truth: SE2Pose) -> None:
         self.position_errors_m.append(math.hypot(estimate.x_m - truth.x_m, estimate.y_m - truth.y_m))
@@ -86,6 +93,8 @@ def _one_pose(
             if dets:
                 est = box_from_tag(dets[0], camera_model(intr), baseline.camera_pose, baseline.layout)
                 results[BASELINE].add(est.pose, truth)
+            else:
+                results[BASELINE].unsettled += 1  # no estimate: a failure of the baseline, counted
         if out is not None and out.settled and f + 1 >= frames_per_pose:
             break
     if out is not None and out.settled:

@@ -8,8 +8,13 @@ from rich.console import Console
 from rich.table import Table
 
 from services.commands import Command, print_note, whole_number
+from services.goal_line import Limit, goal_argument, goal_of
 
-APPROACH_GOAL_M = 0.002
+PUSH_LIMITS = (
+    Limit("good_ratio", "a share >= {limit} of the pushes answered ok and touching the box", 1.0, at_most=False),
+    Limit("approach_max_mm", "every first contact within {limit} mm of its approach point", 2.0),
+    Limit("arm_box_contacts", "at most {limit} transit contacts of other arm parts with the box", 0),
+)
 
 
 def _push(args: argparse.Namespace, console: Console) -> int:
@@ -17,12 +22,13 @@ def _push(args: argparse.Namespace, console: Console) -> int:
 
     from services.robot.push_bench import run_push_bench
 
+    goal = goal_of(args, PUSH_LIMITS)
     r = run_push_bench(args.pushes, progress=lambda s: console.print(f"[dim]{s}[/]"))
     errs = np.array(r.approach_errors_m) * 1000
     table = Table(title=f"{args.pushes} pushes through ur_rtde (sim pusher offset off)")
     for col in ("measure", "value"):
         table.add_column(col)
-    table.add_row("pushes answered ok", f"{args.pushes - len(r.failed)} / {args.pushes}")
+    table.add_row("pushes answered ok and touching the box", f"{len(r.approach_errors_m)} / {args.pushes}")
     table.add_row("first contact vs approach point, median mm", f"{np.median(errs):.2f}" if errs.size else "-")
     table.add_row("first contact vs approach point, max mm", f"{errs.max():.2f}" if errs.size else "-")
     table.add_row("arm parts other than the pusher near the box", str(r.arm_box_contacts))
@@ -30,15 +36,18 @@ def _push(args: argparse.Namespace, console: Console) -> int:
     console.print(table)
     for reason in r.failed:
         print_note(console, reason, "failed")
-    ok = errs.size > 0 and errs.max() <= APPROACH_GOAL_M * 1000 and r.arm_box_contacts == 0
-    console.print(
-        f"goal (every push within 2 mm of its approach point, no transit contact): {'met' if ok else 'NOT met'}"
-    )
-    return 0
+    good = len(r.approach_errors_m)
+    goal.judge("good_ratio", r.good_ratio, f"{good}/{args.pushes} pushes ok and in contact")
+    worst = float(errs.max()) if errs.size else None
+    goal.judge("approach_max_mm", worst, f"worst first contact {worst:.2f} mm" if worst is not None else "no contact")
+    goal.judge("arm_box_contacts", r.arm_box_contacts, f"{r.arm_box_contacts} transit contacts")
+    console.print(goal.line(goal.text()), soft_wrap=True)
+    return goal.exit_code
 
 
 def _push_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pushes", type=whole_number(), default=20)
+    goal_argument(p, PUSH_LIMITS)
 
 
 COMMANDS = (

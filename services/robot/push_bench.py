@@ -22,14 +22,20 @@ ADDRESS = "127.0.0.10"
 
 @dataclass
 class PushBenchResult:
-    approach_errors_m: list[float] = field(default_factory=list)
+    pushes: int = 0  # asked for: the denominator of every figure
+    approach_errors_m: list[float] = field(default_factory=list)  # pushes answered ok and in contact
     arm_box_contacts: int = 0
-    failed: list[str] = field(default_factory=list)
+    failed: list[str] = field(default_factory=list)  # refused or failed pushes, and ok ones with no contact seen
     seconds_per_push: list[float] = field(default_factory=list)
+
+    @property
+    def good_ratio(self) -> float:
+        """Pushes answered ok whose first contact was seen, of all pushes asked for."""
+        return len(self.approach_errors_m) / self.pushes if self.pushes else 0.0
 
 
 def run_push_bench(pushes: int, progress: Callable[[str], None] = print) -> PushBenchResult:
-    result = PushBenchResult()
+    result = PushBenchResult(pushes=pushes)
     blocks = sim_sections(ADDRESS, 4.0, "[services.sim.errors]\npusher_offset_std_m = 0.0") + (
         f'[services.robot]\narm_host = "{ADDRESS}"\n'
     )
@@ -57,7 +63,9 @@ def run_push_bench(pushes: int, progress: Callable[[str], None] = print) -> Push
                     result.failed.append(reply.reason)
                     continue
                 first = next((c for c in contacts[before:] if c.kind == "pusher_box"), None)
-                if first is not None:
+                if first is None:
+                    result.failed.append(f"push {i}: answered ok, but the pusher never touched the box")
+                else:
                     result.approach_errors_m.append(
                         math.hypot(first.point_box_m[0] - spec.approach_x_m, first.point_box_m[1] - spec.approach_y_m)
                     )
