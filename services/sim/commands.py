@@ -9,33 +9,44 @@ from rich.console import Console
 from rich.table import Table
 
 from services.commands import Command, number, whole_number
+from services.goal_line import Limit, goal_argument, goal_of
 
-SIM_RATIO_GOAL = 1.5
+SIM_LIMITS = (Limit("ratio", "ur_rtde / in-process median cycle <= {limit}x", 1.5),)
+FIDELITY_LIMITS = (
+    Limit("yaw_spread_ratio", "rotation within {limit} of its mean (or 0.1 deg) over the yaw sweep", 0.02),
+    Limit("reference_ratio", "mean rotation and translation within {limit} of the reference", 0.10),
+)
 
 
 def _sim(args: argparse.Namespace, console: Console) -> int:
-    from services.sim.rtde_bench import in_process_cycles, rtde_cycles
+    import numpy as np
 
-    console.print(f"[dim]in-process push cycles: {args.repeats}[/]")
-    local = in_process_cycles(args.repeats)
-    console.print(f"[dim]ur_rtde push cycles: {args.repeats}[/]")
-    remote = rtde_cycles(args.repeats)
+    from services.sim.rtde_bench import interleaved_cycles
+
+    goal = goal_of(args, SIM_LIMITS)
+    console.print(f"[dim]{args.repeats} push cycles each way, interleaved, after one warm-up cycle each[/]")
+    result = interleaved_cycles(args.repeats, progress=lambda s: console.print(f"[dim]{s}[/]"))
     table = Table(title="one push cycle: transit, push 3 cm, retreat, 3 frames (wall seconds)")
     for col in ("mode", "runs", "median s", "min s", "max s"):
         table.add_column(col, justify="right")
-    for t in (local, remote):
+    for t in (result.local, result.remote):
         table.add_row(
             t.mode, str(len(t.seconds)), f"{t.median_s:.3f}", f"{min(t.seconds):.3f}", f"{max(t.seconds):.3f}"
         )
     console.print(table)
-    ratio = remote.median_s / local.median_s
-    verdict = "met" if ratio <= SIM_RATIO_GOAL else "NOT met"
-    console.print(f"ur_rtde / in-process: {ratio:.2f}x (goal <= {SIM_RATIO_GOAL}x: {verdict})")
-    return 0
+    pairs = result.pair_ratios()
+    spread = (
+        f"pairs {min(pairs):.2f}-{max(pairs):.2f}x, IQR {np.percentile(pairs, 25):.2f}-{np.percentile(pairs, 75):.2f}x"
+    )
+    console.print(f"ur_rtde / in-process: {result.ratio:.2f}x (medians; {spread})")
+    goal.judge("ratio", result.ratio, f"{result.ratio:.2f}x ({spread})")
+    console.print(goal.line(goal.text()), soft_wrap=True)
+    return goal.exit_code
 
 
 def _sim_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--repeats", type=whole_number(), default=3)
+    p.add_argument("--repeats", type=whole_number(), default=10, help="cycles of each mode, interleaved")
+    goal_argument(p, SIM_LIMITS)
 
 
 def _fidelity(args: argparse.Namespace, console: Console) -> int:
@@ -44,7 +55,8 @@ def _fidelity(args: argparse.Namespace, console: Console) -> int:
     from services.sim.fidelity_bench import run_fidelity_bench
 
     models = [m.strip() for m in args.models.split(",") if m.strip()]
-    return run_fidelity_bench(args.yaw_step_deg, args.repeats, models, Path(args.plot), console)
+    goal = goal_of(args, FIDELITY_LIMITS)
+    return run_fidelity_bench(args.yaw_step_deg, args.repeats, models, Path(args.plot), console, goal)
 
 
 def _fidelity_arguments(p: argparse.ArgumentParser) -> None:
@@ -52,6 +64,7 @@ def _fidelity_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=whole_number(2), default=20, help="repeats of one push with the process noise on")
     p.add_argument("--models", default="corners,uniform", help="support models to sweep (comma separated)")
     p.add_argument("--plot", default="runs/bench/fidelity_yaw_sweep.png", help="where the figure goes")
+    goal_argument(p, FIDELITY_LIMITS)
 
 
 COMMANDS = (

@@ -15,6 +15,7 @@ import numpy as np
 
 from lab_config.cell import CellConfig
 from protocols.se2 import SE2Pose
+from services.goal_line import Goal
 from services.sim.box_pushes import PushOutcome, SidePush, run_side_push
 from services.sim.cell_errors import no_errors
 from services.sim.config import ContactConfig, ProcessNoiseConfig, SimConfig
@@ -25,8 +26,8 @@ from services.sim.scripted_push import InProcessArm
 BOX_AT_M = (0.0, -0.05)
 SWEEP_PUSHES = {"centre": SidePush(0.0), "+5 cm": SidePush(0.05), "0.4 rad": SidePush(0.0, 0.4)}
 REPEAT_PUSHES = {"centre": SidePush(0.0), "corner": SidePush(0.10)}  # corner: 10 cm off centre, 1.5 cm from it
-YAW_SPREAD_RATIO, YAW_SPREAD_MIN_RAD = 0.02, math.radians(0.1)
-REFERENCE_RATIO = 0.10
+#: a push that should not turn may turn this much (the limits themselves: FIDELITY_LIMITS, services.sim.commands)
+YAW_SPREAD_MIN_RAD = math.radians(0.1)
 NOISE_OFF = ProcessNoiseConfig(
     friction_field_enabled=False, push_friction_enabled=False, support_pressure_enabled=False, tip_jitter_enabled=False
 )
@@ -52,17 +53,17 @@ class SweepResult:
         r = self.rotations()
         return float(np.max(np.abs(r - r.mean())))
 
-    def yaw_spread_ok(self) -> bool:
-        return self.yaw_spread_rad() <= max(YAW_SPREAD_RATIO * abs(float(self.rotations().mean())), YAW_SPREAD_MIN_RAD)
+    def yaw_spread_ok(self, ratio: float) -> bool:
+        return self.yaw_spread_rad() <= max(ratio * abs(float(self.rotations().mean())), YAW_SPREAD_MIN_RAD)
 
-    def matches(self, ref: PushResult) -> tuple[float, float, bool]:
+    def matches(self, ref: PushResult, ratio: float) -> tuple[float, float, bool]:
         """Rotation error (rad) and translation error (m) of the sweep's mean against the reference, and whether
-        both are within REFERENCE_RATIO (rotation: or 0.1 deg for a push that should not turn)."""
+        both are within `ratio` of it (rotation: or 0.1 deg for a push that should not turn)."""
         rot_err = abs(float(self.rotations().mean()) - ref.rotation_rad)
         ref_t = np.array([ref.forward_m, ref.sideways_m])
         t_err = float(np.linalg.norm(self.translations().mean(axis=0) - ref_t))
-        ok = rot_err <= max(REFERENCE_RATIO * abs(ref.rotation_rad), YAW_SPREAD_MIN_RAD) and t_err <= (
-            REFERENCE_RATIO * float(np.linalg.norm(ref_t))
+        ok = rot_err <= max(ratio * abs(ref.rotation_rad), YAW_SPREAD_MIN_RAD) and t_err <= (
+            ratio * float(np.linalg.norm(ref_t))
         )
         return rot_err, t_err, ok
 
@@ -162,7 +163,10 @@ LITERATURE = (
 )
 
 
-def run_fidelity_bench(yaw_step_deg: float, repeats: int, models: list[str], plot: Path, console: object) -> int:
+def run_fidelity_bench(
+    yaw_step_deg: float, repeats: int, models: list[str], plot: Path, console: object, goal: Goal
+) -> int:
+    """The bench; `goal` holds the limits `yaw_spread_ratio` and `reference_ratio` (`pushlab bench fidelity`)."""
     from rich.console import Console
     from rich.progress import Progress
     from rich.table import Table
@@ -195,13 +199,22 @@ def run_fidelity_bench(yaw_step_deg: float, repeats: int, models: list[str], plo
     table.add_column("support, push", no_wrap=True)
     for col in ("rot deg", "spread deg", "fwd mm", "side mm", "slip mm", "d rot deg", "d trans mm"):
         table.add_column(col, justify="right")
-    verdicts = []
     for s in sweeps:
         ref = refs[(s.model, s.push)]
-        rot_err, t_err, ok = s.matches(ref)
+        rot_err, t_err, ok = s.matches(ref, goal.limit("reference_ratio"))
         t = s.translations().mean(axis=0) * 1000
-        spread_ok = s.yaw_spread_ok()
-        verdicts += [ok, spread_ok]
+        spread_ok = s.yaw_spread_ok(goal.limit("yaw_spread_ratio"))
+        series = f"{s.model}, {s.push}"
+        goal.require(
+            f"{series}: {goal.words('yaw_spread_ratio')}",
+            spread_ok,
+            f"{series} spread {math.degrees(s.yaw_spread_rad()):.3f} deg",
+        )
+        goal.require(
+            f"{series}: {goal.words('reference_ratio')}",
+            ok,
+            f"{series} d rot {math.degrees(rot_err):.3f} deg, d trans {t_err * 1000:.2f} mm",
+        )
         good, bad = ("green", "red")
         table.add_row(
             f"{s.model}, {s.push}",
@@ -244,7 +257,12 @@ def run_fidelity_bench(yaw_step_deg: float, repeats: int, models: list[str], plo
     console.print(rep)
     console.print(f"[dim]literature: {LITERATURE}[/]")
     centre, corner = spreads
-    noise_ok = 0 < centre.rotation_std_rad() < corner.rotation_std_rad()
+    goal.require(
+        "repeat spread > 0 and larger at the corner",
+        0 < centre.rotation_std_rad() < corner.rotation_std_rad(),
+        f"rotation std centre {math.degrees(centre.rotation_std_rad()):.3f} deg, corner "
+        f"{math.degrees(corner.rotation_std_rad()):.3f} deg",
+    )
     base = rates.get("corners")
     speeds = ", ".join(f"{r.label} {r.per_s:,.0f}" for r in (*rates.values(), noisy))
     ratio = f" (noise on / off: {noisy.per_s / base.per_s:.2f}x)" if base is not None and base.per_s > 0 else ""
@@ -258,9 +276,5 @@ def run_fidelity_bench(yaw_step_deg: float, repeats: int, models: list[str], plo
         plot,
     )
     console.print(f"figure: {figure}")
-    met = all(verdicts) and noise_ok
-    console.print(
-        "goal (rotation within 2 % / 0.1 deg over the yaw sweep, mean rotation and translation within 10 % of the "
-        f"reference, repeat spread > 0 and larger at the corner): {'met' if met else 'NOT met'}"
-    )
-    return 0
+    console.print(goal.line(f"{goal.text()}; repeat spread > 0 and larger at the corner"), soft_wrap=True)
+    return goal.exit_code

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,25 +50,31 @@ def _cycle(cell: CellConfig, move_l: Callable[[np.ndarray, float, float], None],
     return time.perf_counter() - t0
 
 
-def in_process_cycles(repeats: int) -> CycleTiming:
+@contextmanager
+def in_process_cycle() -> Iterator[Callable[[], float]]:
+    """A timed cycle stepped and rendered in this process, with no protocol between controller and physics. Each
+    move ends as a moveL through ur_rtde does: when the controller's trajectory ends (no extra settle)."""
     from services.sim.cell_errors import draw_errors
     from services.sim.config import CameraSensorConfig, SimConfig
     from services.sim.rendered_cell import rendered_cell
     from services.sim.scripted_push import InProcessArm
 
     cell, sim = CellConfig(), SimConfig(camera=CameraSensorConfig(frame_rate_hz=0))
-    times = []
     with rendered_cell(cell, sim, draw_errors(sim.errors)) as rc:
         home = rc.physics.arm_q()
-        for _ in range(repeats):
+
+        def one() -> float:
             rc.reset_box(BOX_AT)
             arm = InProcessArm.for_cell(rc.physics)
             arm.move_j(home)
-            times.append(_cycle(cell, arm.move_l, rc.frame))
-    return CycleTiming("in-process (no protocol)", times)
+            return _cycle(cell, lambda p, v, a: arm.move_l(p, v, a, settle_s=0.0), rc.frame)
+
+        yield one
 
 
-def rtde_cycles(repeats: int) -> CycleTiming:
+@contextmanager
+def rtde_cycle() -> Iterator[Callable[[], float]]:
+    """The same cycle through the unmodified ur_rtde client and the bus, against the sim process (rtf 0)."""
     import rtde_control
     import rtde_receive
 
@@ -80,7 +87,6 @@ def rtde_cycles(repeats: int) -> CycleTiming:
         control = rtde_control.RTDEControlInterface(ADDRESS)
         control.setTcp(list(cell.robot.tcp_offset))
         home = receive.getActualQ()
-        times = []
 
         def frame() -> None:
             bus.query(topics.RENDER_FRAME, FrameRequest(purpose="bench"), timeout_s=30)
@@ -90,11 +96,43 @@ def rtde_cycles(repeats: int) -> CycleTiming:
             if not control.moveL(pose, speed, accel):
                 raise RuntimeError("moveL refused")
 
-        for _ in range(repeats):
+        def one() -> float:
             bus.query(topics.RESET_OBJECT, ResetObjectRequest(pose=BOX_AT), timeout_s=10)
             control.moveJ(home)
-            times.append(_cycle(cell, move_l, frame))
-        control.stopScript()
-        control.disconnect()
-        receive.disconnect()
-    return CycleTiming("through ur_rtde + bus (sim process, rtf 0)", times)
+            return _cycle(cell, move_l, frame)
+
+        try:
+            yield one
+        finally:
+            control.stopScript()
+            control.disconnect()
+            receive.disconnect()
+
+
+@dataclass
+class Comparison:
+    local: CycleTiming
+    remote: CycleTiming
+
+    @property
+    def ratio(self) -> float:
+        return self.remote.median_s / self.local.median_s
+
+    def pair_ratios(self) -> list[float]:
+        """Each interleaved pair's own ratio: the spread of the verdict's figure within the run."""
+        return [r / loc for r, loc in zip(self.remote.seconds, self.local.seconds, strict=True)]
+
+
+def interleaved_cycles(repeats: int, progress: Callable[[str], None] = lambda s: None) -> Comparison:
+    """`repeats` cycles of each mode, interleaved ABBA (in-process, ur_rtde, ur_rtde, in-process, ...) so a slow
+    stretch of the machine falls on both sides; one warm-up cycle of each first, not counted."""
+    local = CycleTiming("in-process (no protocol)", [])
+    remote = CycleTiming("through ur_rtde + bus (sim process, rtf 0)", [])
+    with in_process_cycle() as run_local, rtde_cycle() as run_remote:
+        run_local(), run_remote()  # warm-up: first frames, first trajectories, caches
+        for i in range(repeats):
+            order = (run_local, run_remote) if i % 2 == 0 else (run_remote, run_local)
+            for run in order:
+                (local if run is run_local else remote).seconds.append(run())
+            progress(f"{i + 1}/{repeats} pairs")
+    return Comparison(local, remote)
