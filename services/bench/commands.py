@@ -8,21 +8,24 @@ from rich.console import Console
 from rich.table import Table
 
 from services.commands import Command, number, whole_number
+from services.goal_line import Limit, goal_argument, goal_of
 
-P50_RATIO_GOAL = 1.5
-P50_ABS_GOAL_US = 500.0
+BUS_LIMITS = (
+    Limit("p50_ratio", "typed p50 <= {limit}x raw zenoh's", 1.5),
+    Limit("p50_us", "typed p50 <= {limit} us", 500.0),
+)
 
 
 def _run(args: argparse.Namespace, console: Console) -> int:
     from services.bench.bus_bench import run_bus_bench
 
+    goal = goal_of(args, BUS_LIMITS)
     latencies, throughputs = run_bus_bench(
         args.count, args.throughput_count, progress=lambda s: console.print(f"[dim]{s}[/]")
     )
     table = Table(title="bus round trip (ping -> echo process -> pong), microseconds")
     for col in ("mode", "body B", "payload B", "p50 us", "p99 us", "p50 typed/raw"):
         table.add_column(col, justify="right")
-    verdicts: list[str] = []
     by_size: dict[int, float] = {}
     for res in latencies:
         ratio = ""
@@ -30,8 +33,9 @@ def _run(args: argparse.Namespace, console: Console) -> int:
             by_size[res.body_bytes] = res.pct(0.5)
         else:
             r = res.pct(0.5) / by_size[res.body_bytes]
-            good = r <= P50_RATIO_GOAL and res.pct(0.5) <= P50_ABS_GOAL_US
-            verdicts.append(f"{res.body_bytes} B body: {'met' if good else 'NOT met'}")
+            size = f"{res.body_bytes} B body"
+            good = goal.judge("p50_ratio", r, f"{size} {r:.2f}x", size)
+            good &= goal.judge("p50_us", res.pct(0.5), f"{size} {res.pct(0.5):.0f} us", size)
             ratio = f"[{'green' if good else 'red'}]{r:.2f}x[/]"
         table.add_row(
             res.mode,
@@ -50,14 +54,21 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     console.print(tput)
     raw_t, typed_t = throughputs
     console.print(f"typed/raw throughput: {typed_t.per_s / raw_t.per_s:.2f}x")
-    goal = f"goal p50 <= {P50_RATIO_GOAL}x raw and <= {P50_ABS_GOAL_US:.0f} us: "
-    console.print(goal + "; ".join(verdicts))
-    return 0
+    console.print(goal.line(f"{goal.text()}, every body size"), soft_wrap=True)
+    return goal.exit_code
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--count", type=whole_number(), default=2000, help="round trips per payload size")
     p.add_argument("--throughput-count", type=whole_number(), default=20000)
+    goal_argument(p, BUS_LIMITS)
+
+
+FUZZ_LIMITS = (
+    Limit("restarts", "at most {limit} crashes or restarts", 0),
+    Limit("rtde_mismatches", "at most {limit} RTDE packets not met as a UR controller meets them", 0),
+    Limit("arm_state_ratio", "the robot's arm-state stream >= {limit}x its quiet rate under fuzz", 0.8, at_most=False),
+)
 
 
 def _fuzz(args: argparse.Namespace, console: Console) -> int:
@@ -91,8 +102,9 @@ def _fuzz(args: argparse.Namespace, console: Console) -> int:
         console.print(f"[red]problem:[/] {line}", highlight=False)
     seconds = ", ".join(f"{k} {v:.0f} s" for k, v in figures.seconds.items())
     console.print(f"time: {seconds}")
-    console.print(goal_line(figures), soft_wrap=True)
-    return 0 if figures.goal_met() else 1
+    goal = goal_of(args, FUZZ_LIMITS)
+    console.print(goal_line(figures, goal), soft_wrap=True)
+    return goal.exit_code
 
 
 def _fuzz_arguments(p: argparse.ArgumentParser) -> None:
@@ -104,6 +116,7 @@ def _fuzz_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--dashboard-lines", type=whole_number(0), default=2_000, help="garbage lines to the dashboard port")
     p.add_argument("--keep", default=None, help="run the lab in this folder and keep its logs")
+    goal_argument(p, FUZZ_LIMITS)
 
 
 def _soak(args: argparse.Namespace, console: Console) -> int:
@@ -113,10 +126,11 @@ def _soak(args: argparse.Namespace, console: Console) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from lab_config import load_lab_config
-    from services.bench.soak_figures import goal_line
+    from services.bench.soak_figures import SOAK_LIMITS, goal_line
     from services.bench.soak_report import run_lines, service_table, soak_plot
     from services.bench.soak_run import run_soak
 
+    goal = goal_of(args, SOAK_LIMITS)
     base = load_lab_config(args.config)
     out = Path(args.out) if args.out else Path(base.lab.runs_dir) / time.strftime("soak-%Y%m%d-%H%M%S")
     if (out / "dataset").exists():
@@ -136,8 +150,8 @@ def _soak(args: argparse.Namespace, console: Console) -> int:
     if figures.samples:
         console.print(f"figure: {soak_plot(figures, out / 'soak.png')}")
     console.print(f"session: {session}")
-    console.print(goal_line(figures), soft_wrap=True, highlight=False)
-    return 0 if figures.goal_met() else 1
+    console.print(goal_line(figures, goal), soft_wrap=True, highlight=False)
+    return goal.exit_code
 
 
 def _soak_arguments(p: argparse.ArgumentParser) -> None:
@@ -152,6 +166,9 @@ def _soak_arguments(p: argparse.ArgumentParser) -> None:
         default=5.0,
         help="how often every process is sampled",
     )
+    from services.bench.soak_figures import SOAK_LIMITS
+
+    goal_argument(p, SOAK_LIMITS)
 
 
 COMMANDS = (

@@ -30,6 +30,7 @@ import numpy as np
 import zenoh
 
 from lab_config import LabConfig, load_lab_config
+from protocols import rtde_wire as wire
 from protocols import topics
 from protocols.bus import Bus
 from protocols.mcap_log import ReadReport, read_bus_messages
@@ -38,6 +39,8 @@ from protocols.messages import CameraFrameHeader, Heartbeat, LogEvent, ObjectPos
 from protocols.push_geometry import sample_push
 from services.bench.hostile_payloads import frame_mutations, mutations
 from services.bench.rtde_mutations import rtde_mutations
+from services.bench.rtde_oracle import REPLIES, Expected, RtdeOracle, dashboard_reply
+from services.goal_line import Goal
 from services.lab_access import lab_client
 from services.lab_secrets import OPERATOR_ROLE
 from services.service_processes import REPO, lab_file_text, sim_sections
@@ -76,7 +79,11 @@ class FuzzFigures:
     rtde_packets: int = 0
     rtde_connections: int = 0
     rtde_closed_by_sim: int = 0
+    rtde_by_kind: Counter[str] = field(default_factory=Counter)
+    rtde_mismatches: Counter[str] = field(default_factory=Counter)  # packets the sim did not treat as a UR would
+    rtde_examples: list[str] = field(default_factory=list)  # the first mismatches (RTDE and dashboard)
     dashboard_lines: int = 0
+    dashboard_mismatches: int = 0
     seconds: dict[str, float] = field(default_factory=dict)
     restarts: dict[str, int] = field(default_factory=dict)
     pids_before: dict[str, int | None] = field(default_factory=dict)
@@ -97,19 +104,45 @@ class FuzzFigures:
         changed = sum(1 for s in SERVICES if self.pids_before.get(s) != self.pids_after.get(s))
         return changed + sum(self.restarts.values())
 
-    @property
-    def every_rejection_counted(self) -> bool:
-        return self.logged_rejected == self.malformed_sent and self.queries_refused == self.queries_sent
-
-    def goal_met(self) -> bool:
-        return (
-            self.crashes_or_restarts == 0
-            and self.every_rejection_counted
-            and self.logged_valid == self.valid_sent
-            and not self.log_damage
-            and self.arm_lost_events == 0
-            and self.push_after == "ok"
+    def judge(self, goal: Goal) -> None:
+        """Every condition of the fuzz bench into `goal` (limits `restarts`, `rtde_mismatches`,
+        `arm_state_ratio`: `pushlab bench fuzz`)."""
+        goal.judge("restarts", self.crashes_or_restarts, f"{self.crashes_or_restarts} crashes or restarts")
+        malformed, logged = sum(self.malformed_sent.values()), sum(self.logged_rejected.values())
+        goal.require(
+            "every malformed payload kept in the MCAP as rejected",
+            self.logged_rejected == self.malformed_sent,
+            f"{logged:,}/{malformed:,} payloads kept as rejected",
         )
+        goal.require(
+            "every valid event among them logged",
+            self.logged_valid == self.valid_sent,
+            f"{self.logged_valid:,}/{self.valid_sent:,} valid events",
+        )
+        sent, refused = sum(self.queries_sent.values()), sum(self.queries_refused.values())
+        goal.require(
+            "every malformed request answered 'bad request'",
+            self.queries_refused == self.queries_sent and not self.queries_other,
+            f"{refused:,}/{sent:,} requests refused",
+        )
+        wrong = sum(self.rtde_mismatches.values())
+        goal.judge("rtde_mismatches", wrong, f"{wrong:,} of {self.rtde_packets:,} RTDE packets not as a UR treats them")
+        goal.require(
+            "every garbage dashboard line answered 'could not understand'",
+            self.dashboard_mismatches == 0 and self.dashboard_lines > 0,
+            f"{self.dashboard_lines - self.dashboard_mismatches:,}/{self.dashboard_lines:,} dashboard lines",
+        )
+        base = self.baseline.arm_state_hz
+        ratio = self.during.arm_state_hz / base if base > 0 else None
+        goal.judge(
+            "arm_state_ratio",
+            ratio,
+            f"arm_state {self.during.arm_state_hz:.0f} Hz under fuzz vs {base:.0f} Hz quiet"
+            + (f" ({ratio:.2f}x)" if ratio is not None else ""),
+        )
+        goal.require("no traceback or log damage", not self.log_damage, f"{len(self.log_damage)} log problems")
+        goal.require("the arm kept", self.arm_lost_events == 0, f"{self.arm_lost_events} arm_lost events")
+        goal.require("a push after the fuzz ok", self.push_after == "ok", f"push after: {self.push_after or '-'}")
 
 
 class LabWatch:
@@ -339,72 +372,140 @@ def _count_reply(key: str, replies: Iterator[zenoh.Reply], figures: FuzzFigures)
 
 
 # --- the controller's ports ----------------------------------------------------------------------------
+#: how long a reply, or the close of a connection, may take before it counts as missing
+REPLY_TIMEOUT_S = 2.0
+#: judged outcomes kept as examples in the report
+MAX_EXAMPLES = 20
+
+
 def fuzz_rtde(address: str, packets: int, figures: FuzzFigures, progress: Callable[[str, int, int], None]) -> None:
-    """`packets` mutated RTDE packets to 30004, one connection after another: a connection carries packets until
-    the sim closes it (a protocol error), then the next one opens."""
+    """`packets` mutated RTDE packets to 30004, one connection after another, each judged against what a UR
+    controller does with it (`rtde_oracle`): the reply of its type, silence, or the close of that connection
+    (then the next one opens)."""
     source = rtde_mutations(seed=1)
     sent = 0
     while sent < packets:
         figures.rtde_connections += 1
-        with socket.create_connection((address, 30004), timeout=5.0) as sock:
-            sock.setblocking(False)
-            while sent < packets:
-                _, data = next(source)
-                try:
-                    _send_all(sock, data)
-                    _drain(sock)
-                except (ConnectionError, BrokenPipeError):
-                    figures.rtde_closed_by_sim += 1
-                    break
-                except EOFError:
-                    figures.rtde_closed_by_sim += 1
-                    sent += 1
-                    break
+        with socket.create_connection((address, 30004), timeout=REPLY_TIMEOUT_S) as sock:
+            connection = JudgedRtdeConnection(sock)
+            while sent < packets and not connection.over:
+                kind, data = next(source)
+                problems = connection.send(data)
                 sent += 1
+                figures.rtde_by_kind[kind] += 1
+                if problems:
+                    figures.rtde_mismatches[kind] += 1
+                    if len(figures.rtde_examples) < MAX_EXAMPLES:
+                        figures.rtde_examples.append(f"{kind} {data[:24].hex()}...: {'; '.join(problems)}")
                 if sent % 2000 == 0:
                     progress("rtde", sent, packets)
+            figures.rtde_closed_by_sim += connection.closed_by_sim
     figures.rtde_packets = sent
     progress("rtde", packets, packets)
 
 
-def _send_all(sock: socket.socket, data: bytes) -> None:
-    """Send on a non-blocking socket, reading what the sim streams back meanwhile (a stream left unread would
-    fill the socket buffers and stall that connection's sender, which is the sim's business, not this test's)."""
-    view = memoryview(data)
-    deadline = time.monotonic() + 5.0
-    while view:
-        try:
-            view = view[sock.send(view) :]
-        except BlockingIOError:
-            _drain(sock)
-            if time.monotonic() > deadline:
-                raise ConnectionError("the sim stopped reading") from None
-            time.sleep(0.001)
+class JudgedRtdeConnection:
+    """One client connection to the RTDE port: each send is judged by the oracle against what comes back."""
 
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        sock.settimeout(REPLY_TIMEOUT_S)
+        self.oracle = RtdeOracle()
+        self.replies = wire.PacketReader()
+        self.received: list[tuple[int, bytes]] = []
+        self.closed_by_sim = False
+        self.over = False  # the connection ended, as expected or not
 
-def _drain(sock: socket.socket) -> None:
-    while True:
+    def send(self, data: bytes) -> list[str]:
+        """Send `data`; the problems, if any, with what the sim did about the packets it completes."""
+        expectations = self.oracle.feed(data)
         try:
-            chunk = sock.recv(65536)
-        except BlockingIOError:
-            return
+            self.sock.sendall(data)
+        except OSError as exc:
+            self.over = True
+            return [f"the sim had closed the connection ({exc.__class__.__name__})"]
+        problems: list[str] = []
+        for expected in expectations:
+            if expected.reply is not None:
+                problems += self._check_reply(expected)
+            elif expected.close:
+                self.over = True
+                if not self._closes():
+                    problems.append(f"not closed after {expected.close}")
+            if self.over:
+                break
+        return problems
+
+    def _check_reply(self, expected: Expected) -> list[str]:
+        got = self._next_reply()
+        want = chr(expected.reply or 0)
+        if got is None:
+            self.over = True
+            return [f"no '{want}' reply ({'closed' if self.closed_by_sim else 'timed out'})"]
+        kind, payload = got
+        if kind != expected.reply:
+            return [f"'{chr(kind)}' answered where '{want}' was due"]
+        size = REPLIES.get(kind)
+        if size is not None and len(payload) != size:
+            return [f"'{want}' reply of {len(payload)} bytes, not {size}"]
+        self.oracle.learn(expected, payload)
+        if expected.accepted is not None and payload and (payload[0] > 0) != expected.accepted:
+            return [f"'{want}' {'refused' if expected.accepted else 'accepted'} where a controller would not"]
+        return []
+
+    def _next_reply(self) -> tuple[int, bytes] | None:
+        """The next reply packet, skipping streamed data packages; None on a close or a timeout."""
+        while True:
+            while self.received:
+                kind, payload = self.received.pop(0)
+                if kind != wire.DATA_PACKAGE:
+                    return kind, payload
+            if not self._read():
+                return None
+
+    def _closes(self) -> bool:
+        """Whether the sim closes the connection within the timeout (streamed packages may come first)."""
+        while self._read():
+            self.received.clear()
+        return self.closed_by_sim
+
+    def _read(self) -> bool:
+        """More packets from the sim into `received`; False on a close or a timeout."""
+        try:
+            chunk = self.sock.recv(65536)
+        except TimeoutError:
+            return False
+        except OSError:
+            chunk = b""
         if not chunk:
-            raise EOFError
+            self.closed_by_sim = True
+            return False
+        try:
+            self.received += list(self.replies.feed(chunk))
+        except wire.RtdeProtocolError as exc:
+            self.received.append((0, f"unframed bytes from the sim: {exc}".encode()))
+        return True
 
 
 def fuzz_dashboard(address: str, lines: int, figures: FuzzFigures) -> None:
-    """Garbage lines to the dashboard (29999): never valid commands, which would legitimately stop the program."""
+    """Garbage lines to the dashboard (29999): never valid commands, which would legitimately stop the program.
+    Each must be answered, on one line, with what UR's dashboard says of a line it cannot understand."""
     rng = np.random.default_rng(2)
     sent = 0
     while sent < lines:
         with socket.create_connection((address, 29999), timeout=5.0) as sock:
             sock.settimeout(5.0)
-            sock.recv(4096)  # the welcome line
+            replies = sock.makefile("rb")
+            replies.readline()  # the welcome line
             for _ in range(min(200, lines - sent)):
-                junk = rng.bytes(int(rng.integers(1, 200))).replace(b"\n", b"") + b"\n"
-                sock.sendall(junk)
-                sock.recv(4096)
+                junk = rng.bytes(int(rng.integers(1, 200))).replace(b"\n", b"")
+                sock.sendall(junk + b"\n")
+                answer = replies.readline().rstrip(b"\n").decode(errors="replace")
                 sent += 1
+                if answer != dashboard_reply(junk):
+                    figures.dashboard_mismatches += 1
+                    if len(figures.rtde_examples) < MAX_EXAMPLES:
+                        figures.rtde_examples.append(f"dashboard {junk[:16].hex()}...: answered {answer[:60]!r}")
     figures.dashboard_lines = sent
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from rich.table import Table
 
 from services.bench.fuzz_bench import SERVICES, FuzzFigures
+from services.goal_line import Goal
 
 
 def _yes(ok: bool) -> str:
@@ -57,20 +58,27 @@ def input_table(f: FuzzFigures) -> Table:
         f"{refused:,} answered 'bad request'",
         _yes(f.queries_refused == f.queries_sent),
     )
+    wrong = sum(f.rtde_mismatches.values())
     table.add_row(
         "mutated RTDE packets (30004)",
         f"{f.rtde_packets:,}",
-        f"{f.rtde_closed_by_sim:,} connections closed by the sim of {f.rtde_connections:,}",
-        "",
+        f"{f.rtde_packets - wrong:,} met as a UR controller meets them ({f.rtde_closed_by_sim:,} of "
+        f"{f.rtde_connections:,} connections closed by the sim)",
+        _yes(wrong == 0),
     )
-    table.add_row("garbage dashboard lines (29999)", f"{f.dashboard_lines:,}", "each answered", "")
+    table.add_row(
+        "garbage dashboard lines (29999)",
+        f"{f.dashboard_lines:,}",
+        f"{f.dashboard_lines - f.dashboard_mismatches:,} answered 'could not understand'",
+        _yes(f.dashboard_mismatches == 0),
+    )
     reported = ", ".join(f"{s} {n:,}" for s, n in sorted(f.rejected_reported.items()) if n)
     table.add_row("refusals the services report (heartbeats)", "", reported or "none", "")
     return table
 
 
 def problems(f: FuzzFigures) -> list[str]:
-    found = list(f.log_damage) + f.queries_other[:5]
+    found = list(f.log_damage) + f.queries_other[:5] + f.rtde_examples[:10]
     found += [
         f"{k}: {f.malformed_sent[k]} sent, {f.logged_rejected[k]} logged"
         for k in f.malformed_sent
@@ -79,8 +87,10 @@ def problems(f: FuzzFigures) -> list[str]:
     return found
 
 
-def goal_line(f: FuzzFigures) -> str:
-    return (
-        "goal (0 crashes or restarts, every malformed input refused and counted, every valid message logged, "
-        f"the arm kept and a push after the fuzz ok): {'met' if f.goal_met() else 'NOT met'}"
+def goal_line(f: FuzzFigures, goal: Goal) -> str:
+    f.judge(goal)
+    title = (
+        f"{goal.text()}; every malformed payload kept as rejected and every request refused; every dashboard line "
+        "answered; no log damage; the arm kept and a push after the fuzz ok"
     )
+    return goal.line(title)

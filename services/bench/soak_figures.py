@@ -7,9 +7,15 @@ from dataclasses import dataclass, field
 
 from lab_config.cell import ZonesConfig
 from protocols.messages import PushSample
+from services.goal_line import Goal, Limit
 
 RSS_GROWTH_GOAL = 0.10  # issue 14: RSS growth < 10 % after warm-up, every service
 FD_SLACK_COUNT = 4  # "flat": at most this many more open descriptors than at the end of warm-up
+SOAK_LIMITS = (
+    Limit("rss_growth_ratio", "every service's RSS grows at most {limit} after warm-up", RSS_GROWTH_GOAL),
+    Limit("fd_growth", "file descriptors +{limit} at most", FD_SLACK_COUNT),
+    Limit("restarts", "at most {limit} restarts", 0),
+)
 WARMUP_FRACTION = 0.1  # the first 10 % of the pushes: imports, caches, the first MCAP chunks, allocator pools
 SMOOTH_SAMPLES = 3  # RSS read as the median of this many consecutive samples (one sample may catch a burst)
 
@@ -47,7 +53,7 @@ class ServiceFigures:
 
     @property
     def rss_ok(self) -> bool:
-        return self.growth < RSS_GROWTH_GOAL
+        return self.growth <= RSS_GROWTH_GOAL
 
     @property
     def fds_ok(self) -> bool:
@@ -95,15 +101,36 @@ class SoakFigures:
     def mcap_mb_per_kpush(self) -> float:
         return self.samples[-1].mcap_bytes / 1e6 / (self.pushes / 1000) if self.pushes else 0.0
 
-    def goal_met(self) -> bool:
-        return (
-            not self.error
-            and self.pushes >= self.wanted
-            and bool(self.services)
-            and all(s.rss_ok and s.fds_ok and s.pids == 1 for s in self.services)
-            and sum(self.restarts.values()) == 0
-            and self.zones.ok
+    def judge(self, goal: Goal) -> None:
+        """The conditions of SOAK_LIMITS and the zones, into `goal`."""
+        if self.error:
+            goal.require("the soak ran", False, self.error)
+            return
+        goal.require(
+            f"{self.wanted} pushes made",
+            self.pushes >= self.wanted,
+            f"{self.pushes} pushes in {self.seconds / 3600:.2f} h ({self.rate_per_h:,.0f}/h)",
         )
+        worst = max(self.services, key=lambda s: s.growth, default=None)
+        goal.judge(
+            "rss_growth_ratio",
+            worst.growth if worst else None,
+            f"largest RSS growth {worst.service} {worst.growth:+.1%}" if worst else "no service sampled",
+        )
+        fds = max((s.fds_max - s.fds_start for s in self.services), default=None)
+        goal.judge("fd_growth", fds, f"descriptors +{fds} at most" if fds is not None else "no service sampled")
+        restarts = sum(self.restarts.values()) + sum(s.pids - 1 for s in self.services)
+        goal.judge("restarts", restarts, f"restarts {restarts}")
+        z = self.zones
+        goal.require(
+            ZONE_CONDITION,
+            z.ok,
+            f"{z.excursions} excursion(s) into the emergency zone, {z.unrecovered} not put back, "
+            f"{z.started_in_emergency} push(es) started there, {z.true_off_table} true pose(s) off the table",
+        )
+
+
+ZONE_CONDITION = "the box never beyond the emergency zone without being put back"
 
 
 def _smoothed(values: list[float]) -> list[float]:
@@ -166,22 +193,7 @@ def zone_figures(samples: list[PushSample], zones: ZonesConfig, true_off_table: 
     )
 
 
-def goal_line(figures: SoakFigures) -> str:
-    goal = (
-        f"goal ({figures.wanted} pushes; every service's RSS grows < {RSS_GROWTH_GOAL:.0%} after warm-up, "
-        f"file descriptors flat (+{FD_SLACK_COUNT} at most), zero restarts, the box never beyond the emergency "
-        "zone without being put back)"
-    )
-    if figures.error:
-        return f"{goal}: NOT met ({figures.error})"
-    worst = max(figures.services, key=lambda s: s.growth, default=None)
-    fds = max((s.fds_max - s.fds_start for s in figures.services), default=0)
-    z = figures.zones
-    detail = (
-        f"{figures.pushes} pushes in {figures.seconds / 3600:.2f} h ({figures.rate_per_h:,.0f}/h); "
-        + (f"largest RSS growth {worst.service} {worst.growth:+.1%}; " if worst else "no service sampled; ")
-        + f"descriptors +{fds} at most; restarts {sum(figures.restarts.values())}; "
-        f"{z.excursions} excursion(s) into the emergency zone, {z.unrecovered} not put back, "
-        f"{z.started_in_emergency} push(es) started there, {z.true_off_table} true pose(s) off the table"
-    )
-    return f"{goal}: {'met' if figures.goal_met() else 'NOT met'} ({detail})"
+def goal_line(figures: SoakFigures, goal: Goal) -> str:
+    """Judge the soak into `goal` and say it in one line."""
+    figures.judge(goal)
+    return goal.line(f"{figures.wanted} pushes; {goal.text()}; {ZONE_CONDITION}")

@@ -40,7 +40,7 @@ def run_lines(figures: SoakFigures) -> list[str]:
         f"zones: {z.excursions} push(es) ended in the emergency zone, {z.interventions} intervention(s), "
         f"{z.unrecovered} not put back, {z.started_in_emergency} started there, {z.true_off_table} true pose(s) "
         "off the table",
-        f"thresholds: RSS growth < {RSS_GROWTH_GOAL:.0%}, descriptors +{FD_SLACK_COUNT} at most",
+        f"thresholds (the table's colours): RSS growth <= {RSS_GROWTH_GOAL:.0%}, descriptors +{FD_SLACK_COUNT} at most",
     ]
 
 

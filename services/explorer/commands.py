@@ -12,6 +12,7 @@ from rich.table import Table
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
 from services.commands import Command, number, print_error, whole_number
+from services.goal_line import Limit, goal_argument, goal_of
 
 
 def _explore_arguments(p: argparse.ArgumentParser) -> None:
@@ -97,11 +98,19 @@ def _report(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+EXPLORE_LIMITS = (
+    Limit("pushes_per_hour", "one robot >= {limit} pushes/h", 10_000, at_most=False),
+    Limit("floor_ratio", "<= {limit}x the in-process floor", 1.5),
+    Limit("farm_speedup", "a farm >= {limit}x one robot", 1.5, at_most=False),
+)
+
+
 def _bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pushes", type=whole_number(10, 100_000), default=150, help="one robot's pushes")
     p.add_argument("--farm-pushes", type=whole_number(10, 100_000), default=200, help="the farm's pushes")
     p.add_argument("--floor-pushes", type=whole_number(5, 100_000), default=60, help="in-process pushes")
     p.add_argument("--robots", type=whole_number(1, 8), default=2, help="farm size (1: no farm run)")
+    goal_argument(p, EXPLORE_LIMITS)
 
 
 def _bench(args: argparse.Namespace, console: Console) -> int:
@@ -127,12 +136,11 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
         f"MCAP recorded: {result.recorded_bytes / 1e6:.0f} MB; floor interventions {result.floor.interventions}; "
         f"thesis: about 450 pushes per hour on the real robot"
     )
-    farm = f", a farm of {result.robots} >= {eb.GOAL_FARM_SPEEDUP:g}x one robot" if result.farm else ""
-    console.print(
-        f"goal (one robot >= {eb.GOAL_PUSHES_PER_HOUR:,.0f} pushes/h, <= {eb.GOAL_FLOOR_RATIO:g}x the in-process "
-        f"floor{farm}): {'met' if result.goals_met() else 'NOT met'}"
-    )
-    return 0 if result.goals_met() else 1
+    goal = goal_of(args, EXPLORE_LIMITS)
+    result.judge(goal)
+    title = goal.text() if result.farm else "; ".join(goal.words(k) for k in ("pushes_per_hour", "floor_ratio"))
+    console.print(goal.line(title), soft_wrap=True)
+    return goal.exit_code
 
 
 COMMANDS = (

@@ -16,10 +16,7 @@ from rich.console import Console
 from lab_config import DEFAULT_CONFIG, LabConfig, load_lab_config
 from services.explorer.exploration_run import ExploreOutcome, plan_robot_labs, run_exploration
 from services.explorer.in_process_floor import FloorResult, run_floor
-
-GOAL_PUSHES_PER_HOUR = 10_000.0
-GOAL_FLOOR_RATIO = 1.5
-GOAL_FARM_SPEEDUP = 1.5
+from services.goal_line import Goal
 
 
 @dataclass
@@ -40,12 +37,12 @@ class ExploreBench:
             return 0.0
         return self.farm.pushes_per_hour / self.one.pushes_per_hour
 
-    def goals_met(self) -> bool:
-        return (
-            self.one.pushes_per_hour >= GOAL_PUSHES_PER_HOUR
-            and self.floor_ratio <= GOAL_FLOOR_RATIO
-            and (self.farm is None or self.farm_speedup >= GOAL_FARM_SPEEDUP)
-        )
+    def judge(self, goal: Goal) -> None:
+        """The limits `pushes_per_hour`, `floor_ratio` and (with a farm) `farm_speedup` (`pushlab bench explore`)."""
+        goal.judge("pushes_per_hour", self.one.pushes_per_hour, f"one robot {self.one.pushes_per_hour:,.0f}/h")
+        goal.judge("floor_ratio", self.floor_ratio, f"{self.floor_ratio:.2f}x the floor")
+        if self.farm is not None:
+            goal.judge("farm_speedup", self.farm_speedup, f"farm of {self.robots} {self.farm_speedup:.2f}x one robot")
 
 
 def _pipeline(

@@ -6,6 +6,7 @@ from lab_config.cell import ZonesConfig
 from protocols.message_examples import EXAMPLES
 from protocols.messages import PushSample, SE2Pose
 from services.bench.soak_figures import (
+    SOAK_LIMITS,
     ProcessReading,
     SoakFigures,
     SoakSample,
@@ -14,6 +15,7 @@ from services.bench.soak_figures import (
     service_figures,
     zone_figures,
 )
+from services.goal_line import Goal
 
 
 def _samples(rss: list[float], fds: list[int], pushes_each: int = 100) -> list[SoakSample]:
@@ -58,11 +60,15 @@ def test_an_excursion_must_be_followed_by_an_intervention() -> None:
 def test_the_goal_line_says_met_only_when_everything_holds() -> None:
     samples = _samples([300] * 12, [40] * 12)
     good = SoakFigures(1000, samples, ZoneFigures(), {}, service_figures(samples, 1000))
-    assert good.pushes == 1100 and good.goal_met()
-    assert goal_line(good).startswith("goal (1000 pushes;") and ": met (1100 pushes" in goal_line(good)
+    line = goal_line(good, goal := Goal(SOAK_LIMITS))
+    assert good.pushes == 1100 and goal.met and goal.exit_code == 0
+    assert line.startswith("goal (1000 pushes;") and ": met (1100 pushes" in line
     restarted = SoakFigures(1000, samples, ZoneFigures(), {"sim": 1}, service_figures(samples, 1000))
-    assert ": NOT met" in goal_line(restarted)
+    assert ": NOT met: at most 0 restarts: restarts 1" in goal_line(restarted, Goal(SOAK_LIMITS))
     short = SoakFigures(5000, samples, ZoneFigures(), {}, service_figures(samples, 5000))
-    assert not short.goal_met()
+    assert ": NOT met: 5000 pushes made: 1100 pushes" in goal_line(short, goal := Goal(SOAK_LIMITS))
+    assert goal.exit_code == 1
     failed = SoakFigures(1000, samples, ZoneFigures(), {}, [], error="the lab did not start")
-    assert goal_line(failed).endswith("NOT met (the lab did not start)")
+    assert ": NOT met: the soak ran: the lab did not start" in goal_line(failed, Goal(SOAK_LIMITS))
+    stricter = Goal(SOAK_LIMITS, {"rss_growth_ratio": -1.0})  # growth below zero: cannot hold
+    assert ": NOT met: every service's RSS grows at most -1 after warm-up" in goal_line(good, stricter)
