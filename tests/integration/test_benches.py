@@ -1,4 +1,7 @@
-"""`pushlab bench bus` runs end to end with two processes and prints its comparison (figures not judged)."""
+"""Every `pushlab bench ...` end to end in a small version: it prints its comparison and ends with one goal line
+that names what failed, and it exits 1 when that line says NOT met. Timings are not judged here: a bench whose
+verdict is a timing runs with `--goal` set so that it cannot be met, and the test checks the exit code and that
+the line names that condition (the figures themselves are the benches' business, not the tests')."""
 
 import os
 import subprocess
@@ -6,105 +9,117 @@ import subprocess
 from tests.conftest import PYTHON, REPO
 
 
-def test_bench_bus_prints_both_modes_and_the_ratio():
-    out = subprocess.run(
-        [PYTHON, "-m", "services.cli", "bench", "bus", "--count", "50", "--throughput-count", "300"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert "raw zenoh" in out.stdout and "typed bus" in out.stdout
-    assert "p50 typed/raw" in out.stdout and "typed/raw throughput" in out.stdout
-    assert "1000 B body:" in out.stdout
-
-
-def _bench(*args: str) -> str:
+def _bench(*args: str, expect: int, timeout_s: float = 300) -> str:
     out = subprocess.run(
         [PYTHON, "-m", "services.cli", "bench", *args],
         cwd=REPO,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=timeout_s,
         env={**os.environ, "COLUMNS": "200"},  # rich tables unwrapped
     )
-    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.returncode == expect, out.stdout[-4000:] + out.stderr[-4000:]
+    last = out.stdout.strip().splitlines()[-1]
+    assert last.startswith("goal ("), last
+    assert (": met (" in last) == (expect == 0) and (": NOT met" in last) == (expect == 1), last
     return out.stdout
 
 
-def test_bench_sim_compares_ur_rtde_with_in_process():
-    text = _bench("sim", "--repeats", "1")
+def _last(text: str) -> str:
+    return text.strip().splitlines()[-1]
+
+
+def test_bench_bus_prints_both_modes_and_the_ratio_and_fails_an_impossible_goal():
+    text = _bench("bus", "--count", "50", "--throughput-count", "300", "--goal", "p50_us=1", expect=1)
+    assert "raw zenoh" in text and "typed bus" in text
+    assert "p50 typed/raw" in text and "typed/raw throughput" in text
+    assert "NOT met: 0 B body: typed p50 <= 1 us" in _last(text) and "1000 B body" in _last(text)
+
+
+def test_bench_sim_compares_ur_rtde_with_in_process_interleaved():
+    text = _bench("sim", "--repeats", "2", "--goal", "ratio=0.01", expect=1)
     assert "in-process (no protocol)" in text and "through ur_rtde" in text and "ur_rtde / in-process:" in text
+    assert "2/2 pairs" in text and "IQR" in text
+    assert "NOT met: ur_rtde / in-process median cycle <= 0.01x" in _last(text)
 
 
-def test_bench_localize_prints_both_pipelines_and_detector_rates(tmp_path):
-    text = _bench("localize", "--poses", "3", "--frames-per-pose", "2", "--plot", str(tmp_path / "errors.png"))
+def test_bench_localize_counts_every_pose_and_fails_an_impossible_rate(tmp_path):
+    text = _bench("localize", "--poses", "3", "--frames-per-pose", "2", "--plot", str(tmp_path / "errors.png"),
+                  "--goal", "rate_hz=100000", expect=1)  # fmt: skip
     assert (tmp_path / "errors.png").stat().st_size > 1000
     assert "calibration: fx" in text and "single tag PnP" in text and "bundle + calibration" in text
-    assert "pupil" in text and "opencv_refined" in text
+    assert "pupil" in text and "opencv_refined" in text and "/3" in text  # settled of the poses tried
+    assert "NOT met: pupil detection >= 100000 Hz" in _last(text)
 
 
-def test_bench_push_measures_contacts_against_approach_points():
-    text = _bench("push", "--pushes", "2")
-    assert "pushes answered ok" in text and "2 / 2" in text and "first contact vs approach point" in text
+def test_bench_push_judges_every_push_asked_for():
+    text = _bench("push", "--pushes", "2", expect=0)
+    assert "2 / 2" in text and "first contact vs approach point" in text
+    assert "2/2 pushes ok and in contact" in _last(text)
 
 
 def test_bench_fidelity_prints_the_sweep_the_reference_the_noise_spread_and_a_verdict(tmp_path):
     text = _bench(
-        "fidelity", "--yaw-step-deg", "90", "--repeats", "2", "--models", "corners", "--plot", str(tmp_path / "f.png")
+        "fidelity",
+        "--yaw-step-deg",
+        "90",
+        "--repeats",
+        "2",
+        "--models",
+        "corners",
+        "--plot",
+        str(tmp_path / "f.png"),
+        expect=0,
     )
     assert (tmp_path / "f.png").stat().st_size > 1000
     assert "yaw sweep" in text and "quasi-static reference" in text and "repeats of one push" in text
-    assert "steps per second" in text and "goal (" in text and ("met" in text.splitlines()[-1])
+    assert "steps per second" in text
 
 
-def test_bench_fuzz_keeps_a_running_lab_up_and_counts_every_rejection():
-    """The small version of `pushlab bench fuzz` (the full one: 10,000 per key, 100,000 RTDE packets)."""
-    text = _bench("fuzz", "--per-key", "40", "--rtde-packets", "1500", "--dashboard-lines", "50")
+def test_bench_fuzz_judges_every_input_and_keeps_a_running_lab_up():
+    """The small version of `pushlab bench fuzz` (the full one: 10,000 per key, 100,000 RTDE packets); its goal on
+    the arm-state stream's rate set to fail, every other condition met."""
+    text = _bench("fuzz", "--per-key", "40", "--rtde-packets", "1500", "--dashboard-lines", "50",
+                  "--goal", "arm_state_ratio=1000", expect=1)  # fmt: skip
     assert "malformed payloads on 35 stream keys" in text and "1,400" in text  # 40 x 35
     assert "400 answered 'bad request'" in text  # 40 x 10 queryables (the learner's and the planner's too)
     assert "push after the fuzz" in text and "problem:" not in text
-    assert text.strip().splitlines()[-1].endswith(": met"), text[-3000:]
+    last = _last(text)
+    failed = last.split(": NOT met: ", 1)[1].split(" (ok: ", 1)[0]
+    assert failed.startswith("the robot's arm-state stream >= 1000x") and ";" not in failed, last  # that alone
+    assert "0 of 1,500 RTDE packets not as a UR treats them" in last and "50/50 dashboard lines" in last
 
 
 def test_bench_explore_prints_the_floor_one_robot_a_farm_and_a_verdict():
-    out = subprocess.run(
-        [PYTHON, "-m", "services.cli", "bench", "explore", "--pushes", "10", "--farm-pushes", "10",
-         "--floor-pushes", "5", "--robots", "2"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=400,
-        env={**os.environ, "COLUMNS": "200"},
-    )  # fmt: skip
-    assert out.returncode in (0, 1), out.stdout + out.stderr  # 1: a goal not met (timings are not judged here)
-    text = out.stdout
+    text = _bench("explore", "--pushes", "10", "--farm-pushes", "10", "--floor-pushes", "5", "--robots", "2",
+                  "--goal", "pushes_per_hour=1e9", expect=1, timeout_s=400)  # fmt: skip
     assert "in-process floor" in text and "full pipeline, 1 robot" in text and "full pipeline, farm of 2" in text
     assert "pipeline / floor:" in text and "farm / one robot:" in text
-    assert text.strip().splitlines()[-1].startswith("goal (one robot >= 10,000 pushes/h")
+    assert _last(text).startswith("goal (one robot >= 1e+09 pushes/h") and "NOT met: one robot >= 1e+09" in _last(text)
 
 
 def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, planner_artifact):
     out = _bench("plan", "--model", str(planner_artifact), "--scenarios", "translate_y", "--seeds", "1",
-                 "--workers", "1", "--out", str(tmp_path))  # fmt: skip
+                 "--workers", "1", "--out", str(tmp_path), expect=1)  # fmt: skip
     for label in ("greedy / directed", "mpc / random", "multi_step / steered", "open_loop / chained", "no reuse"):
         assert label in out, out
-    assert "open vs closed loop" in out and "plan reuse" in out
-    assert out.strip().splitlines()[-1].startswith("goal (multi-step MPC + chained >= 97 %")
-    assert "NOT met (no obstacle scenario" in out.strip().splitlines()[-1]
+    assert "open vs closed loop" in out and "plan reuse" in out and "cam %" in out
+    assert _last(out).startswith("goal (multi-step MPC + chained >= 0.97 success by the true pose")
+    assert "NOT met: obstacle scenarios run: no scenario with obstacles was run" in _last(out)
     from services.planner.bench_output import read_results
 
     meta, results = read_results(tmp_path / "plan_runs.json")
     assert len(results) == 12 and meta["seeds"] == 1 and meta["scenarios"] == ["translate_y"]
-    assert all(r.pushes == len(r.trajectory) - 1 or not r.reached for r in results)
+    assert all(r.pushes == len(r.trajectory) - 1 or not r.camera_reached for r in results)
+    assert all(r.reached == (r.true_error <= 0.05) for r in results)  # the verdict is the truth's
+    assert all(len(r.plan_times_s) <= len(r.solve_times_s) for r in results)
     assert sum(r.reached for r in results if r.run.executor in ("mpc", "multi_step")) >= 8
     report = subprocess.run(
         [PYTHON, "-m", "services.cli", "report", "plans", "--runs", str(tmp_path / "plan_runs.json")],
         cwd=REPO, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert report.returncode == 0, report.stdout + report.stderr
-    for name in ("trees_around_obstacle.png", "executions.png"):
+    for name in ("trees_translate_y.png", "executions.png"):  # the trees of the scenario the bench ran
         assert (tmp_path / "report" / name).stat().st_size > 10_000
     bad = subprocess.run(
         [PYTHON, "-m", "services.cli", "report", "plans", "--runs", str(tmp_path / "missing.json")],
@@ -124,18 +139,13 @@ def test_bench_soak_samples_every_service_and_ends_with_a_goal_line(tmp_path):
     config = tmp_path / "lab.toml"
     config.write_text(lab_file_text(tmp_path, "soaktest", sections))
     out = tmp_path / "soak"
-    run = subprocess.run(
-        [PYTHON, "-m", "services.cli", "bench", "soak", "--pushes", "30", "--config", str(config), "--out", str(out),
-         "--sample-period-s", "1"],
-        cwd=REPO, capture_output=True, text=True, timeout=300, env={**os.environ, "COLUMNS": "200"},
-    )  # fmt: skip
-    text = run.stdout
-    assert run.returncode in (0, 1), text + run.stderr
+    text = _bench("soak", "--pushes", "30", "--config", str(config), "--out", str(out), "--sample-period-s", "1",
+                  "--goal", "fd_growth=-1", expect=1)  # fmt: skip
     for process in ("recorder", "sim", "robot", "camera", "explorer", "hub", "launcher"):
         assert f"│ {process:>8} │" in text, process
     assert "pushes: 3" in text and "restarts: none" in text
     assert (out / "soak.png").stat().st_size > 10_000
     lines = (out / "samples.csv").read_text().splitlines()
     assert len(lines) >= 7 and {line.split(",")[3] for line in lines} >= {"hub", "explorer", "sim"}
-    last = text.strip().splitlines()[-1]
-    assert last.startswith("goal (30 pushes;") and (": met (" in last) == (run.returncode == 0)
+    last = _last(text)
+    assert last.startswith("goal (30 pushes;") and "NOT met: file descriptors +-1 at most" in last
