@@ -1,7 +1,8 @@
 """The hub's access control with a real lab (`pushlab up`: the hub router child, sim, robot, camera as processes):
-a viewer sees the lab but its put and query on `robot/execute_push` are refused and nothing moves (seen from the
-robot's side), an operator's push works, a missing or wrong login cannot connect, no service listens where a
-rogue peer could reach it, and a remote viewer logs in over TLS with an exported credential."""
+a viewer sees the lab but its query on `robot/execute_push` is refused and nothing moves (seen from the robot's
+side), and the arm state it spoofs never reaches a subscriber; an operator's push works, a missing or wrong login
+cannot connect, no service listens where a rogue peer could reach it, and a remote viewer logs in over TLS with an
+exported credential."""
 
 from __future__ import annotations
 
@@ -30,6 +31,8 @@ from services.service_processes import free_port, lab_file_text, sim_sections
 from tests.conftest import PYTHON, REPO, wait_for
 
 ADDRESS = "127.0.0.61"  # the sim's RTDE server
+#: the stamp of an arm state a test spoofs (the robot's own are stamped with the time): seen only if let through
+SPOOF_STAMP_NS = 1
 REMOTE = "127.0.0.62"  # the hub's TLS endpoint for "another machine"
 SERVICES = ("sim", "robot", "camera")
 
@@ -43,6 +46,7 @@ class Watched:
     hub: HubStatus | None = None
     push_requests: int = 0
     tcp: list[tuple[float, float, float]] = field(default_factory=list)
+    spoofed: int = 0  # arm states stamped SPOOF_STAMP_NS: a put the hub should have refused
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def attach(self, bus: Bus) -> None:
@@ -61,9 +65,13 @@ class Watched:
             with self.lock:
                 self.push_requests += 1
         elif key.endswith("/robot/arm_state"):
-            p = codec.decode(ArmState, payload).tcp_pose
+            state = codec.decode(ArmState, payload)
+            p = state.tcp_pose
             with self.lock:
-                self.tcp.append((p.x_m, p.y_m, p.z_m))
+                if state.stamp_ns == SPOOF_STAMP_NS:
+                    self.spoofed += 1
+                else:
+                    self.tcp.append((p.x_m, p.y_m, p.z_m))
 
     def running(self) -> bool:
         with self.lock:
@@ -116,36 +124,48 @@ def running_lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RunningLab
             launcher.kill()
 
 
-def test_a_viewer_sees_the_lab_but_its_put_and_query_on_execute_push_move_nothing(running_lab: RunningLab) -> None:
+def _spoofed_arm_state() -> bytes:
+    """A valid arm state as the robot would publish it, stamped SPOOF_STAMP_NS."""
+    from protocols.message_examples import EXAMPLES
+
+    example = EXAMPLES[ArmState]
+    return codec.encode(example.model_copy(update={"stamp_ns": SPOOF_STAMP_NS}))
+
+
+def test_a_viewer_sees_the_lab_but_its_query_moves_nothing_and_its_puts_reach_no_one(running_lab: RunningLab) -> None:
     lab, watched = running_lab.lab, running_lab.watched
     requests_before, tcp_before = watched.push_requests, watched.last_tcp()
     seen = Watched()
+    arm_key = topics.ARM_STATE.key(lab.lab.lab_id)
     with lab_client(lab, "monitor", VIEWER_ROLE).open() as viewer:
         seen.attach(viewer)
         wait_for(lambda: {"sim", "robot", "camera"} <= {k.split("/")[2] for k in set(seen.keys)}, 10, "the lab")
         wait_for(lambda: any(k.endswith("/robot/arm_state") for k in set(seen.keys)), 10, "the arm's state")
         request = _push_request(running_lab)
-        for _ in range(3):
-            viewer.put_raw(topics.EXECUTE_PUSH.key(lab.lab.lab_id), codec.encode(request))
+        for _ in range(3):  # a viewer publishes nothing: the robot's stream, spoofed, must reach no subscriber
+            viewer.put_raw(arm_key, _spoofed_arm_state())
         with pytest.raises(QueryRefused, match="denied or no queryable: pushlab/acltest/robot/execute_push"):
             viewer.query(topics.EXECUTE_PUSH, request, timeout_s=10)
         # a read-only queryable is the viewer's to call
         assert viewer.query(topics.LOCALIZE, LocalizeRequest(settle_timeout_s=5), timeout_s=20).settled
-    # the hub counted what it refused, per role and key ...
-    key = topics.EXECUTE_PUSH.key(lab.lab.lab_id)
+    push_key = topics.EXECUTE_PUSH.key(lab.lab.lab_id)
 
-    def refused() -> dict[str, int]:
+    def refused(key: str) -> dict[str, int]:
         hub = watched.hub
         return {d.operation: d.count for d in hub.denied if d.role == VIEWER_ROLE and d.key == key} if hub else {}
 
-    wait_for(lambda: refused().get("Put", 0) >= 3 and refused().get("Query", 0) >= 1, 10, "the hub's counts")
+    # the hub refused at its door and counted it, per role and key (with the control off: no count, a timeout)
+    wait_for(lambda: refused(arm_key).get("Put", 0) >= 3, 10, "the hub's count of the viewer's puts")
+    wait_for(lambda: refused(push_key).get("Query", 0) >= 1, 10, "the hub's count of the viewer's query")
     assert watched.hub is not None and watched.hub.access_control
-    # ... and nothing reached the robot: no request was served, the arm did not move
-    time.sleep(1.0)  # arm_state is streamed at 10 Hz or more: a push would have started by now
+    # nothing reached the robot or a subscriber: 20 more of the robot's own arm states, none spoofed, the arm still
+    heard = len(watched.tcp)
+    wait_for(lambda: len(watched.tcp) >= heard + 20, 10, "20 more arm states from the robot")
+    assert watched.spoofed == 0 and seen.spoofed == 0
     assert watched.push_requests == requests_before
     assert np.linalg.norm(watched.last_tcp() - tcp_before) < 1e-3
     combined = next(Path(lab.lab.runs_dir).glob("*/logs/combined.log")).read_text()
-    assert f"denied: viewer Put on {key}" in combined
+    assert f"denied: viewer Put on {arm_key}" in combined
 
 
 def test_an_operator_push_works(running_lab: RunningLab) -> None:
@@ -188,15 +208,15 @@ def test_no_service_listens_so_a_rogue_peer_can_only_reach_the_hub(running_lab: 
         assert listening == allowed, f"{name} listens on {listening}"
         assert all(a.port != hub_port for a in listening)
     # a peer without a login opens (Zenoh peers retry quietly) but gets no link to the hub, so its put goes nowhere
-    requests_before = watched.push_requests
     rogue = Bus(lab.lab.lab_id, "rogue", BusEndpoints(connect=(lab.bus.hub_endpoint,), mode="peer")).open()
     try:
         assert not rogue.wait_connected(2.0)
-        rogue.put_raw(topics.EXECUTE_PUSH.key(lab.lab.lab_id), codec.encode(_push_request(running_lab)))
+        rogue.put_raw(topics.ARM_STATE.key(lab.lab.lab_id), _spoofed_arm_state())
+        heard = len(watched.tcp)
+        wait_for(lambda: len(watched.tcp) >= heard + 20, 10, "20 more arm states from the robot")
     finally:
         rogue.close()
-    time.sleep(0.5)
-    assert watched.push_requests == requests_before
+    assert watched.spoofed == 0
 
 
 def test_a_remote_viewer_logs_in_over_tls_with_an_exported_credential(running_lab: RunningLab, tmp_path: Path) -> None:

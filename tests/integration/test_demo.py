@@ -9,21 +9,33 @@ import os
 import shutil
 import subprocess
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
 import psutil
+import pytest
 
 from protocols import push_dataset
 from protocols.foxglove_view import SCENE_TOPIC, TF_TOPIC
 from protocols.mcap_log import read_bus_messages
 from protocols.model_artifact import load_artifact
 from services.service_processes import lab_file_text, sim_sections
-from tests.conftest import PYTHON, REPO, wait_for
+from tests.conftest import PYTHON, REPO, needs, wait_for
 
 ADDRESS = "127.0.0.51"
 
 
-def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(tmp_path: Path) -> None:
+@dataclass(frozen=True)
+class DemoRun:
+    out: Path
+    stdout: str
+    returncode: int
+
+
+@pytest.fixture(scope="module")
+def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
+    """One `pushlab demo --quick` with the explorer killed mid-exploration, for this module's tests."""
+    tmp_path = tmp_path_factory.mktemp("demo")
     sections = (
         sim_sections(ADDRESS, 0.0) + f'[services.robot]\narm_host = "{ADDRESS}"\n[services.camera]\n'
         "[services.recorder]\nflush_period_s = 0.5\n"
@@ -45,7 +57,12 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(tmp_path: Path) ->
     finally:
         if demo.poll() is None:
             demo.kill()
-    assert demo.returncode == 0, stdout[-6000:]
+    return DemoRun(out, stdout, demo.returncode)
+
+
+def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(quick_demo: DemoRun) -> None:
+    out, stdout = quick_demo.out, quick_demo.stdout
+    assert quick_demo.returncode == 0, stdout[-6000:]
     summary = json.loads((out / "summary.json").read_text())
     page = (out / "report.html").read_text()
     assert summary["error"] == ""
@@ -57,7 +74,9 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(tmp_path: Path) ->
         assert f"{name}: test SE(2) error {1000 * manifest.metrics['test_se2_m']:.1f} mm" in page
     mpc = summary["mpc"]
     assert mpc is not None and mpc["pushes"] >= 1
-    assert mpc["reached"] or mpc["reason"] in page
+    assert mpc["true_distance_to_goal"] is not None, "the sim's ground truth after the execution"
+    assert mpc["reached"] == (mpc["true_distance_to_goal"] <= 0.05), "the verdict is the truth's"
+    assert mpc["reached"] or "did not reach the goal" in page
     assert summary["open_loop"] is not None and summary["open_loop"]["pushes"] >= 1
     for figure in summary["figures"]:
         assert (out / figure).stat().st_size > 5_000 and figure in page
@@ -68,19 +87,19 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(tmp_path: Path) ->
     logged = Counter(m.key for mcap in Path(summary["session"]).glob("*.mcap") for m in read_bus_messages(mcap)
                      if m.role == "foxglove")  # fmt: skip
     assert logged[SCENE_TOPIC] > 10 and logged[TF_TOPIC] > 10, "the session log has the Foxglove scene and frames"
-    _screenshot(out / "report.html", tmp_path / "report.png")
     assert summary["restarts"].get("explorer", 0) >= 1 and "explorer 1" in page
 
 
-def _screenshot(page: Path, png: Path) -> None:
+def test_the_report_page_renders_in_a_browser(quick_demo: DemoRun, tmp_path: Path) -> None:
     """The report as a browser shows it: headless Chromium (Debian's `chromium` package) saves a screenshot."""
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:  # the rest of the test stands; README's command does this by hand
-        print("no chromium here (apt-get install chromium): no screenshot of the report")
-        return
+    needs(None if browser else "no Chromium here (apt-get install chromium): the report page is not rendered")
+    assert browser is not None and quick_demo.returncode == 0
+    page, png = quick_demo.out / "report.html", tmp_path / "report.png"
     done = subprocess.run(
-        [browser, "--headless", "--no-sandbox", "--disable-gpu", f"--screenshot={png}", "--window-size=1300,2400",
-         page.resolve().as_uri()],
+        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+         "--disable-component-update", "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
+         f"--screenshot={png}", "--window-size=1300,2400", page.resolve().as_uri()],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]

@@ -21,6 +21,7 @@ from rich.console import Console
 from services.learner.config import LearnerConfig, SearchConfig, TrainingProtocol
 from services.learner.search import SearchJob, create_study, storage_for, sweep_stale
 from services.learner.search_run import run_search
+from tests.conftest import needs
 from tests.postgres_cluster import postgres_cluster, unavailable_reason
 
 FIXTURE = Path(__file__).parents[2] / "datasets" / "fixtures" / "protocol2-400"
@@ -57,8 +58,8 @@ def test_two_workers_share_a_sqlite_study(tmp_path: Path) -> None:
     assert len(list((tmp_path / "models").iterdir())) == 1  # the winner, trained again
 
 
-@pytest.mark.skipif(unavailable_reason() is not None, reason=unavailable_reason() or "")
 def test_two_workers_share_a_postgresql_study_and_a_killed_worker_leaves_no_trial_running(tmp_path: Path) -> None:
+    needs(unavailable_reason())
     with postgres_cluster() as url:
         cfg = _config(url, tmp_path, trials=6)
         assert run_search([FIXTURE], cfg, True, "shared", None, Console(width=120)) == 0
