@@ -1,5 +1,6 @@
 """Evaluation: collisions of any part with the world, checked at every physics step (a touch shorter than a
-control period is not missed). Counted as the start of each contact, per kind:
+control period is not missed). Counted per kind as collisions: a contact that starts again within
+`REJOIN_S` of its last touch (a box scraping along a wall chatters in and out of contact) is the same one.
 
 | kind | what |
 |---|---|
@@ -20,6 +21,8 @@ import numpy as np
 
 from services.sim.physics import CellPhysics
 
+#: a contact of the same kind resumed within this long after it ended belongs to the same collision
+REJOIN_S = 0.1
 KINDS = ("box-obstacle", "pusher-obstacle", "arm-obstacle", "pusher-table", "arm-table", "box-table edge")
 ARM_WORLD_KINDS = frozenset({"pusher-obstacle", "arm-obstacle", "pusher-table", "arm-table"})
 _EDGE = KINDS.index("box-table edge")
@@ -53,6 +56,8 @@ class CollisionWatch:
         self._half_diagonal = math.hypot(*self._half_box)
         self._box_qpos = [int(i) for i in physics.box_qpos]
         self._touching = 0  # a bit per kind
+        self._rejoin_steps = max(1, round(REJOIN_S / physics.sim.physics_timestep_s))
+        self._last_touch_step = [-(10**9)] * len(KINDS)
         self.counts: Counter[str] = Counter()
         self.started: tuple[str, ...] = ()
         self.steps_checked = 0
@@ -60,6 +65,7 @@ class CollisionWatch:
     def reset(self) -> None:
         """Forget what touches now (after the box was put somewhere else); the counts stay."""
         self._touching = 0
+        self._last_touch_step = [-(10**9)] * len(KINDS)
         self.started = ()
 
     def step(self) -> tuple[str, ...]:
@@ -78,8 +84,16 @@ class CollisionWatch:
             now |= 1 << _EDGE
         began = now & ~self._touching
         self._touching = now
+        step = self.steps_checked
         self.steps_checked += 1
-        self.started = tuple(KINDS[i] for i in range(len(KINDS)) if began >> i & 1) if began else ()
+        started = []
+        if now:
+            for i in range(len(KINDS)):
+                if now >> i & 1:
+                    if began >> i & 1 and step - self._last_touch_step[i] > self._rejoin_steps:
+                        started.append(KINDS[i])
+                    self._last_touch_step[i] = step
+        self.started = tuple(started)
         for kind in self.started:
             self.counts[kind] += 1
         return self.started

@@ -51,3 +51,22 @@ def test_the_box_leaving_the_table_top_counts_as_a_table_edge_collision() -> Non
         cell.reset_box(SE2Pose.of(hl - 0.2, 0.0, 0.6))  # turned, but inside
         watch.step()
         assert watch.counts == {"box-table edge": 1}
+
+
+def test_a_contact_that_chatters_is_one_collision_a_later_one_another() -> None:
+    """A box scraping along a wall goes in and out of contact step by step: one collision, not hundreds."""
+    from services.sim.collision_watch import REJOIN_S
+
+    with in_process_cell(LAB) as cell:
+        cell.start_run(SE2Pose.of(0.0, 0.0, 0.0), seed=1)
+        watch, edge = cell.collisions, LAB.cell.table.length_m / 2 - 0.1
+        steps = round(REJOIN_S / cell.sim_cfg.physics_timestep_s)
+        for i in range(10):  # in and out at every step
+            cell.rendered.physics.data.qpos[cell.rendered.physics.box_qpos[0]] = edge if i % 2 == 0 else 0.0
+            watch.step()
+        assert watch.counts == {"box-table edge": 1}
+        for _ in range(steps + 1):  # well inside for longer than REJOIN_S
+            watch.step()
+        cell.rendered.physics.data.qpos[cell.rendered.physics.box_qpos[0]] = edge
+        watch.step()
+        assert watch.counts == {"box-table edge": 2}
