@@ -121,7 +121,7 @@ def test_every_executor_stops_at_its_push_limit(planner_artifact):
 def test_time_per_plan_holds_every_attempt_of_it(planner_artifact):
     """The bench's planning-time goal is per plan: a plan that took three solves of up to 0.05 s each costs their
     sum (per solve, each was under the limit, and a goal per solve could never fail)."""
-    executor, link, sc = _setup(planner_artifact, "around_obstacle", plan_time_limit_s=0.05, plan_attempts_count=3)
+    executor, _, sc = _setup(planner_artifact, "around_obstacle", plan_time_limit_s=0.05, plan_attempts_count=3)
     record = executor.run("mpc", sc.goal, max_pushes_count=2, reuse_plans=False)
     assert record.plan_times_s and sum(record.plan_times_s) == pytest.approx(sum(record.solve_times_s))
     assert len(record.solve_times_s) > len(record.plan_times_s), "some plans took more than one solve"
