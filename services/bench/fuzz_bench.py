@@ -454,18 +454,21 @@ class JudgedRtdeConnection:
         return []
 
     def _next_reply(self) -> tuple[int, bytes] | None:
-        """The next reply packet, skipping streamed data packages; None on a close or a timeout."""
+        """The next reply packet, skipping streamed data packages; None on a close or after REPLY_TIMEOUT_S (a
+        started stream keeps sending data packages, so the wait is bounded by the clock, not by silence)."""
+        deadline = time.monotonic() + REPLY_TIMEOUT_S
         while True:
             while self.received:
                 kind, payload = self.received.pop(0)
                 if kind != wire.DATA_PACKAGE:
                     return kind, payload
-            if not self._read():
+            if time.monotonic() > deadline or not self._read():
                 return None
 
     def _closes(self) -> bool:
-        """Whether the sim closes the connection within the timeout (streamed packages may come first)."""
-        while self._read():
+        """Whether the sim closes the connection within REPLY_TIMEOUT_S (streamed packages may come first)."""
+        deadline = time.monotonic() + REPLY_TIMEOUT_S
+        while time.monotonic() < deadline and self._read():
             self.received.clear()
         return self.closed_by_sim
 

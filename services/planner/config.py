@@ -40,6 +40,13 @@ class PlannerConfig(ServiceConfig):
     planner: PlannerName = Field(default="RRT", description="control RRT (thesis); KPIECE1 and SST to compare")
     executor: ExecutorName = Field(default="multi_step", description="thesis 3.5: greedy, mpc, multi_step")
     goal_threshold_m: float = Field(default=0.05, gt=0, le=1, description="SE(2) distance, thesis table 3.3")
+    goal_margin_m: float = Field(
+        default=0.005,
+        ge=0,
+        le=0.5,
+        description="plans and executors aim this much inside the goal threshold: the camera's error (bench "
+        "localize: p95 3 mm, yaw 0.01 rad) would otherwise leave a box measured at the threshold truly outside it",
+    )
     rotation_weight_m_per_rad: float = Field(default=0.5, gt=0, le=10, description="SE(2) distance, thesis 3.3.2")
     goal_bias_ratio: float = Field(default=0.1, ge=0, le=1, description="table 3.3: 0.05, 0.1, 0.25, 0.5, 0.75")
     max_control_duration_count: int = Field(
@@ -99,11 +106,19 @@ class PlannerConfig(ServiceConfig):
     seed: int = Field(default=1, ge=0)
     scenarios: tuple[PlanScenario, ...] = Field(default=(), max_length=64, description="`pushlab bench plan`")
 
+    @property
+    def stop_threshold_m(self) -> float:
+        """The SE(2) distance plans are solved to and executions stop at: the goal threshold less the margin."""
+        return self.goal_threshold_m - self.goal_margin_m
+
     @model_validator(mode="after")
     def _ranges(self) -> PlannerConfig:
         lo, hi = self.push_distance_range_m
         if not 0 < lo <= hi <= 0.2:
             raise ValueError(f"push_distance_range_m must be 0 < min <= max <= 0.2, got ({lo}, {hi})")
+        if self.stop_threshold_m <= 0:
+            margin, threshold = self.goal_margin_m, self.goal_threshold_m
+            raise ValueError(f"goal_margin_m ({margin:g}) must be smaller than goal_threshold_m ({threshold:g})")
         names = [s.name for s in self.scenarios]
         if len(set(names)) != len(names):
             raise ValueError(f"scenario names must be unique: {names}")

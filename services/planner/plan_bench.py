@@ -207,10 +207,14 @@ def run_bench(
         return results
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         futures = [pool.submit(run_chunk, config_path, str(artifact), by_name[name], rs) for name, rs in parts]
-        for f in as_completed(futures):
-            done = f.result()
-            results += done
-            on_done(done)
+        try:
+            for f in as_completed(futures):
+                done = f.result()
+                results += done
+                on_done(done)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)  # say what broke now, not after every other chunk
+            raise
     return sorted(results, key=lambda r: runs.index(r.run))
 
 

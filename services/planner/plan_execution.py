@@ -100,8 +100,8 @@ class PlanExecutor:
         self._escapes_in_a_row = 0
         self.reuse = cfg.reuse_plans if reuse_plans is None else reuse_plans
         self.progress("localizing", record, "")
-        record.trajectory.append(_pose(self.link.localize()))
         try:
+            record.trajectory.append(_pose(self.link.localize()))
             {"greedy": self._greedy, "mpc": self._mpc, "multi_step": self._multi_step, "open_loop": self._open_loop}[
                 executor
             ](record)
@@ -120,7 +120,7 @@ class PlanExecutor:
         return record.final_distance(self.config.rotation_weight_m_per_rad)
 
     def _done(self, record: ExecutionRecord) -> bool:
-        return self._distance(record) <= self.config.goal_threshold_m or record.pushes_count >= self.max_pushes
+        return self._distance(record) <= self.config.stop_threshold_m or record.pushes_count >= self.max_pushes
 
     def _push(self, record: ExecutionRecord, control: Vec, predicted: Vec) -> None:
         spec = self.planner.model.controls.push_spec(control)

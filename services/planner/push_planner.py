@@ -260,7 +260,7 @@ class PushPlanner:
         s, g = ob.State(space), ob.State(space)
         _write(s(), start_a)
         _write(g(), goal_a)
-        ss.setStartAndGoalStates(s, g, cfg.goal_threshold_m)
+        ss.setStartAndGoalStates(s, g, cfg.stop_threshold_m)
         ss.setup()
         ss.solve(time_limit_s or cfg.plan_time_limit_s)
         exact = bool(ss.haveExactSolutionPath())

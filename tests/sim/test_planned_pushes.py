@@ -75,3 +75,20 @@ def test_obstacles_can_be_taken_off_the_table_and_put_back(tmp_path):
     for _ in range(50):
         physics.step(hold, np.zeros(6))
     assert not physics.box_obstacle_contact()
+
+
+def test_a_bench_run_depends_on_its_seed_alone_not_on_what_ran_before_it(planner_artifact):
+    """The plan bench seeded OMPL once per worker process from whichever chunk came first, and the cell carried
+    its noise, MuJoCo state and camera estimate from run to run: a run's numbers depended on scheduling. Each run
+    now starts from its own seed (OMPL, the planner, the process and sensor noise, the arm, the localiser)."""
+    from lab_config import DEFAULT_CONFIG
+    from services.planner.plan_bench import BenchRun, run_chunk
+
+    sc = next(s for s in CFG.scenarios if s.name == "translate_y")
+    alone = BenchRun("translate_y", "directed", "greedy", 0)
+    before = BenchRun("translate_y", "chained", "mpc", 1)
+    (first,) = run_chunk(str(DEFAULT_CONFIG), str(planner_artifact), sc, [alone])
+    _, second = run_chunk(str(DEFAULT_CONFIG), str(planner_artifact), sc, [before, alone])
+    assert first.run == second.run == alone
+    assert first.trajectory == second.trajectory and first.true_trajectory == second.true_trajectory
+    assert (first.pushes, first.true_error, first.reached) == (second.pushes, second.true_error, second.reached)

@@ -109,6 +109,10 @@ def test_lost_localisation_and_refused_pushes_end_the_run_with_a_reason(planner_
     link.refuse_after = 1
     record = run.run("multi_step", sc.goal)
     assert not record.reached and "refused" in record.reason and record.failed_pushes_count == 4
+    run, link, sc = _setup(planner_artifact, "translate_x")
+    link.lose_after = 0  # not even the start is seen (it escaped the run and stopped the whole bench)
+    record = run.run("multi_step", sc.goal)
+    assert not record.reached and "no settled pose" in record.reason and record.pushes_count == 0
 
 
 def test_every_executor_stops_at_its_push_limit(planner_artifact):
@@ -126,3 +130,14 @@ def test_time_per_plan_holds_every_attempt_of_it(planner_artifact):
     assert record.plan_times_s and sum(record.plan_times_s) == pytest.approx(sum(record.solve_times_s))
     assert len(record.solve_times_s) > len(record.plan_times_s), "some plans took more than one solve"
     assert max(record.plan_times_s) > max(record.solve_times_s)
+
+
+def test_executions_stop_inside_the_goal_by_the_margin(planner_artifact):
+    """The camera's error would leave a box measured at the threshold truly outside it: plans and executors aim
+    `goal_margin_m` inside it; a margin as large as the threshold is refused."""
+    run, _, sc = _setup(planner_artifact, "translate_x", goal_margin_m=0.02)
+    record = run.run("multi_step", sc.goal)
+    assert record.reached and record.final_distance(CFG.rotation_weight_m_per_rad) <= 0.03
+    assert all(p.end_distance(CFG.rotation_weight_m_per_rad) <= 0.03 for p in record.plans if p.exact)
+    with pytest.raises(ValueError, match="goal_margin_m"):
+        PlannerConfig(goal_margin_m=0.05)
