@@ -3,6 +3,7 @@ same payload bytes, same two processes (this one and a `bus_echo` child)."""
 
 from __future__ import annotations
 
+import os
 import statistics
 import subprocess
 import sys
@@ -83,15 +84,35 @@ def run_bus_bench(
         stdout=subprocess.PIPE,
         text=True,
     )
+    pinned = _pin_apart(echo.pid)
     try:
         with Bus(LAB_ID, "bench", BusEndpoints(listen=(endpoint,))) as bus:
             assert echo.stdout is not None
             if echo.stdout.readline().strip() != "ready":
                 raise RuntimeError("echo process did not start")
+            if pinned:
+                progress(f"this process on cores {sorted(pinned[0])}, the echo process on {sorted(pinned[1])}")
             return _measure(bus, count, throughput_count, progress)
     finally:
+        if pinned:
+            os.sched_setaffinity(0, pinned[2])
         echo.terminate()
         echo.wait(timeout=10)
+
+
+def _pin_apart(echo_pid: int) -> tuple[set[int], set[int], set[int]] | None:
+    """This process (and the threads its Zenoh session starts) on one half of the cores it may use, the echo
+    process on the other: where the scheduler puts the two ends (and their Zenoh threads) otherwise changes from
+    run to run, and with it the round trip by a third. Returns (ours, the echo's, what we had), or None with
+    fewer than two cores."""
+    allowed = os.sched_getaffinity(0)
+    if len(allowed) < 2:
+        return None
+    cores = sorted(allowed)
+    ours, theirs = set(cores[: len(cores) // 2]), set(cores[len(cores) // 2 :])
+    os.sched_setaffinity(0, ours)
+    os.sched_setaffinity(echo_pid, theirs)
+    return ours, theirs, allowed
 
 
 def _measure(

@@ -45,7 +45,7 @@ def _sim(args: argparse.Namespace, console: Console) -> int:
 
 
 def _sim_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--repeats", type=whole_number(), default=10, help="cycles of each mode, interleaved")
+    p.add_argument("--repeats", type=whole_number(), default=30, help="cycles of each mode, interleaved")
     goal_argument(p, SIM_LIMITS)
 
 

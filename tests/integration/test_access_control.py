@@ -158,10 +158,11 @@ def test_a_viewer_sees_the_lab_but_its_query_moves_nothing_and_its_puts_reach_no
     wait_for(lambda: refused(arm_key).get("Put", 0) >= 3, 10, "the hub's count of the viewer's puts")
     wait_for(lambda: refused(push_key).get("Query", 0) >= 1, 10, "the hub's count of the viewer's query")
     assert watched.hub is not None and watched.hub.access_control
-    # nothing reached the robot or a subscriber: 20 more of the robot's own arm states, none spoofed, the arm still
+    # nothing reached the robot or another session's subscriber (the viewer's own session hears its own puts
+    # without the hub): 20 more of the robot's own arm states, none spoofed, the arm still
     heard = len(watched.tcp)
     wait_for(lambda: len(watched.tcp) >= heard + 20, 10, "20 more arm states from the robot")
-    assert watched.spoofed == 0 and seen.spoofed == 0
+    assert watched.spoofed == 0
     assert watched.push_requests == requests_before
     assert np.linalg.norm(watched.last_tcp() - tcp_before) < 1e-3
     combined = next(Path(lab.lab.runs_dir).glob("*/logs/combined.log")).read_text()

@@ -49,7 +49,8 @@ def test_bench_localize_counts_every_pose_and_fails_an_impossible_rate(tmp_path)
     assert (tmp_path / "errors.png").stat().st_size > 1000
     assert "calibration: fx" in text and "single tag PnP" in text and "bundle + calibration" in text
     assert "pupil" in text and "opencv_refined" in text and "/3" in text  # settled of the poses tried
-    assert "NOT met: pupil detection >= 100000 Hz" in _last(text)
+    # 3 poses of 2-4 frames: some never settle, and count as failures (the full bench: 60 poses, 3 frames)
+    assert ": NOT met: " in _last(text) and "pupil detection >= 100000 Hz: pupil" in _last(text)
 
 
 def test_bench_push_judges_every_push_asked_for():
