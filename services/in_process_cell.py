@@ -50,6 +50,10 @@ class InProcessCell:
     sim_cfg: SimConfig
     robot_cfg: RobotConfig
     stack: ExitStack
+    #: evaluation: every collision of any part, at every physics step (benches that judge by them); off, the arm is
+    #: checked once per control period for touching the world, as the sim's controller does (a floor to compare
+    #: the lab against must not pay for an evaluation the lab does not make)
+    watch_collisions: bool = True
     pushes_count: int = 0
     _stopped: tuple[str, ...] = field(default=(), repr=False)  # the arm-world contacts that stopped the arm
 
@@ -71,7 +75,18 @@ class InProcessCell:
         self._new_localizer = lambda: TagLocalizer(cam_cfg, self.cell, self._detector, None)
         self.localizer = self._new_localizer()
         self.collisions = CollisionWatch(self.rendered.physics)
-        self.arm.step_watch = self._watch_collisions
+        self._steps_seen = 0
+        self.arm.step_watch = self._watch_collisions if self.watch_collisions else self._watch_arm_each_tick
+
+    def _watch_arm_each_tick(self) -> None:
+        """Once per control period (the arm's steps per tick): the arm touching the world stops it."""
+        self._steps_seen += 1
+        if self._steps_seen % self.arm.steps_per_tick or self._stopped:
+            return
+        hits = self.rendered.physics.arm_collisions()
+        if hits:
+            self._stopped = tuple(sorted(set(hits)))
+            self.arm.arm.halt(self.rendered.physics.arm_q())
 
     def _watch_collisions(self) -> None:
         """Every physics step: count collisions; an arm part or the pusher touching the world stops the arm."""
@@ -93,7 +108,7 @@ class InProcessCell:
         physics = self.rendered.physics
         physics.restart(pose, seed)
         self.arm = InProcessArm.for_cell(physics)
-        self.arm.step_watch = self._watch_collisions
+        self.arm.step_watch = self._watch_collisions if self.watch_collisions else self._watch_arm_each_tick
         self.rendered.renderer.reseed_sensor(seed)
         self.localizer = self._new_localizer()
         self.collisions = CollisionWatch(physics)
@@ -189,15 +204,15 @@ class InProcessCell:
 
 @contextmanager
 def in_process_cell(
-    lab: LabConfig, cell: CellConfig | None = None, frame_rate_hz: float = 0.0
+    lab: LabConfig, cell: CellConfig | None = None, frame_rate_hz: float = 0.0, watch_collisions: bool = True
 ) -> Iterator[InProcessCell]:
     """The cell (the lab's, or another, e.g. with a scenario's obstacles) with no periodic frames: frames come
-    when asked for."""
+    when asked for. `watch_collisions`: see InProcessCell."""
     sim_cfg = lab.services["sim"]
     robot_cfg = lab.services["robot"]
     assert isinstance(sim_cfg, SimConfig) and isinstance(robot_cfg, RobotConfig)
     sim_cfg = sim_cfg.model_copy(update={"camera": sim_cfg.camera.model_copy(update={"frame_rate_hz": frame_rate_hz})})
     with ExitStack() as stack:
-        c = InProcessCell(lab, cell or lab.cell, sim_cfg, robot_cfg, stack)
+        c = InProcessCell(lab, cell or lab.cell, sim_cfg, robot_cfg, stack, watch_collisions)
         c._open()
         yield c

@@ -48,7 +48,7 @@ def run_floor(
     )
     result = FloorResult()
     with (
-        in_process_cell(lab) as rc,
+        in_process_cell(lab, watch_collisions=False) as rc,  # the lab's sim checks the arm once a period only
         push_dataset.DatasetWriter(dataset, "floor", explorer.part_size_count) as writer,
     ):
         suffix = {"jpeg": "jpg", "png": "png"}.get(sim_cfg.camera.encoding, "raw")
