@@ -54,27 +54,24 @@ def test_bench_localize_counts_every_pose_and_fails_an_impossible_rate(tmp_path)
 
 
 def test_bench_push_judges_every_push_asked_for():
-    text = _bench("push", "--pushes", "2", expect=0)
+    text = _bench("push", "--pushes", "2", "--goal", "approach_max_mm=0.001", expect=1)  # a micrometre: not met
     assert "2 / 2" in text and "first contact vs approach point" in text
-    assert "2/2 pushes ok and in contact" in _last(text)
+    last = _last(text)
+    assert "NOT met: every first contact within 0.001 mm of its approach point: worst first contact" in last
+    assert "(ok: 2/2 pushes ok and in contact, 0 transit contacts)" in last
 
 
 def test_bench_fidelity_prints_the_sweep_the_reference_the_noise_spread_and_a_verdict(tmp_path):
-    text = _bench(
-        "fidelity",
-        "--yaw-step-deg",
-        "90",
-        "--repeats",
-        "2",
-        "--models",
-        "corners",
-        "--plot",
-        str(tmp_path / "f.png"),
-        expect=0,
-    )
+    plot = str(tmp_path / "f.png")
+    # a reference_ratio of 0 asks for no translation error at all: not met
+    text = _bench("fidelity", "--yaw-step-deg", "90", "--repeats", "2", "--models", "corners", "--plot", plot,
+                  "--goal", "reference_ratio=0", expect=1)  # fmt: skip
     assert (tmp_path / "f.png").stat().st_size > 1000
     assert "yaw sweep" in text and "quasi-static reference" in text and "repeats of one push" in text
     assert "steps per second" in text
+    last = _last(text)
+    assert "NOT met: corners, centre: mean rotation and translation within 0 of the reference" in last
+    assert "corners, centre spread" in last.split("(ok: ", 1)[1]  # the sweep's spread still met
 
 
 def test_bench_fuzz_judges_every_input_and_keeps_a_running_lab_up():
