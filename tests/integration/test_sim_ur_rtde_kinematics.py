@@ -11,7 +11,7 @@ import pytest
 from tests.conftest import wait_for
 from tests.sim_process import sim_and_client_fixtures
 
-ADDRESS = "127.0.0.28"
+ADDRESS = "127.0.0.30"
 TOOL = [0.0, 0.0, 0.192, 0.0, 0.0, 0.0]
 # UR5 (CB3) standard DH (Universal Robots' published table), written out here independently of the sim
 D = (0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823)
