@@ -18,7 +18,7 @@ from protocols.foxglove_view import SCENE_TOPIC, TF_TOPIC, FoxgloveView
 from protocols.mcap_log import SessionLogWriter, read_bus_messages
 from protocols.message_examples import EXAMPLES
 from protocols.messages import ObjectPose, ObstaclesPlaced, Plan, SE2Pose
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 CELL = load_lab_config().cell.model_copy(update={"obstacles": (ObstacleConfig.rectangle(0.0, -0.12, 0.06, 0.2),)})
 

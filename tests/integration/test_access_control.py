@@ -28,7 +28,7 @@ from services.explorer.push_sampler import draw_push
 from services.lab_access import lab_client
 from services.lab_secrets import OPERATOR_ROLE, VIEWER_ROLE, local_credential
 from services.service_processes import free_port, lab_file_text, sim_sections
-from tests.conftest import PYTHON, REPO, wait_for
+from tests.helpers import PYTHON, REPO, wait_for
 
 ADDRESS = "127.0.0.61"  # the sim's RTDE server
 #: the stamp of an arm state a test spoofs (the robot's own are stamped with the time): seen only if let through

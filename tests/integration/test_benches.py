@@ -6,7 +6,7 @@ the line names that condition (the figures themselves are the benches' business,
 import os
 import subprocess
 
-from tests.conftest import PYTHON, REPO
+from tests.helpers import PYTHON, REPO
 
 
 def _bench(*args: str, expect: int, timeout_s: float = 300) -> str:

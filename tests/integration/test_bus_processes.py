@@ -10,7 +10,7 @@ import pytest
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints, QueryTimeout, RemoteError
 from protocols.messages import LocalizeRequest
-from tests.conftest import PYTHON, REPO, free_port, wait_for
+from tests.helpers import PYTHON, REPO, free_port, wait_for
 
 LAB = "bustest"
 

@@ -8,7 +8,7 @@ import subprocess
 import pytest
 
 from services.camera import calibration
-from tests.conftest import PYTHON, REPO
+from tests.helpers import PYTHON, REPO
 from tests.sim_process import running_sim
 
 ADDRESS = "127.0.0.26"

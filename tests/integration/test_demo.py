@@ -20,7 +20,7 @@ from protocols.foxglove_view import SCENE_TOPIC, TF_TOPIC
 from protocols.mcap_log import read_bus_messages
 from protocols.model_artifact import load_artifact
 from services.service_processes import lab_file_text, sim_sections
-from tests.conftest import PYTHON, REPO, needs, wait_for
+from tests.helpers import PYTHON, REPO, needs, wait_for
 
 ADDRESS = "127.0.0.51"
 

@@ -21,7 +21,7 @@ from protocols.mcap_log import ReadReport, read_bus_messages
 from services.lab_access import lab_client
 from services.lab_secrets import OPERATOR_ROLE, ensure_lab_secrets
 from services.service_processes import free_port
-from tests.conftest import PYTHON, REPO, wait_for, write_lab_config
+from tests.helpers import PYTHON, REPO, wait_for, write_lab_config
 
 
 class BeatLog:

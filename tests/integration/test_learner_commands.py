@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from protocols.push_predictor import PushPredictor
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 FIXTURE = REPO / "datasets" / "fixtures" / "protocol2-400"
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -19,7 +19,7 @@ from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.model_runs import save_model, train_model
 from services.learner.training_data import load_training_data
 from services.service_processes import service_process, throwaway_lab
-from tests.conftest import wait_for
+from tests.helpers import wait_for
 
 FIXTURE = Path(__file__).parents[2] / "datasets" / "fixtures" / "protocol2-400"
 

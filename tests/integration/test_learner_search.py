@@ -21,7 +21,7 @@ from rich.console import Console
 from services.learner.config import LearnerConfig, SearchConfig, TrainingProtocol
 from services.learner.search import SearchJob, create_study, storage_for, sweep_stale
 from services.learner.search_run import run_search
-from tests.conftest import needs
+from tests.helpers import needs
 from tests.postgres_cluster import postgres_cluster, unavailable_reason
 
 FIXTURE = Path(__file__).parents[2] / "datasets" / "fixtures" / "protocol2-400"

@@ -11,7 +11,7 @@ from protocols import codec, topics
 from protocols.mcap_log import SessionLogWriter
 from protocols.message_examples import EXAMPLES
 from services.service_processes import hub_bus
-from tests.conftest import PYTHON, REPO, wait_for, write_lab_config
+from tests.helpers import PYTHON, REPO, wait_for, write_lab_config
 
 LAB = "review"
 

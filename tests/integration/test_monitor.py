@@ -10,7 +10,7 @@ from protocols import topics
 from protocols.message_examples import EXAMPLES
 from protocols.messages import Heartbeat
 from services.service_processes import hub_bus
-from tests.conftest import PYTHON, REPO, write_lab_config
+from tests.helpers import PYTHON, REPO, write_lab_config
 
 LAB = "watched"
 

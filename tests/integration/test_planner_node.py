@@ -12,7 +12,7 @@ from protocols import topics
 from protocols.bus import BusError
 from protocols.messages import ExecuteRequest, ExecutionProgress, ObjectPose, Plan, PlanRequest, SE2Pose
 from protocols.se2 import se2_distance
-from tests.conftest import CAMERA_SE2_TOLERANCE_M, wait_for
+from tests.helpers import CAMERA_SE2_TOLERANCE_M, wait_for
 from tests.lab_processes import lab_service, running_cell
 
 ADDRESS = "127.0.0.50"

@@ -19,7 +19,7 @@ from services.lab_access import lab_client
 from services.lab_secrets import OPERATOR_ROLE
 from services.lab_session import SESSION_DIR_ENV, SESSION_ID_ENV
 from services.service_processes import hub_bus, service_process
-from tests.conftest import wait_for, write_lab_config
+from tests.helpers import wait_for, write_lab_config
 
 
 def _recorder(bus, cfg, session_dir):

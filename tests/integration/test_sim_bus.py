@@ -13,7 +13,7 @@ import rtde_receive
 
 from protocols import topics
 from protocols.messages import FrameRequest, ResetObjectRequest, SE2Pose
-from tests.conftest import wait_for
+from tests.helpers import wait_for
 from tests.sim_process import running_sim
 
 ADDRESS = "127.0.0.23"

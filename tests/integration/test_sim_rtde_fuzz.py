@@ -14,7 +14,7 @@ import rtde_control
 import rtde_receive
 
 from protocols import rtde_wire as wire
-from tests.conftest import wait_for
+from tests.helpers import wait_for
 from tests.sim_process import running_sim
 
 ADDRESS = "127.0.0.22"

@@ -15,7 +15,7 @@ import rtde_control
 import rtde_receive
 
 from protocols import topics
-from tests.conftest import PYTHON, REPO, wait_for
+from tests.helpers import PYTHON, REPO, wait_for
 from tests.sim_process import running_sim
 
 ADDRESS = "127.0.0.63"

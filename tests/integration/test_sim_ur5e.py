@@ -11,7 +11,7 @@ import rtde_control
 import rtde_receive
 
 from services.sim import ur_kinematics as kin
-from tests.conftest import wait_for
+from tests.helpers import wait_for
 from tests.sim_process import running_sim
 
 ADDRESS = "127.0.0.24"

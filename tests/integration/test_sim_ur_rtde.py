@@ -9,7 +9,7 @@ import pytest
 import rtde_control
 from dashboard_client import DashboardClient
 
-from tests.conftest import wait_for
+from tests.helpers import wait_for
 from tests.sim_process import sim_and_client_fixtures
 
 ADDRESS = "127.0.0.21"

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from tests.conftest import wait_for
+from tests.helpers import wait_for
 from tests.sim_process import sim_and_client_fixtures
 
 ADDRESS = "127.0.0.30"

@@ -18,7 +18,7 @@ from services.planner.planning_cell import PlanningCell
 from services.planner.push_controls import ControlMap
 from services.planner.push_planner import PushPlanner
 from services.planner.sim_link import InProcessLink
-from tests.conftest import CAMERA_SE2_TOLERANCE_M
+from tests.helpers import CAMERA_SE2_TOLERANCE_M
 
 LAB = load_lab_config()
 CFG = LAB.services["planner"]

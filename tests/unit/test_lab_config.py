@@ -5,7 +5,7 @@ import tomllib
 import pytest
 
 from lab_config import DEFAULT_CONFIG, LabConfigError, load_lab_config
-from tests.conftest import PYTHON, REPO
+from tests.helpers import PYTHON, REPO
 
 UNIT_SUFFIXES = (
     "_s",

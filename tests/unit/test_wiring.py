@@ -15,7 +15,7 @@ from protocols.messages import LogEvent, ObjectPose, SE2Pose
 from services import registry
 from services.camera.wiring import WIRING as CAMERA
 from services.launcher import lab_graph
-from tests.conftest import PYTHON, REPO
+from tests.helpers import PYTHON, REPO
 
 
 @pytest.mark.parametrize("sw", lab_graph.package_wirings(), ids=lambda sw: sw.name)
