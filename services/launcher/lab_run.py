@@ -105,6 +105,7 @@ def _supervise(
         now = time.monotonic()
         if duration_s is not None and now - started >= duration_s:
             return
+        node.keep_hub()  # before the tick: a hub outage's silence is excused before it is judged
         supervisor.tick(now)
         if now >= next_status:
             statuses = supervisor.statuses(now)

@@ -93,17 +93,21 @@ class LauncherNode:
                 self._log(HUB_NAME, f"denied: {key[0]} {key[1]} on {key[2]} ({total} so far)")
             return
         if line.startswith(READY_LINE):
+            self.heartbeats.excuse_silence()  # clients reconnect from now: a full heartbeat timeout to do it
             self._hub_ready.set()
         self._hub_tail.append(line.strip()[:300])
         self._log(HUB_NAME, line)
 
-    def _keep_hub(self) -> None:
-        """A hub that exited is started again (clients reconnect and declare again within a second)."""
+    def keep_hub(self) -> None:
+        """A hub that exited is started again (clients reconnect and declare again within a second). Until it
+        says it is ready no heartbeat can arrive, so no service is killed as hung for that silence."""
         if self._hub is not None and self._hub.exit_code() is not None:
             self._log(SERVICE_NAME, f"hub exited with {self._hub.exit_code()}: starting it again")
             self._hub.join_output()
             self._hub_restarts += 1
             self._start_hub(self._logs_dir)
+        if not self._hub_ready.is_set():
+            self.heartbeats.excuse_silence()
 
     def hub_status(self) -> HubStatus:
         with self._lock:
@@ -124,7 +128,6 @@ class LauncherNode:
             self.heartbeats.record(beat.service, beat.pid, beat.state, detail=beat.detail)
 
     def publish(self, statuses: list[ServiceStatus]) -> None:
-        self._keep_hub()
         for status in statuses:
             self.bus.publish(topics.SERVICE_STATUS, status)
         self.bus.publish(topics.HUB_STATUS, self.hub_status())

@@ -39,6 +39,15 @@ class HeartbeatBook:
             if state in ("ok", "degraded"):
                 self._ready.add((service, pid))
 
+    def excuse_silence(self, now_s: float | None = None) -> None:
+        """The bus itself was down (the hub exited and is starting again): no heartbeat could arrive, so the
+        silence so far is the bus's, not any service's. Every process's clock starts again now; one that stays
+        silent for a heartbeat timeout after the bus is back is hung as before."""
+        with self._lock:
+            now = time.monotonic() if now_s is None else now_s
+            for key in self._seen:
+                self._seen[key] = now
+
     def last(self, service: str, pid: int | None) -> float | None:
         if pid is None:
             return None
