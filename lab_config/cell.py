@@ -15,9 +15,9 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
+from lab_config.blocks import ConfigBlock
 from protocols.push_geometry import Footprint
 from protocols.se2 import SE2Pose, wrap_angle
-from services.service_config import ConfigBlock
 
 Zone = Literal["inner", "safety", "emergency"]
 

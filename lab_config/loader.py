@@ -11,9 +11,9 @@ from pydantic import BaseModel, ValidationError
 
 from lab_config.cell import CellConfig
 from lab_config.schema import BusSection, FarmSection, LabConfig, LabSection
+from lab_config.service_block import ServiceConfig
 from services.launcher.config import LauncherConfig
 from services.registry import config_model_for, module_for
-from services.service_config import ServiceConfig
 
 T = TypeVar("T", bound=BaseModel)
 

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from lab_config.blocks import ConfigBlock, check_endpoint
 from lab_config.cell import CellConfig
+from lab_config.service_block import ServiceConfig
 from protocols.keys import _NAME
 from services.launcher.config import LauncherConfig
-from services.service_config import ConfigBlock, ServiceConfig, check_endpoint
 
 
 class LabSection(ConfigBlock):

@@ -6,8 +6,8 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
+from lab_config.service_block import ServiceConfig
 from protocols.wiring import NodeWiring
-from services.service_config import ServiceConfig
 
 #: service name -> module run with `python -m`
 SERVICE_MODULES: dict[str, str] = {

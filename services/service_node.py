@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from lab_config import DEFAULT_CONFIG, LabConfig, LabConfigError, load_lab_config
+from lab_config.service_block import ServiceConfig
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints, BusError
 from protocols.messages import Heartbeat, LogEvent
@@ -20,7 +21,6 @@ from protocols.messages.status import HealthState
 from protocols.wiring import NodeWiring
 from services.lab_access import client_endpoints
 from services.lab_session import LabSession, current_session
-from services.service_config import ServiceConfig
 from services.stop_signals import stop_on_signals
 
 log = logging.getLogger("pushlab.service")

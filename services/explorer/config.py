@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 
 from pydantic import Field, field_validator
 
+from lab_config.service_block import ServiceConfig
 from protocols.push_dataset import WRITER_NAME
 from protocols.push_geometry import PROTOCOLS
-from services.service_config import ServiceConfig
 
 if TYPE_CHECKING:
     from lab_config.cell import CellConfig

@@ -90,7 +90,7 @@ def _graph(args: argparse.Namespace, console: Console) -> int:
 
 
 def _host(text: str) -> str:
-    from services.service_config import check_host
+    from lab_config.blocks import check_host
 
     try:
         return check_host(text)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
-from services.service_config import ConfigBlock
+from lab_config.blocks import ConfigBlock
 
 
 class LauncherConfig(ConfigBlock):

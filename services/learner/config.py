@@ -7,7 +7,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from services.service_config import ServiceConfig
+from lab_config.service_block import ServiceConfig
 
 
 class TrainingProtocol(BaseModel):

@@ -8,9 +8,10 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
+from lab_config.blocks import ConfigBlock
 from lab_config.cell import ObstacleConfig
+from lab_config.service_block import ServiceConfig
 from protocols.messages.plan import ExecutorName, PlannerName, PlanningStrategy
-from services.service_config import ConfigBlock, ServiceConfig
 
 
 class PlanScenario(ConfigBlock):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from services.service_config import ServiceConfig
+from lab_config.service_block import ServiceConfig
 
 
 class RecorderConfig(ServiceConfig):

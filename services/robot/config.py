@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING
 
 from pydantic import Field, field_validator, model_validator
 
-from services.service_config import ServiceConfig, check_host
+from lab_config.blocks import check_host
+from lab_config.service_block import ServiceConfig
 
 if TYPE_CHECKING:
     from lab_config.cell import CellConfig

@@ -7,7 +7,8 @@ from typing import Literal
 
 from pydantic import Field, field_validator
 
-from services.service_config import ConfigBlock, ServiceConfig, check_host
+from lab_config.blocks import ConfigBlock, check_host
+from lab_config.service_block import ServiceConfig
 
 
 class _Block(ConfigBlock):

@@ -29,7 +29,7 @@ KNOWN_SERVICE_EDGES = {
     ("sim", "bench"): "services/sim/fidelity_bench.py",
     ("sim", "camera"): "services/sim/rendered_cell.py",
 }
-KNOWN_LOOPS = [["lab_config.cell", "services.service_config"]]
+KNOWN_LOOPS: list[list[str]] = []  # lab_config.cell <-> services.service_config: gone (lab_config/blocks.py)
 
 
 def _modules() -> dict[str, Path]:

@@ -1,15 +1,11 @@
-"""The base of every lab_config block, and the fields every service's block has, whatever the service."""
+"""The base of every lab_config block, and the checks of hosts and endpoints that blocks share."""
 
 from __future__ import annotations
 
 import ipaddress
 import re
-from typing import TYPE_CHECKING
 
-from pydantic import BaseModel, ConfigDict, Field
-
-if TYPE_CHECKING:
-    from lab_config.cell import CellConfig
+from pydantic import BaseModel, ConfigDict
 
 #: an RFC 1123 host name (letters, digits, hyphens; dot-separated labels of 1-63 characters)
 _HOST_NAME = re.compile(
@@ -47,15 +43,3 @@ def check_endpoint(value: str) -> str:
     if not 1 <= port <= 65535:
         raise ValueError(f"port {port} of {value!r} is not in 1-65535")
     return value
-
-
-class ServiceConfig(ConfigBlock):
-    """Base of each service's config model (`services/<name>/config.py`)."""
-
-    enabled: bool = True
-    module: str | None = Field(default=None, description="python module to run with -m; defaults to services.<name>")
-    heartbeat_period_s: float = Field(default=0.5, gt=0, le=10, description="heartbeat publish period")
-
-    def problems_with_cell(self, cell: CellConfig) -> list[tuple[str, str]]:
-        """(field, problem) where this block does not fit the lab's `[cell]`; none by default."""
-        return []

@@ -1,0 +1,21 @@
+"""The fields every service's lab_config block has, whatever the service; each service's model
+(`services/<name>/config.py`) extends it."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from lab_config.blocks import ConfigBlock
+from lab_config.cell import CellConfig
+
+
+class ServiceConfig(ConfigBlock):
+    """Base of each service's config model (`services/<name>/config.py`)."""
+
+    enabled: bool = True
+    module: str | None = Field(default=None, description="python module to run with -m; defaults to services.<name>")
+    heartbeat_period_s: float = Field(default=0.5, gt=0, le=10, description="heartbeat publish period")
+
+    def problems_with_cell(self, cell: CellConfig) -> list[tuple[str, str]]:
+        """(field, problem) where this block does not fit the lab's `[cell]`; none by default."""
+        return []
