@@ -33,7 +33,9 @@ def test_bench_bus_prints_both_modes_and_the_ratio_and_fails_an_impossible_goal(
     text = _bench("bus", "--count", "50", "--throughput-count", "300", "--goal", "p50_us=1", expect=1)
     assert "raw zenoh" in text and "typed bus" in text
     assert "p50 typed/raw" in text and "typed/raw throughput" in text
-    assert "NOT met: 0 B body: typed p50 <= 1 us" in _last(text) and "1000 B body" in _last(text)
+    # 50 round trips: the ratio may fail too, so the 1 us condition is looked for among the failed ones
+    failed = _last(text).split(": NOT met: ", 1)[1].split(" (ok: ", 1)[0]
+    assert "0 B body: typed p50 <= 1 us: 0 B body" in failed and "1000 B body: typed p50 <= 1 us" in failed
 
 
 def test_bench_sim_compares_ur_rtde_with_in_process_interleaved():
