@@ -26,7 +26,7 @@ lint: $(STAMP)
 	$(PY) -m mypy protocols services lab_config
 
 unit: $(STAMP)
-	$(PY) -m pytest tests/unit tests/contract
+	$(PY) -m pytest -m "not integration and not slow"
 
 bench-bus: $(STAMP)
 	$(VENV)/bin/pushlab bench bus

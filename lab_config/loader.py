@@ -10,10 +10,10 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from lab_config.cell import CellConfig
+from lab_config.launcher_block import LauncherConfig
 from lab_config.schema import BusSection, FarmSection, LabConfig, LabSection
 from lab_config.service_block import ServiceConfig
-from services.launcher.config import LauncherConfig
-from services.registry import config_model_for, module_for
+from lab_config.service_registry import config_model_for, module_for
 
 T = TypeVar("T", bound=BaseModel)
 

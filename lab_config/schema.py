@@ -6,9 +6,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from lab_config.blocks import ConfigBlock, check_endpoint
 from lab_config.cell import CellConfig
+from lab_config.launcher_block import LauncherConfig
 from lab_config.service_block import ServiceConfig
 from protocols.keys import _NAME
-from services.launcher.config import LauncherConfig
 
 
 class LabSection(ConfigBlock):

@@ -14,6 +14,13 @@ from numpy.typing import ArrayLike
 from protocols.messages.push import PUSH_ANGLE_LIMIT_RAD, ObjectVariant, PushSpec
 from protocols.se2 import SE2Pose, wrap_angle
 
+#: the robot keeps the pusher this far inside the table edge (the robot service's `table_margin_m` default; the
+#: planner plans with the same margin)
+ROBOT_TABLE_MARGIN_M = 0.02
+#: a push starts this far before its approach point (the robot service's `setback_m` default: the push speed is
+#: reached within 0.2 mm, and 1.5 cm covers localisation and pusher errors of a few mm)
+ROBOT_SETBACK_M = 0.015
+
 
 @dataclass(frozen=True)
 class Footprint:

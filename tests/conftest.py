@@ -20,6 +20,38 @@ def lab_dir(tmp_path: Path) -> Path:
 @pytest.fixture(scope="session")
 def planner_artifact(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A real push model for the planner's tests: N2 trained on the 400-push fixture (about 10 s, once)."""
-    from services.planner.planner_model import train_fixture_model
+    from services.tools.plan_bench.fixture_model import train_fixture_model
 
     return train_fixture_model(tmp_path_factory.mktemp("planner-model"))
+
+
+#: files whose tests take longest (`--durations`, issue 22): collected first, so parallel workers start them
+#: first and the suite does not end waiting on one long file that began last
+SLOW_FILES = (
+    "integration/test_demo.py",
+    "integration/test_benches.py",
+    "integration/test_explorer.py",
+    "integration/test_learner_commands.py",
+    "integration/test_learner_search.py",
+    "integration/test_cell_pushes.py",
+    "integration/test_robot_resilience.py",
+    "integration/test_planner_node.py",
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """`integration` on every test under tests/integration, `slow` on those of SLOW_FILES (`make unit` runs
+    neither); the slow files first."""
+    root = Path(__file__).parent
+
+    def rank(item: pytest.Item) -> int:
+        rel = Path(str(item.path)).relative_to(root).as_posix()
+        return SLOW_FILES.index(rel) if rel in SLOW_FILES else len(SLOW_FILES)
+
+    for item in items:
+        rel = Path(str(item.path)).relative_to(root).as_posix()
+        if rel.startswith("integration/"):
+            item.add_marker(pytest.mark.integration)
+        if rel in SLOW_FILES:
+            item.add_marker(pytest.mark.slow)
+    items.sort(key=rank)  # stable: the order within a file and among the rest stays

@@ -1,6 +1,6 @@
 """Test helpers shared by the suite's modules: the repository and interpreter, bounded waits, lab_config files in
 a test's folder, skips that CI turns into failures. Fixtures are in `conftest.py`; free ports and process starts
-are `services.service_processes`'."""
+are `services.runtime.service_processes`'."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from services.service_processes import free_port, lab_file_text
+from services.runtime.service_processes import free_port, lab_file_text
 
 __all__ = [
     "CAMERA_SE2_TOLERANCE_M",

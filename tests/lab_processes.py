@@ -7,7 +7,7 @@ import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
-from services.service_processes import service_process
+from services.runtime.service_processes import service_process
 from tests.sim_process import SimProcess, running_sim
 
 

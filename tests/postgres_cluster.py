@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from services.service_processes import free_port
+from services.runtime.service_processes import free_port
 
 START_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 20.0

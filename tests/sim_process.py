@@ -1,5 +1,5 @@
 """The simulated cell as its own process for integration tests: its own loopback address for the RTDE ports, a
-hub bus in the test process, ready when its heartbeat says so (`services.service_processes`)."""
+hub bus in the test process, ready when its heartbeat says so (`services.runtime.service_processes`)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 from lab_config import LabConfig
 from protocols.bus import Bus
-from services.service_processes import service_process, sim_sections, throwaway_lab
+from services.runtime.service_processes import service_process, sim_sections, throwaway_lab
 
 
 @dataclass

@@ -15,12 +15,12 @@ from rich.progress import track
 from lab_config import LabConfig
 from lab_config.cell import CameraMountConfig
 from protocols import topics
+from protocols.frame_pixels import frame_pixels
 from protocols.messages import BoardPlacement, CameraFrameHeader, FrameRequest
 from services.camera import calibration
-from services.camera.frame_sources import decode_frame
 from services.camera.localization import nominal_camera_pose
-from services.lab_access import lab_client
-from services.lab_secrets import OPERATOR_ROLE
+from services.runtime.lab_access import lab_client
+from services.runtime.lab_secrets import OPERATOR_ROLE
 
 
 def board_poses(mount: CameraMountConfig, count: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -73,7 +73,7 @@ def run_calibration(lab: LabConfig, out: Path, views: int, console: Console, con
                 if got is None:
                     continue
                 header, data = got
-                gray = cv2.cvtColor(decode_frame(header, data), cv2.COLOR_RGB2GRAY)
+                gray = cv2.cvtColor(frame_pixels(header, data), cv2.COLOR_RGB2GRAY)
                 size = (gray.shape[1], gray.shape[0])
                 corners = calibration.find_board(gray)
                 if corners is not None:

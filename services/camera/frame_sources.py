@@ -16,6 +16,7 @@ import numpy as np
 
 from protocols import topics
 from protocols.bus import Bus, BusError
+from protocols.frame_pixels import frame_pixels
 from protocols.messages import CameraFrameHeader, CameraIntrinsics, FrameRequest
 
 
@@ -33,19 +34,6 @@ class FrameSource(Protocol):
     def trigger(self) -> None: ...
 
     def close(self) -> None: ...
-
-
-def decode_frame(header: CameraFrameHeader, data: bytes) -> np.ndarray:
-    if header.encoding in ("png", "jpeg"):
-        bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-        if bgr is None:
-            raise ValueError(f"frame {header.seq}: {header.encoding} data does not decode")
-        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-    channels = {"rgb8": 3, "bgr8": 3, "mono8": 1}[header.encoding]
-    img = np.frombuffer(data, np.uint8).reshape(header.height_px, header.width_px, channels)
-    if header.encoding == "bgr8":
-        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-    return cv2.cvtColor(img, cv2.COLOR_GRAY2RGB) if channels == 1 else img
 
 
 class BusFrameSource:
@@ -67,7 +55,7 @@ class BusFrameSource:
             header, data = self._latest.get(timeout=timeout_s)
         except queue.Empty:
             return None
-        return Frame(header.stamp_ns, header.seq, decode_frame(header, data), header.intrinsics)
+        return Frame(header.stamp_ns, header.seq, frame_pixels(header, data), header.intrinsics)
 
     def trigger(self) -> None:
         """Ask for a frame unless one asked for is still on its way (triggers never pile up)."""

@@ -14,7 +14,7 @@ from services.camera.config import CameraServiceConfig
 from services.camera.frame_sources import BusFrameSource, FrameSource, OpenCvFrameSource
 from services.camera.tag_detectors import make_detector
 from services.camera.tag_localizer import TagLocalizer
-from services.service_node import ServiceNode
+from services.runtime.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.camera")
 FRAME_WAIT_S = 0.5

@@ -30,7 +30,7 @@ from protocols.messages import (
 )
 from services.explorer.config import ExplorerConfig
 from services.explorer.exploration import LinkError, PushExplorer
-from services.service_node import ServiceNode
+from services.runtime.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.explorer")
 FRAME_WAIT_S = 1.0
@@ -103,9 +103,9 @@ class BusLink:
         suffix = SUFFIX.get(header.encoding)
         if suffix is not None:
             return data, suffix
-        from services.camera.frame_sources import decode_frame  # raw pixels: store a PNG
+        from protocols.frame_pixels import frame_pixels  # raw pixels: store a PNG
 
-        ok, png = cv2.imencode(".png", cv2.cvtColor(decode_frame(header, data), cv2.COLOR_RGB2BGR))
+        ok, png = cv2.imencode(".png", cv2.cvtColor(frame_pixels(header, data), cv2.COLOR_RGB2BGR))
         return (np.asarray(png).tobytes(), "png") if ok else None
 
     def publish(self, sample: PushSample) -> None:

@@ -2,7 +2,9 @@
 
 import sys
 
-from services.cli import main
+from services.launcher.commands import COMMANDS
+from services.runtime.commands import build_parser, run_parsed
 
 if __name__ == "__main__":
-    sys.exit(main(["up", *sys.argv[1:]]))
+    parser = build_parser([c for c in COMMANDS if c.name == "up"], __doc__ or "")
+    sys.exit(run_parsed(parser.parse_args(["up", *sys.argv[1:]])))

@@ -11,7 +11,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from services.child_death import die_with_parent
+from services.runtime.child_death import die_with_parent
 
 
 class ChildProcess:

@@ -1,5 +1,5 @@
 """The lab session commands: `pushlab up` (run a lab until Ctrl-C), `pushlab config` (validate a lab_config
-file), `pushlab graph` (the dataflow); `pushlab demo` is `services/demo`."""
+file), `pushlab graph` (the dataflow); `pushlab demo` is `services/tools/demo`."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import argparse
 from rich.console import Console
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
-from services.commands import Command, duration_s
+from services.runtime.commands import Command, duration_s
 
 
 def _up_arguments(p: argparse.ArgumentParser) -> None:

@@ -23,11 +23,11 @@ from typing import IO
 from lab_config import load_lab_config
 from protocols import keys
 from protocols.bus import Bus, BusEndpoints, BusError, start_zenoh_log
-from services.child_death import die_with_parent
-from services.lab_access import hub_endpoints
-from services.lab_secrets import SecretsError
 from services.launcher.hub_denials import TRACE_FILTER, DenialBook, TraceReader
-from services.stop_signals import stop_on_signals
+from services.runtime.child_death import die_with_parent
+from services.runtime.lab_access import hub_endpoints
+from services.runtime.lab_secrets import SecretsError
+from services.runtime.stop_signals import stop_on_signals
 
 DENIED_PREFIX = "hub-denied "
 READY_LINE = "hub ready"

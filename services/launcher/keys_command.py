@@ -10,7 +10,7 @@ from pathlib import Path
 from rich.console import Console
 
 from lab_config import load_lab_config
-from services import lab_secrets
+from services.runtime import lab_secrets
 
 
 def run_keys(args: argparse.Namespace, console: Console) -> int:

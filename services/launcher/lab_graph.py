@@ -7,11 +7,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from lab_config import LabConfig
+from lab_config.service_registry import wiring_for
 from protocols import topics
 from protocols.topics import EACH_SERVICE, QueryTopic, StreamTopic
 from protocols.wiring import NodeWiring, Query, Stream
 from services.launcher.wiring import WIRING as LAUNCHER_WIRING
-from services.registry import wiring_for
 
 README_BEGIN = "<!-- wiring: generated from {file} by `pushlab graph --readmes`; edit that file, not this table -->"
 README_END = "<!-- /wiring -->"
@@ -191,12 +191,11 @@ def undeclared_queries(services: list[ServiceWiring]) -> list[Query]:
 
 def package_wirings() -> list[ServiceWiring]:
     """Every service package with a README table: the registered services, the launcher, the monitor."""
-    from services.monitor.wiring import WIRING as MONITOR_WIRING
-    from services.registry import SERVICE_MODULES
+    from lab_config.service_registry import MONITOR_MODULE, SERVICE_MODULES
 
     out = [
         ServiceWiring("launcher", "services.launcher", LAUNCHER_WIRING, None),
-        ServiceWiring("monitor", "services.monitor", MONITOR_WIRING, None),
+        ServiceWiring("monitor", MONITOR_MODULE, wiring_for(MONITOR_MODULE), None),
     ]
     out += [ServiceWiring(name, module, wiring_for(module), None) for name, module in SERVICE_MODULES.items()]
     return out

@@ -12,11 +12,11 @@ from rich.live import Live
 from rich.markup import escape
 
 from lab_config import LabConfig
-from services.lab_session import LabSession, new_session
 from services.launcher.node import LauncherNode
 from services.launcher.status_view import status_table
 from services.launcher.supervisor import Supervised, Supervisor
-from services.stop_signals import stop_on_signals
+from services.runtime.lab_session import LabSession, new_session
+from services.runtime.stop_signals import stop_on_signals
 
 TICK_S = 0.05
 

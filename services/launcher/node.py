@@ -16,12 +16,12 @@ from lab_config import LabConfig
 from protocols import topics
 from protocols.bus import LOG_EVERY, LOG_FIRST, Bus, BusError
 from protocols.messages import DeniedOperation, Heartbeat, HubStatus, ServiceStatus
-from services.lab_access import hub_listen_endpoints, lab_client
 from services.launcher.child_process import ChildProcess
 from services.launcher.hub import DENIED_PREFIX, READY_LINE
 from services.launcher.hub_denials import TRACE_FILTER
 from services.launcher.supervisor import HeartbeatBook
 from services.launcher.wiring import WIRING
+from services.runtime.lab_access import hub_listen_endpoints, lab_client
 
 SERVICE_NAME = "launcher"
 HUB_NAME = "hub"

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 
-from services.launcher.config import LauncherConfig
+from lab_config.launcher_block import LauncherConfig
 
 
 @dataclass

@@ -17,9 +17,9 @@ from pathlib import Path
 from lab_config import LabConfig
 from protocols.messages import ServiceStatus
 from protocols.messages.status import SupervisionState
-from services.lab_session import LabSession
 from services.launcher.child_process import ChildProcess
 from services.launcher.restart_policy import RestartPolicy
+from services.runtime.lab_session import LabSession
 
 
 class HeartbeatBook:

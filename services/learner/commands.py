@@ -12,12 +12,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextC
 from rich.table import Table
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
-from services.commands import Command, print_error, whole_number
-from services.goal_line import Limit, goal_argument, goal_of
 from services.learner.config import LearnerConfig
+from services.runtime.commands import Command, print_error, whole_number
+from services.runtime.goal_line import Limit, goal_argument, goal_of
 
 
-def _learner_config(path: str) -> LearnerConfig:
+def learner_config(path: str) -> LearnerConfig:
     lab = load_lab_config(path)
     cfg = lab.services.get("learner")
     return cfg if isinstance(cfg, LearnerConfig) else LearnerConfig()
@@ -29,14 +29,14 @@ def progress_bar(console: Console) -> Progress:
     )
 
 
-def _common(p: argparse.ArgumentParser) -> None:
+def common_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("datasets", nargs="+", help="push dataset folder(s)")
     p.add_argument("--config", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
     p.add_argument("--filtered", action="store_true", help="drop failed attempts (SE(2) movement < 0.005, 3.3.4)")
 
 
 def _train_arguments(p: argparse.ArgumentParser) -> None:
-    _common(p)
+    common_arguments(p)
     p.add_argument("--models", default="analytic,hybrid,B0,N1,N2", help="comma-separated: analytic, hybrid, B0, N1, N2")
     p.add_argument("--out", default=None, help="models folder (default: the learner's models_dir)")
     p.add_argument("--seed", type=whole_number(0, 2**31), default=0)
@@ -51,7 +51,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
     from services.learner.training_data import load_training_data
 
     torch.set_num_threads(1)
-    cfg = _learner_config(args.config)
+    cfg = learner_config(args.config)
     names = [n.strip() for n in args.models.split(",") if n.strip()]
     unknown = [n for n in names if n not in MODEL_NAMES]
     if unknown or not names:
@@ -96,7 +96,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
 
 
 def _search_arguments(p: argparse.ArgumentParser) -> None:
-    _common(p)
+    common_arguments(p)
     p.add_argument("--trials", type=whole_number(1, 100_000), default=None, help="default: search.trials_count")
     p.add_argument("--workers", type=whole_number(1, 256), default=None, help="default: search.workers_count")
     p.add_argument("--storage", default=None, help="Optuna storage URL (default: search.storage, a SQLite file)")
@@ -107,7 +107,7 @@ def _search_arguments(p: argparse.ArgumentParser) -> None:
 def _search(args: argparse.Namespace, console: Console) -> int:
     from services.learner.search_run import run_search
 
-    cfg = _learner_config(args.config)
+    cfg = learner_config(args.config)
     given = {"trials_count": args.trials, "workers_count": args.workers, "storage": args.storage}
     search = cfg.search.model_copy(update={k: v for k, v in given.items() if v is not None})
     cfg = cfg.model_copy(update={"search": search})
@@ -116,34 +116,6 @@ def _search(args: argparse.Namespace, console: Console) -> int:
     except ValueError as exc:
         print_error(console, str(exc), "search")
         return 2
-
-
-def _report_arguments(p: argparse.ArgumentParser) -> None:
-    _common(p)
-    p.add_argument("--runs", type=whole_number(1, 1000), default=20, help="training runs per model (thesis 5.2.2)")
-    p.add_argument("--out", default=None, help="report folder (default: <first dataset>/report/models)")
-    p.add_argument("--quick", action="store_true", help="a short training protocol (a look, not the figures)")
-    p.add_argument("--study", default=None, help="a search study whose winner joins the comparison")
-    p.add_argument("--storage", default=None, help="the study's Optuna storage URL (default: search.storage)")
-    p.add_argument("--workers", type=whole_number(1, 256), default=None, help="training processes (default: 2)")
-    p.add_argument("--floor-repeats", type=whole_number(0, 1000), default=30, help="sim repeats for the noise floor")
-    from services.learner.report_goals import REPORT_LIMITS
-
-    goal_argument(p, REPORT_LIMITS)
-
-
-def _report(args: argparse.Namespace, console: Console) -> int:
-    from services.learner.report import write_model_report
-    from services.learner.report_goals import REPORT_LIMITS
-
-    cfg = _learner_config(args.config)
-    if args.storage:
-        cfg = cfg.model_copy(update={"search": cfg.search.model_copy(update={"storage": args.storage})})
-    out = Path(args.out) if args.out else Path(args.datasets[0]) / "report" / "models"
-    return write_model_report(
-        [Path(d) for d in args.datasets], cfg, args.runs, out, args.quick, args.study, args.floor_repeats,
-        load_lab_config(args.config), console, goal_of(args, REPORT_LIMITS), args.workers or cfg.search.workers_count,
-    )  # fmt: skip
 
 
 PREDICT_LIMITS = (Limit("ratio", "predictor >= {limit}x the fastest bare forward pass", 0.5, at_most=False),)
@@ -171,8 +143,6 @@ COMMANDS = (
     Command("train", "train push models (analytic, hybrid, B0, N1, N2) on datasets into model artifacts", _train,
             _train_arguments),
     Command("search", "hyper-parameter search of thesis 3.3.4 (Optuna, worker processes)", _search, _search_arguments),
-    Command("models", "model errors, learning curves, feature maps and the noise floor", _report, _report_arguments,
-            group="report"),
     Command("predict", "the planner's predictor vs a bare forward pass of the same weights", _bench, _bench_arguments,
             group="bench"),
 )  # fmt: skip

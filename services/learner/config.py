@@ -8,6 +8,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from lab_config.service_block import ServiceConfig
+from protocols.model_shelf import DEFAULT_MODELS_DIR
 
 
 class TrainingProtocol(BaseModel):
@@ -55,7 +56,7 @@ class SearchConfig(BaseModel):
 
 
 class LearnerConfig(ServiceConfig):
-    models_dir: str = Field(default="runs/models", min_length=1, description="model artifacts, one folder each")
+    models_dir: str = Field(default=DEFAULT_MODELS_DIR, min_length=1, description="model artifacts, one folder each")
     rotation_weight_m_per_rad: float = Field(
         default=0.5, ge=0, le=10, description="w of the SE(2) loss sqrt(dx^2 + dy^2) + w |dyaw|, thesis 3.3.2"
     )

@@ -10,9 +10,9 @@ import numpy as np
 
 from protocols import topics
 from protocols.messages import ModelAnnouncement, PredictReply, PredictRequest
+from protocols.model_shelf import ModelShelf, ShelvedModel
 from services.learner.config import LearnerConfig
-from services.learner.model_shelf import ModelShelf, ShelvedModel
-from services.service_node import ServiceNode
+from services.runtime.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.learner")
 

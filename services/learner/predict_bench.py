@@ -15,7 +15,7 @@ from rich.table import Table
 
 from protocols import model_artifact as ma
 from protocols.push_predictor import PushPredictor
-from services.goal_line import Goal
+from services.runtime.goal_line import Goal
 
 SINGLE_CALLS = 5000
 BATCH_CALLS = 200

@@ -15,9 +15,9 @@ from lab_config import load_lab_config
 from protocols import topics
 from protocols.bus import Bus, BusError
 from protocols.messages import ExecuteRequest, ExecutionProgress, PlanRequest, SE2Pose
-from services.commands import print_error
-from services.lab_access import lab_client
-from services.lab_secrets import OPERATOR_ROLE
+from services.runtime.commands import print_error
+from services.runtime.lab_access import lab_client
+from services.runtime.lab_secrets import OPERATOR_ROLE
 
 
 def parse_pose(text: str) -> SE2Pose:

@@ -27,13 +27,14 @@ from protocols.messages import (
     SE2Pose,
 )
 from protocols.messages.plan import ExecutionState
+from protocols.model_shelf import DEFAULT_MODELS_DIR
 from services.planner.config import PlannerConfig
 from services.planner.plan_execution import ExecutionRecord, LinkError, PlanExecutor
 from services.planner.plan_messages import execute_reply, plan_message
 from services.planner.planning_cell import PlanningCell
 from services.planner.push_planner import PushPlanner
 from services.planner.push_rollouts import PushModel
-from services.service_node import ServiceNode
+from services.runtime.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.planner")
 
@@ -104,14 +105,13 @@ class PlannerNode:
         self.node.event("info", "model_loaded", f"{self.model_id} from {folder}")
 
     def initial_model(self) -> None:
-        from services.learner.config import LearnerConfig
         from services.planner.planner_model import newest_artifact
 
         if self.config.model_dir:
             self.load_model(Path(self.config.model_dir))
             return
         learner = self.node.lab.services.get("learner")
-        models_dir = Path(learner.models_dir if isinstance(learner, LearnerConfig) else LearnerConfig().models_dir)
+        models_dir = Path(str(getattr(learner, "models_dir", DEFAULT_MODELS_DIR)))  # the learner's block, by name
         try:
             self.load_model(newest_artifact(models_dir))
         except LookupError as exc:

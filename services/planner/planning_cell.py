@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from lab_config.cell import CellConfig
 from lab_config.schema import LabConfig
 from protocols.messages import ObstaclePolygon
-from protocols.push_geometry import Footprint
+from protocols.push_geometry import ROBOT_SETBACK_M, ROBOT_TABLE_MARGIN_M, Footprint
 from protocols.se2 import wrap_angle
 from services.planner.config import PlannerConfig
 
@@ -110,16 +110,13 @@ class PlanningCell:
         obstacles: tuple[ObstaclePolygon, ...] | None = None,
     ) -> PlanningCell:
         """The lab's cell (or `cell`) as the planner sees it, with the robot's table margin and setback."""
-        from services.robot.config import RobotConfig
-
-        robot = lab.services.get("robot")
-        robot = robot if isinstance(robot, RobotConfig) else RobotConfig()
+        robot = lab.services.get("robot")  # the robot service's block, read by its field names
         return cls.of(
             cell or lab.cell,
             clearance_m=planner.clearance_m,
             table_margin_m=planner.table_margin_m,
-            robot_table_margin_m=robot.table_margin_m,
-            setback_m=robot.setback_m,
+            robot_table_margin_m=float(getattr(robot, "table_margin_m", ROBOT_TABLE_MARGIN_M)),
+            setback_m=float(getattr(robot, "setback_m", ROBOT_SETBACK_M)),
             obstacles=obstacles,
             reach_m=planner.arm_reach_m,
         )

@@ -11,7 +11,7 @@ from protocols.foxglove_view import FoxgloveView
 from protocols.mcap_log import SessionLogWriter
 from services.recorder.config import RecorderConfig
 from services.recorder.log_files import next_log_path
-from services.service_node import ServiceNode
+from services.runtime.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.recorder")
 

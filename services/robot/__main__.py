@@ -4,7 +4,7 @@ import sys
 
 from services.robot.node import run
 from services.robot.wiring import WIRING
-from services.service_node import service_main
+from services.runtime.service_node import service_main
 
 if __name__ == "__main__":
     sys.exit(service_main("robot", run, WIRING, description=__doc__ or ""))

@@ -7,8 +7,8 @@ import argparse
 from rich.console import Console
 from rich.table import Table
 
-from services.commands import Command, print_note, whole_number
-from services.goal_line import Limit, goal_argument, goal_of
+from services.runtime.commands import Command, print_note, whole_number
+from services.runtime.goal_line import Limit, goal_argument, goal_of
 
 PUSH_LIMITS = (
     Limit("good_ratio", "a share >= {limit} of the pushes answered ok and touching the box", 1.0, at_most=False),

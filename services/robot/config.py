@@ -9,6 +9,7 @@ from pydantic import Field, field_validator, model_validator
 
 from lab_config.blocks import check_host
 from lab_config.service_block import ServiceConfig
+from protocols.push_geometry import ROBOT_SETBACK_M, ROBOT_TABLE_MARGIN_M
 
 if TYPE_CHECKING:
     from lab_config.cell import CellConfig
@@ -23,9 +24,11 @@ class RobotConfig(ServiceConfig):
         default=-1.0, ge=-1, le=500, description="-1: ur_rtde picks 125 Hz (CB3) / 500 Hz (e-Series maximum)"
     )
     arm_state_rate_hz: float = Field(default=10.0, gt=0, le=500, description="arm_state publish rate")
-    table_margin_m: float = Field(default=0.02, ge=0, le=0.2, description="keep the pusher this far inside the edge")
+    table_margin_m: float = Field(
+        default=ROBOT_TABLE_MARGIN_M, ge=0, le=0.2, description="keep the pusher this far inside the edge"
+    )
     setback_m: float = Field(
-        default=0.015,
+        default=ROBOT_SETBACK_M,
         gt=0,
         le=0.2,
         description="Start lies this far before the approach point: the push speed is reached within 0.2 mm at "

@@ -22,8 +22,8 @@ import threading
 import time
 from typing import Any
 
-from services.child_death import die_with_parent
 from services.robot.arm_connection import ArmReading
+from services.runtime.child_death import die_with_parent
 
 log = logging.getLogger("pushlab.robot.arm")
 

@@ -12,7 +12,7 @@ from protocols.messages import ArmState, FrameRequest, ParkReply, ParkRequest, P
 from services.robot.config import RobotConfig
 from services.robot.isolated_arm import IsolatedArm
 from services.robot.push_executor import PushExecutor, PushRefused
-from services.service_node import ServiceNode
+from services.runtime.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.robot")
 POSE_FIELDS = ("x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad")

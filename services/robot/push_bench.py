@@ -15,7 +15,7 @@ from protocols import topics
 from protocols.bus import Bus
 from protocols.messages import ContactReport, ObjectPose, PushRequest, ResetObjectRequest, SE2Pose
 from protocols.push_geometry import sample_push
-from services.service_processes import service_processes, sim_sections, throwaway_lab
+from services.runtime.service_processes import service_processes, sim_sections, throwaway_lab
 
 ADDRESS = "127.0.0.10"
 

@@ -2,7 +2,7 @@
 
 import sys
 
-from services.service_node import service_main
+from services.runtime.service_node import service_main
 from services.sim.node import run
 from services.sim.wiring import WIRING
 

@@ -8,8 +8,8 @@ import argparse
 from rich.console import Console
 from rich.table import Table
 
-from services.commands import Command, number, whole_number
-from services.goal_line import Limit, goal_argument, goal_of
+from services.runtime.commands import Command, number, whole_number
+from services.runtime.goal_line import Limit, goal_argument, goal_of
 
 SIM_LIMITS = (Limit("ratio", "ur_rtde / in-process median cycle <= {limit}x", 1.5),)
 FIDELITY_LIMITS = (

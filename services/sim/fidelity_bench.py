@@ -15,7 +15,7 @@ import numpy as np
 
 from lab_config.cell import CellConfig
 from protocols.se2 import SE2Pose
-from services.goal_line import Goal
+from services.runtime.goal_line import Goal
 from services.sim.box_pushes import PushOutcome, SidePush, run_side_push
 from services.sim.cell_errors import no_errors
 from services.sim.config import ContactConfig, ProcessNoiseConfig, SimConfig
@@ -171,7 +171,7 @@ def run_fidelity_bench(
     from rich.progress import Progress
     from rich.table import Table
 
-    from services.bench.plots import yaw_sweep_plot
+    from services.runtime.plots import yaw_sweep_plot
 
     assert isinstance(console, Console)
     yaws = [math.radians(v) for v in np.arange(0.0, 180.0 + 1e-9, yaw_step_deg)]

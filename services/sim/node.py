@@ -19,7 +19,7 @@ from protocols.messages import (
     ResetObjectRequest,
     SE2Pose,
 )
-from services.service_node import ServiceNode
+from services.runtime.service_node import ServiceNode
 from services.sim.config import SimConfig
 from services.sim.sim_runner import SimRunner
 

@@ -40,10 +40,10 @@ class RenderedCell:
 
     def rgb_frame(self) -> tuple[np.ndarray, CameraIntrinsics]:
         """A frame decoded to RGB pixels, with the intrinsics the camera reports."""
-        from services.camera.frame_sources import decode_frame
+        from protocols.frame_pixels import frame_pixels
 
         header, data = self.frame()
-        return decode_frame(header, data), header.intrinsics
+        return frame_pixels(header, data), header.intrinsics
 
     def reset_box(self, pose: SE2Pose) -> SE2Pose:
         self.physics.reset_box(pose)

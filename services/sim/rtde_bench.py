@@ -15,7 +15,7 @@ from lab_config.cell import CellConfig
 from protocols import topics
 from protocols.messages import FrameRequest, ResetObjectRequest
 from protocols.se2 import SE2Pose, tool_down_pose_in_base
-from services.service_processes import service_processes, sim_sections, throwaway_lab
+from services.runtime.service_processes import service_processes, sim_sections, throwaway_lab
 
 ADDRESS = "127.0.0.9"
 BOX_AT = SE2Pose.of(0.0, -0.05, 0.0)

@@ -24,7 +24,7 @@ from protocols import codec, topics
 from protocols.mcap_log import SessionLogWriter, read_bus_messages
 from protocols.mcap_recovery import MAGIC
 from protocols.message_examples import EXAMPLES
-from services.cli import main
+from services.tools.cli import main
 
 LAB = "damage"
 MESSAGES = 400

@@ -74,7 +74,7 @@ def test_logs_info_lists_the_foxglove_channels_and_bus_readers_see_them_as_such(
     assert roles[SCENE_TOPIC] == ("foxglove", "foxglove.SceneUpdate")
     assert roles["pushlab/t/camera/object_pose"][0] == "message"
     info = subprocess.run(
-        [sys.executable, "-m", "services.cli", "logs", "info", str(tmp_path / "t.mcap")],
+        [sys.executable, "-m", "services.tools.cli", "logs", "info", str(tmp_path / "t.mcap")],
         cwd=REPO, capture_output=True, text=True, timeout=60, env={"COLUMNS": "200", "PATH": ""},
     )  # fmt: skip
     assert info.returncode == 0, info.stdout + info.stderr

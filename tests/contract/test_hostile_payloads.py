@@ -12,7 +12,7 @@ import pytest
 from protocols import codec, topics
 from protocols.mcap_log import SessionLogWriter
 from protocols.message_examples import EXAMPLES, all_message_types
-from services.bench.hostile_payloads import FRAME_KINDS, KINDS, frame_mutations, mutations
+from services.tools.bench.hostile_payloads import FRAME_KINDS, KINDS, frame_mutations, mutations
 
 PER_KIND = 4
 

@@ -25,9 +25,9 @@ from protocols import codec, keys, topics
 from protocols.bus import Bus, BusEndpoints, BusError, QueryRefused
 from protocols.messages import ArmState, HubStatus, LocalizeRequest, PushRequest, ServiceStatus
 from services.explorer.push_sampler import draw_push
-from services.lab_access import lab_client
-from services.lab_secrets import OPERATOR_ROLE, VIEWER_ROLE, local_credential
-from services.service_processes import free_port, lab_file_text, sim_sections
+from services.runtime.lab_access import lab_client
+from services.runtime.lab_secrets import OPERATOR_ROLE, VIEWER_ROLE, local_credential
+from services.runtime.service_processes import free_port, lab_file_text, sim_sections
 from tests.helpers import PYTHON, REPO, wait_for
 
 ADDRESS = "127.0.0.61"  # the sim's RTDE server
@@ -104,7 +104,7 @@ def running_lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RunningLab
     config.write_text(text)
     lab = load_lab_config(config)
     launcher = subprocess.Popen(
-        [PYTHON, "-m", "services.cli", "up", str(config), "--quiet"],
+        [PYTHON, "-m", "services.tools.cli", "up", str(config), "--quiet"],
         cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     operator = lab_client(lab, "acl_test", OPERATOR_ROLE)
@@ -245,7 +245,7 @@ def test_a_remote_viewer_logs_in_over_tls_with_an_exported_credential(running_la
 
 def _cli(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [PYTHON, "-m", "services.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=120,
+        [PYTHON, "-m", "services.tools.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=120,
         env={**os.environ, "COLUMNS": "200", "PYTHONPATH": str(REPO)},
     )  # fmt: skip
 

@@ -11,7 +11,7 @@ from tests.helpers import PYTHON, REPO
 
 def _bench(*args: str, expect: int, timeout_s: float = 300) -> str:
     out = subprocess.run(
-        [PYTHON, "-m", "services.cli", "bench", *args],
+        [PYTHON, "-m", "services.tools.cli", "bench", *args],
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -106,7 +106,7 @@ def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, pl
     assert "open vs closed loop" in out and "plan reuse" in out and "cam %" in out
     assert _last(out).startswith("goal (multi-step MPC + chained >= 0.97 success by the true pose")
     assert "NOT met: obstacle scenarios run: no scenario with obstacles was run" in _last(out)
-    from services.planner.bench_output import read_results
+    from services.tools.plan_bench.bench_output import read_results
 
     meta, results = read_results(tmp_path / "plan_runs.json")
     assert len(results) == 12 and meta["seeds"] == 1 and meta["scenarios"] == ["translate_y"]
@@ -115,14 +115,14 @@ def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, pl
     assert all(len(r.plan_times_s) <= len(r.solve_times_s) for r in results)
     assert sum(r.reached for r in results if r.run.executor in ("mpc", "multi_step")) >= 8
     report = subprocess.run(
-        [PYTHON, "-m", "services.cli", "report", "plans", "--runs", str(tmp_path / "plan_runs.json")],
+        [PYTHON, "-m", "services.tools.cli", "report", "plans", "--runs", str(tmp_path / "plan_runs.json")],
         cwd=REPO, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert report.returncode == 0, report.stdout + report.stderr
     for name in ("trees_translate_y.png", "executions.png"):  # the trees of the scenario the bench ran
         assert (tmp_path / "report" / name).stat().st_size > 10_000
     bad = subprocess.run(
-        [PYTHON, "-m", "services.cli", "report", "plans", "--runs", str(tmp_path / "missing.json")],
+        [PYTHON, "-m", "services.tools.cli", "report", "plans", "--runs", str(tmp_path / "missing.json")],
         cwd=REPO, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert bad.returncode == 2 and "not a plan bench results file" in bad.stdout
@@ -131,7 +131,7 @@ def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, pl
 def test_bench_soak_samples_every_service_and_ends_with_a_goal_line(tmp_path):
     """A short soak (the 10,000-push run is the command's default): every process of the lab is sampled, the
     curve and the figure are written, the last line is the verdict."""
-    from services.service_processes import lab_file_text, sim_sections
+    from services.runtime.service_processes import lab_file_text, sim_sections
 
     address = "127.0.0.65"
     sections = sim_sections(address, 0.0) + f'[services.robot]\narm_host = "{address}"\n[services.camera]\n'

@@ -18,7 +18,18 @@ def test_calibration_recovers_the_true_lens(tmp_path):
     out = tmp_path / "camera.json"
     with running_sim(tmp_path, ADDRESS, real_time_factor=3.0) as sim:
         run = subprocess.run(
-            [PYTHON, "-m", "services.cli", "calibrate", "--config", sim.lab.source, "--views", "15", "--out", str(out)],
+            [
+                PYTHON,
+                "-m",
+                "services.tools.cli",
+                "calibrate",
+                "--config",
+                sim.lab.source,
+                "--views",
+                "15",
+                "--out",
+                str(out),
+            ],
             cwd=REPO,
             capture_output=True,
             text=True,

@@ -19,7 +19,7 @@ from protocols import push_dataset
 from protocols.foxglove_view import SCENE_TOPIC, TF_TOPIC
 from protocols.mcap_log import read_bus_messages
 from protocols.model_artifact import load_artifact
-from services.service_processes import lab_file_text, sim_sections
+from services.runtime.service_processes import lab_file_text, sim_sections
 from tests.helpers import PYTHON, REPO, needs, wait_for
 
 ADDRESS = "127.0.0.51"
@@ -44,7 +44,7 @@ def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
     config.write_text(lab_file_text(tmp_path, "demotest", sections))
     out = tmp_path / "demo"
     demo = subprocess.Popen(
-        [PYTHON, "-m", "services.cli", "demo", "--quick", "--config", str(config), "--out", str(out)],
+        [PYTHON, "-m", "services.tools.cli", "demo", "--quick", "--config", str(config), "--out", str(out)],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ, "COLUMNS": "160"},
     )  # fmt: skip
     try:

@@ -18,11 +18,11 @@ from protocols import codec, push_dataset, topics
 from protocols.bus import Bus, BusEndpoints
 from protocols.mcap_log import read_bus_messages
 from protocols.messages import LogEvent, PushSample, ServiceStatus
-from services.explorer.exploration_run import ExploreOutcome, plan_robot_labs, run_exploration
-from services.explorer.farm import RobotLab
-from services.lab_access import lab_client
-from services.lab_secrets import OPERATOR_ROLE
-from services.service_processes import free_port, lab_file_text
+from services.runtime.lab_access import lab_client
+from services.runtime.lab_secrets import OPERATOR_ROLE
+from services.runtime.service_processes import free_port, lab_file_text
+from services.tools.exploration.exploration_run import ExploreOutcome, plan_robot_labs, run_exploration
+from services.tools.exploration.farm import RobotLab
 
 
 def _lab_file(tmp_path: Path, address: str) -> Path:

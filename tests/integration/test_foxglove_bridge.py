@@ -18,8 +18,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from protocols import topics
 from protocols.foxglove_view import SCENE_TOPIC
 from protocols.messages import ObjectPose, SE2Pose
-from services.monitor.foxglove_bridge import FoxgloveBridge, run_bridge
-from services.service_processes import free_port, throwaway_lab
+from services.runtime.service_processes import free_port, throwaway_lab
+from services.tools.monitor.foxglove_bridge import FoxgloveBridge, run_bridge
 
 
 def _decoder(name: str, schema_b64: str):
@@ -103,7 +103,7 @@ def test_the_shipped_layout_shows_what_the_bridge_publishes():
     from pathlib import Path
 
     from protocols.foxglove_view import TF_TOPIC
-    from services.monitor.foxglove_bridge import IMAGE_TOPIC, MODELS_TOPIC, PROGRESS_TOPIC, RATES_TOPIC
+    from services.tools.monitor.foxglove_bridge import IMAGE_TOPIC, MODELS_TOPIC, PROGRESS_TOPIC, RATES_TOPIC
 
     layout = json.loads((Path(__file__).parents[2] / "lab_config" / "foxglove_layout.json").read_text())
     panels = layout["configById"]

@@ -18,9 +18,9 @@ from lab_config import load_lab_config
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints
 from protocols.mcap_log import ReadReport, read_bus_messages
-from services.lab_access import lab_client
-from services.lab_secrets import OPERATOR_ROLE, ensure_lab_secrets
-from services.service_processes import free_port
+from services.runtime.lab_access import lab_client
+from services.runtime.lab_secrets import OPERATOR_ROLE, ensure_lab_secrets
+from services.runtime.service_processes import free_port
 from tests.helpers import PYTHON, REPO, wait_for, write_lab_config
 
 
@@ -64,7 +64,7 @@ def _listening(lab, log: BeatLog) -> Iterator[Bus]:
 
 def _start_launcher(cfg: Path) -> subprocess.Popen:
     return subprocess.Popen(
-        [PYTHON, "-m", "services.cli", "up", str(cfg), "--quiet"],
+        [PYTHON, "-m", "services.tools.cli", "up", str(cfg), "--quiet"],
         cwd=REPO,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -244,7 +244,7 @@ def test_a_second_lab_on_the_same_hub_endpoint_is_a_clear_error(lab_dir):
     lab = load_lab_config(cfg)
     with Bus(lab.lab.lab_id, "other-lab", BusEndpoints(listen=(lab.bus.hub_endpoint,))):
         out = subprocess.run(
-            [PYTHON, "-m", "services.cli", "up", str(cfg), "--duration-s", "5"],
+            [PYTHON, "-m", "services.tools.cli", "up", str(cfg), "--duration-s", "5"],
             cwd=REPO,
             capture_output=True,
             text=True,
@@ -264,7 +264,7 @@ def test_a_damaged_hub_certificate_is_a_clear_error_and_starts_nothing(lab_dir):
     folder = ensure_lab_secrets(lab)
     (folder / "hub.pem").write_text("-----BEGIN CERTIFICATE-----\nnot base64 at all\n")
     out = subprocess.run(
-        [PYTHON, "-m", "services.cli", "up", str(cfg), "--duration-s", "5"],
+        [PYTHON, "-m", "services.tools.cli", "up", str(cfg), "--duration-s", "5"],
         cwd=REPO,
         capture_output=True,
         text=True,

@@ -19,7 +19,8 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 def pushlab(*args: str, timeout_s: float = 300) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "services.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout_s,
+        [sys.executable, "-m", "services.tools.cli", *args], cwd=REPO, capture_output=True, text=True,
+        timeout=timeout_s,
         env={"MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin", "COLUMNS": "160"},
     )  # fmt: skip
 

@@ -18,7 +18,7 @@ from protocols.push_predictor import PushPredictor
 from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.model_runs import save_model, train_model
 from services.learner.training_data import load_training_data
-from services.service_processes import service_process, throwaway_lab
+from services.runtime.service_processes import service_process, throwaway_lab
 from tests.helpers import wait_for
 
 FIXTURE = Path(__file__).parents[2] / "datasets" / "fixtures" / "protocol2-400"

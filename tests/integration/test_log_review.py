@@ -10,7 +10,7 @@ from lab_config import load_lab_config
 from protocols import codec, topics
 from protocols.mcap_log import SessionLogWriter
 from protocols.message_examples import EXAMPLES
-from services.service_processes import hub_bus
+from services.runtime.service_processes import hub_bus
 from tests.helpers import PYTHON, REPO, wait_for, write_lab_config
 
 LAB = "review"
@@ -18,7 +18,7 @@ LAB = "review"
 
 def _pushlab(*args, timeout=60):
     return subprocess.run(
-        [PYTHON, "-m", "services.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout
+        [PYTHON, "-m", "services.tools.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout
     )
 
 

@@ -9,7 +9,7 @@ from lab_config import load_lab_config
 from protocols import topics
 from protocols.message_examples import EXAMPLES
 from protocols.messages import Heartbeat
-from services.service_processes import hub_bus
+from services.runtime.service_processes import hub_bus
 from tests.helpers import PYTHON, REPO, write_lab_config
 
 LAB = "watched"
@@ -40,7 +40,7 @@ def test_monitor_shows_the_lab_and_publishes_nothing(tmp_path):
                 [
                     PYTHON,
                     "-m",
-                    "services.cli",
+                    "services.tools.cli",
                     "monitor",
                     "--config",
                     str(cfg),

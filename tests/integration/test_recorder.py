@@ -15,10 +15,10 @@ from protocols import codec, topics
 from protocols.bus import Bus, QueryTimeout
 from protocols.mcap_log import ReadReport, read_bus_messages
 from protocols.messages import LocalizeRequest, LogEvent, ObjectPose, SE2Pose
-from services.lab_access import lab_client
-from services.lab_secrets import OPERATOR_ROLE
-from services.lab_session import SESSION_DIR_ENV, SESSION_ID_ENV
-from services.service_processes import hub_bus, service_process
+from services.runtime.lab_access import lab_client
+from services.runtime.lab_secrets import OPERATOR_ROLE
+from services.runtime.lab_session import SESSION_DIR_ENV, SESSION_ID_ENV
+from services.runtime.service_processes import hub_bus, service_process
 from tests.helpers import wait_for, write_lab_config
 
 

@@ -17,7 +17,7 @@ from protocols import topics
 from protocols.bus import BusError
 from protocols.messages import PushRequest, PushResult, SE2Pose
 from protocols.push_geometry import sample_push
-from services.service_processes import service_process
+from services.runtime.service_processes import service_process
 from tests.helpers import wait_for
 from tests.lab_processes import lab_service
 from tests.sim_process import running_sim

@@ -13,8 +13,8 @@ import pytest
 from lab_config import load_lab_config
 from lab_config.cell import ObstacleConfig
 from protocols.messages import SE2Pose
-from services.in_process_cell import ProtectiveStop, in_process_cell
 from services.planner.push_controls import ControlMap
+from services.tools.in_process_cell import ProtectiveStop, in_process_cell
 
 LAB = load_lab_config()
 

@@ -10,14 +10,14 @@ import pytest
 from lab_config import load_lab_config
 from protocols.messages import SE2Pose
 from protocols.se2 import se2_distance
-from services.in_process_cell import PushRefused, in_process_cell
 from services.planner.config import PlannerConfig
 from services.planner.plan_execution import PlanExecutor
 from services.planner.planner_model import push_model
 from services.planner.planning_cell import PlanningCell
 from services.planner.push_controls import ControlMap
 from services.planner.push_planner import PushPlanner
-from services.planner.sim_link import InProcessLink
+from services.tools.in_process_cell import PushRefused, in_process_cell
+from services.tools.plan_bench.sim_link import InProcessLink
 from tests.helpers import CAMERA_SE2_TOLERANCE_M
 
 LAB = load_lab_config()
@@ -82,7 +82,7 @@ def test_a_bench_run_depends_on_its_seed_alone_not_on_what_ran_before_it(planner
     its noise, MuJoCo state and camera estimate from run to run: a run's numbers depended on scheduling. Each run
     now starts from its own seed (OMPL, the planner, the process and sensor noise, the arm, the localiser)."""
     from lab_config import DEFAULT_CONFIG
-    from services.planner.plan_bench import BenchRun, run_chunk
+    from services.tools.plan_bench.plan_bench import BenchRun, run_chunk
 
     sc = next(s for s in CFG.scenarios if s.name == "translate_y")
     alone = BenchRun("translate_y", "directed", "greedy", 0)

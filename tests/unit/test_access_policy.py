@@ -7,9 +7,9 @@ import json
 
 import zenoh
 
+from lab_config.service_registry import wiring_for
 from protocols import topics
 from protocols.access_policy import access_control, operator_rules, service_rules, viewer_rules
-from services.registry import wiring_for
 
 LAB = "demo"
 

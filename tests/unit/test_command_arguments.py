@@ -3,7 +3,7 @@
 
 import pytest
 
-from services.cli import main
+from services.tools.cli import main
 
 
 @pytest.mark.parametrize(

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from services.goal_line import Goal, Limit, goal_argument, goal_of
+from services.runtime.goal_line import Goal, Limit, goal_argument, goal_of
 
 LIMITS = (
     Limit("ratio", "typed / raw <= {limit}x", 1.5),

@@ -1,8 +1,10 @@
-"""The package's import graph (every import statement, function-local and TYPE_CHECKING ones included): a bus
-service's folder imports no other service's or tool's folder, and no modules import one another in a loop.
+"""The package's layers, from its import graph (every import statement, function-local and TYPE_CHECKING ones
+included): `protocols` imports only itself; `lab_config` protocols; `services.runtime` both; a bus service's
+folder (`services/<name>/` with a node.py) those three and itself; the tools (`services/tools/`) anything. No
+modules import one another in a loop.
 
-The edges and the loop that exist today are listed as debt to remove (issue 22): a new one fails with the file
-that adds it; one that is gone must leave the list, so the list stays true and only shrinks."""
+Edges that break a layer today are listed as debt to remove (issue 22): a new one fails with the file that adds
+it; one that is gone must leave the list, so the list stays true and only shrinks."""
 
 from __future__ import annotations
 
@@ -12,24 +14,13 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("protocols", "lab_config", "services")
 
-#: (service, folder it imports) -> the module doing it, as of issue 21's last commit
-KNOWN_SERVICE_EDGES = {
-    ("camera", "bench"): "services/camera/commands.py",
-    ("camera", "sim"): "services/camera/localize_bench.py",
-    ("explorer", "camera"): "services/explorer/node.py",
-    ("explorer", "launcher"): "services/explorer/exploration_run.py",
-    ("explorer", "sim"): "services/explorer/in_process_floor.py",
-    ("launcher", "monitor"): "services/launcher/lab_graph.py",
-    ("learner", "camera"): "services/learner/noise_floor.py",
-    ("learner", "explorer"): "services/learner/noise_floor.py",
-    ("learner", "robot"): "services/learner/noise_floor.py",
-    ("learner", "sim"): "services/learner/noise_floor.py",
-    ("planner", "learner"): "services/planner/node.py",
-    ("planner", "robot"): "services/planner/planning_cell.py",
-    ("sim", "bench"): "services/sim/fidelity_bench.py",
-    ("sim", "camera"): "services/sim/rendered_cell.py",
+#: (layer, the layer or folder it imports) -> the first module doing it
+KNOWN_EDGES: dict[tuple[str, str], str] = {
+    # the Foxglove view draws the cell from lab_config's CellConfig (a TYPE_CHECKING import only); the recorder
+    # (a service) and the MCAP writer need the view, so it cannot move up
+    ("protocols", "lab_config"): "protocols/foxglove_view.py",
 }
-KNOWN_LOOPS: list[list[str]] = []  # lab_config.cell <-> services.service_config: gone (lab_config/blocks.py)
+KNOWN_LOOPS: list[list[str]] = []
 
 
 def _modules() -> dict[str, Path]:
@@ -70,24 +61,40 @@ def _graph() -> dict[str, set[str]]:
     return {name: _imports(name, path, mods) for name, path in mods.items()}
 
 
-def _folders() -> tuple[set[str], set[str]]:
-    """Bus services (a folder of services/ with a node.py) and tools (the other folders)."""
-    folders = {p.parent.name for p in (REPO / "services").glob("*/__init__.py")}
-    services = {f for f in folders if (REPO / "services" / f / "node.py").exists()}
-    return services, folders - services
+def _bus_services() -> set[str]:
+    return {p.parent.name for p in (REPO / "services").glob("*/node.py")}
 
 
-def _service_edges(graph: dict[str, set[str]]) -> dict[tuple[str, str], str]:
-    services, tools = _folders()
+def _layer(module: str, services: set[str]) -> str:
+    """`protocols`, `lab_config`, `runtime`, `tools`, a bus service's name, or `services` (anything else there)."""
+    parts = module.split(".")
+    if parts[0] != "services":
+        return parts[0]
+    if len(parts) > 1 and (parts[1] in services or parts[1] in ("runtime", "tools")):
+        return parts[1]
+    return "services"
+
+
+def _allowed(layer: str, services: set[str]) -> set[str]:
+    below = {"protocols": {"protocols"}, "lab_config": {"protocols", "lab_config"}}
+    if layer in below:
+        return below[layer]
+    if layer == "runtime":
+        return {"protocols", "lab_config", "runtime"}
+    if layer in services:
+        return {"protocols", "lab_config", "runtime", layer}
+    return {"protocols", "lab_config", "runtime", "tools", "services", *services}
+
+
+def _layer_edges(graph: dict[str, set[str]], services: set[str] | None = None) -> dict[tuple[str, str], str]:
+    services = _bus_services() if services is None else services
     edges: dict[tuple[str, str], str] = {}
     for module, targets in sorted(graph.items()):
-        parts = module.split(".")
-        if len(parts) < 3 or parts[0] != "services" or parts[1] not in services:
-            continue
+        layer = _layer(module, services)
         for target in sorted(targets):
-            tparts = target.split(".")
-            if len(tparts) > 1 and tparts[0] == "services" and tparts[1] != parts[1] and tparts[1] in services | tools:
-                edges.setdefault((parts[1], tparts[1]), str(Path(*parts)) + ".py")
+            to = _layer(target, services)
+            if to not in _allowed(layer, services):
+                edges.setdefault((layer, to), module.replace(".", "/") + ".py")
     return edges
 
 
@@ -133,14 +140,14 @@ def _loops(graph: dict[str, set[str]]) -> list[list[str]]:
     return sorted(loops)
 
 
-def test_no_new_service_to_service_import() -> None:
-    edges = _service_edges(_graph())
-    new = {k: v for k, v in edges.items() if k not in KNOWN_SERVICE_EDGES}
-    assert not new, "a bus service imports another service or tool: " + "; ".join(
+def test_no_new_import_across_layers() -> None:
+    edges = _layer_edges(_graph())
+    new = {k: v for k, v in edges.items() if k not in KNOWN_EDGES}
+    assert not new, "an import breaks the layers: " + "; ".join(
         f"{path} ({a} -> {b})" for (a, b), path in sorted(new.items())
     )
-    gone = sorted(set(KNOWN_SERVICE_EDGES) - set(edges))
-    assert not gone, f"these edges are gone: take them off KNOWN_SERVICE_EDGES: {gone}"
+    gone = sorted(set(KNOWN_EDGES) - set(edges))
+    assert not gone, f"these edges are gone: take them off KNOWN_EDGES: {gone}"
 
 
 def test_no_new_import_loop() -> None:
@@ -160,5 +167,12 @@ def test_the_checks_see_an_edge_and_a_loop() -> None:
         "protocols.topics": set(),
     }
     assert _loops(graph) == [["services.camera.frames", "services.camera.node"]]
-    edges = _service_edges(graph)
+    edges = _layer_edges(graph, {"sim", "camera"})
     assert edges == {("sim", "camera"): "services/sim/node.py"}
+    assert _layer_edges({"lab_config.loader": {"services.runtime.goal_line"}}, set()) == {
+        ("lab_config", "runtime"): "lab_config/loader.py"
+    }
+    assert _layer_edges({"services.runtime.plots": {"services.tools.bench"}}, set()) == {
+        ("runtime", "tools"): "services/runtime/plots.py"
+    }
+    assert not _layer_edges({"services.tools.demo.run": {"services.sim.node", "services.runtime.plots"}}, {"sim"})

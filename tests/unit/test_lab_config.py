@@ -93,7 +93,7 @@ def test_cli_reports_a_broken_file_without_a_traceback(tmp_path):
     path.write_text("[lab]\nlab_id='x'\n[services.recorder]\nchunk_size_bytes = 'big'\n")
     for command in (["config", str(path)], ["up", str(path)]):
         out = subprocess.run(
-            [PYTHON, "-m", "services.cli", *command], cwd=REPO, capture_output=True, text=True, timeout=60
+            [PYTHON, "-m", "services.tools.cli", *command], cwd=REPO, capture_output=True, text=True, timeout=60
         )
         assert out.returncode == 2
         text = out.stdout + out.stderr

@@ -11,9 +11,9 @@ import pytest
 from cryptography import x509
 
 from lab_config import load_lab_config
-from services import lab_secrets
-from services.registry import SERVICE_MODULES
-from services.service_processes import lab_file_text
+from lab_config.service_registry import SERVICE_MODULES
+from services.runtime import lab_secrets
+from services.runtime.service_processes import lab_file_text
 
 
 def _lab(tmp_path: Path):

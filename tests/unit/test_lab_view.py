@@ -1,6 +1,6 @@
 from protocols import codec, topics
 from protocols.messages import ArmState, Heartbeat, ObjectPose, Pose3D, PushSample, PushSpec, SE2Pose
-from services.monitor.lab_view import LabView
+from services.tools.monitor.lab_view import LabView
 
 LAB = "lab"
 
@@ -65,7 +65,7 @@ def test_the_hubs_refusals_show_in_the_view():
 
     from protocols.message_examples import EXAMPLES
     from protocols.messages import HubStatus
-    from services.monitor.render import render
+    from services.tools.monitor.render import render
 
     view = LabView(LAB)
     view.observe(topics.HUB_STATUS.key(LAB), codec.encode(EXAMPLES[HubStatus]), now_s=1.0)

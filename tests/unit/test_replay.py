@@ -1,5 +1,5 @@
 from protocols.mcap_log import LoggedMessage
-from services.logreview.replay import replay, retarget
+from services.tools.logreview.replay import replay, retarget
 
 
 class FakeClock:

@@ -1,4 +1,4 @@
-from services.launcher.config import LauncherConfig
+from lab_config.launcher_block import LauncherConfig
 from services.launcher.restart_policy import RestartPolicy
 
 

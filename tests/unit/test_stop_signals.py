@@ -12,7 +12,7 @@ from tests.helpers import REPO
 
 PROGRAM = """
 import os, signal, threading, time
-from services.stop_signals import stop_on_signals
+from services.runtime.stop_signals import stop_on_signals
 stop = threading.Event()
 seen = []
 restore = stop_on_signals(stop, on_signal=seen.append)

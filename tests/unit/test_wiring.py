@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 
 from lab_config import parse_lab_config
+from lab_config import service_registry as registry
 from protocols import topics
 from protocols.bus import Bus, UndeclaredTopic
 from protocols.messages import LogEvent, ObjectPose, SE2Pose
-from services import registry
 from services.camera.wiring import WIRING as CAMERA
 from services.launcher import lab_graph
 from tests.helpers import PYTHON, REPO
@@ -40,7 +40,7 @@ def test_the_bus_refuses_what_a_service_did_not_declare():
 def test_graph_prints_the_default_labs_wiring_and_writes_mermaid(tmp_path):
     files = ["--mermaid", str(tmp_path / "lab.mmd"), "--dot", str(tmp_path / "lab.dot")]
     out = subprocess.run(
-        [PYTHON, "-m", "services.cli", "graph", *files], cwd=REPO, capture_output=True, text=True, timeout=60
+        [PYTHON, "-m", "services.tools.cli", "graph", *files], cwd=REPO, capture_output=True, text=True, timeout=60
     )
     assert out.returncode == 0, out.stderr
     for expected in ("sim/camera_frame", "robot/execute_push", "camera/localize", "sim -> camera", "recorder"):
@@ -72,7 +72,8 @@ def test_a_new_service_needs_only_its_folder_and_one_registry_line(monkeypatch):
 
 def test_building_the_command_line_imports_no_simulator_sdk_or_learner():
     probe = (
-        "import sys; from services.commands import build_parser, discover; build_parser(discover(), '');"
+        "import sys; from services.runtime.commands import build_parser; from services.tools.cli import discover; "
+        "build_parser(discover(), '');"
         "heavy = ('mujoco', 'cv2', 'torch', 'optuna', 'ompl', 'rtde_control', 'pupil_apriltags', 'matplotlib', "
         "'pyarrow', 'mcap'); print(','.join(m for m in heavy if m in sys.modules))"
     )

@@ -6,7 +6,7 @@ from __future__ import annotations
 import struct
 
 from protocols import rtde_wire as wire
-from services.bench.rtde_oracle import RtdeOracle, dashboard_reply
+from services.tools.bench.rtde_oracle import RtdeOracle, dashboard_reply
 
 
 def test_requests_get_their_reply_type_and_framing_errors_close() -> None:

@@ -5,7 +5,8 @@ from __future__ import annotations
 from lab_config.cell import ZonesConfig
 from protocols.message_examples import EXAMPLES
 from protocols.messages import PushSample, SE2Pose
-from services.bench.soak_figures import (
+from services.runtime.goal_line import Goal
+from services.tools.bench.soak_figures import (
     SOAK_LIMITS,
     ProcessReading,
     SoakFigures,
@@ -15,7 +16,6 @@ from services.bench.soak_figures import (
     service_figures,
     zone_figures,
 )
-from services.goal_line import Goal
 
 
 def _samples(rss: list[float], fds: list[int], pushes_each: int = 100) -> list[SoakSample]:

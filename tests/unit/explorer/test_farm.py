@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from lab_config import load_lab_config
-from services.explorer.farm import shares, write_robot_labs
-from services.service_processes import lab_file_text
+from services.runtime.service_processes import lab_file_text
+from services.tools.exploration.farm import shares, write_robot_labs
 
 SECTIONS = """
 [farm]
@@ -46,7 +46,7 @@ def test_a_lab_without_a_robot_cannot_explore(tmp_path):
 
 def test_explore_refuses_to_continue_a_dataset_of_another_protocol(tmp_path, capsys):
     from protocols import push_dataset as ds
-    from services.cli import main
+    from services.tools.cli import main
 
     ds.write_card(tmp_path / "d", ds.DatasetCard(name="d", protocol=1, object_variant="A", created_ns=0))
     path = tmp_path / "lab.toml"
@@ -56,14 +56,14 @@ def test_explore_refuses_to_continue_a_dataset_of_another_protocol(tmp_path, cap
 
 
 def test_report_on_a_folder_that_is_no_dataset_names_it(tmp_path, capsys):
-    from services.cli import main
+    from services.tools.cli import main
 
     assert main(["report", "explore", str(tmp_path)]) == 2
     assert "card.json" in capsys.readouterr().out
 
 
 def test_the_farm_rate_counts_only_while_every_robot_produces():
-    from services.explorer.exploration_run import _steady_window
+    from services.tools.exploration.exploration_run import _steady_window
 
     history = [  # (wall s, total, per robot); r1 starts late, r0 finishes first
         (0.0, 0, [0, 0]), (1.0, 2, [2, 0]), (2.0, 4, [3, 1]), (4.0, 10, [6, 4]), (5.0, 12, [7, 5]), (6.0, 14, [7, 7]),
@@ -76,7 +76,7 @@ def test_the_farm_rate_counts_only_while_every_robot_produces():
 
 @pytest.mark.parametrize("argument", [["--pushes", "nan"], ["--pushes", "0"], ["--real-time-factor", "inf"]])
 def test_explore_refuses_bad_numbers(tmp_path, argument, capsys):
-    from services.cli import main
+    from services.tools.cli import main
 
     args = ["explore", "--out", str(tmp_path / "d"), "--pushes", "5", *argument]
     with pytest.raises(SystemExit) as exit_:
@@ -85,7 +85,7 @@ def test_explore_refuses_bad_numbers(tmp_path, argument, capsys):
 
 
 def test_explore_names_a_corrupt_dataset_it_was_asked_to_continue(tmp_path, capsys):
-    from services.cli import main
+    from services.tools.cli import main
 
     (tmp_path / "d").mkdir()
     (tmp_path / "d" / "card.json").write_text("{not json")

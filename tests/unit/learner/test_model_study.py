@@ -3,17 +3,17 @@
 import numpy as np
 import pytest
 
-from services.goal_line import Goal
 from services.learner.evaluation import Errors
-from services.learner.model_study import (
+from services.runtime.goal_line import Goal
+from services.tools.model_report.model_study import (
     CurvePoint,
     ModelRuns,
     best_on_validation,
     curve_sizes,
     judge_goals,
 )
-from services.learner.noise_floor import spread
-from services.learner.report_goals import REPORT_LIMITS
+from services.tools.model_report.noise_floor import spread
+from services.tools.model_report.report_goals import REPORT_LIMITS
 
 
 def test_the_spread_is_the_mean_distance_to_each_pushs_mean_outcome() -> None:

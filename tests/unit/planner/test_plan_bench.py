@@ -3,9 +3,9 @@ collisions of any part and kind, time per plan; obstacle scenarios are those wit
 
 from __future__ import annotations
 
-from services.goal_line import Goal
-from services.planner.commands import PLAN_LIMITS
-from services.planner.plan_bench import BenchRun, RunResult, judge, row_of
+from services.runtime.goal_line import Goal
+from services.tools.plan_bench.commands import PLAN_LIMITS
+from services.tools.plan_bench.plan_bench import BenchRun, RunResult, judge, row_of
 
 
 def _result(scenario: str, true_error: float, camera: bool, collisions: dict[str, int] | None = None,

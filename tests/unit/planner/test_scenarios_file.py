@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from lab_config import load_lab_config
-from services.planner.bench_output import load_scenarios_file
 from services.planner.config import PlannerConfig
+from services.tools.plan_bench.bench_output import load_scenarios_file
 
 
 def test_the_default_set_has_eight_obstacle_scenarios_of_the_kinds_the_issue_names() -> None:

@@ -1,8 +1,0 @@
-"""`python -m services.logreview info|cat|replay FILE`: the same as `pushlab logs ...`."""
-
-import sys
-
-from services.cli import main
-
-if __name__ == "__main__":
-    sys.exit(main(["logs", *sys.argv[1:]]))

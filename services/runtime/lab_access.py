@@ -1,0 +1,86 @@
+"""How a session of a lab reaches its hub: the client endpoints of a role (its login from the lab's secrets or an
+exported credential file, client mode, never listening), and the hub's own security (usrpwd dictionary, TLS
+certificate, access control derived from the wiring declarations). With `[bus].access_control = false` nobody
+logs in (a test's stand-in hub)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from lab_config import LabConfig
+from protocols.bus import Bus, BusEndpoints, HubSecurity
+from protocols.wiring import NodeWiring
+from services.runtime import lab_secrets
+from services.runtime.lab_secrets import Credential
+
+
+def client_endpoints(
+    lab: LabConfig, role: str, *, connect: str | None = None, credential_file: str | Path | None = None
+) -> BusEndpoints:
+    """Client mode (a client never listens: nothing can reach it but through the hub) to `connect` or the lab's
+    hub, logged in as `role`: from `credential_file` when given (another machine), else this machine's secrets."""
+    endpoint = connect or lab.bus.hub_endpoint
+    credential: Credential | None = None
+    if credential_file is not None:
+        credential = Credential.from_file(Path(credential_file))
+    elif lab.bus.access_control:
+        credential = lab_secrets.local_credential(lab, role)
+    if credential is None:
+        return BusEndpoints(connect=(endpoint,), mode="client")
+    return BusEndpoints(
+        connect=(endpoint,),
+        mode="client",
+        login=(credential.role, credential.password),
+        root_ca_pem=credential.ca_pem if endpoint.startswith("tls/") else "",
+    )
+
+
+def lab_client(
+    lab: LabConfig,
+    name: str,
+    role: str,
+    *,
+    connect: str | None = None,
+    credential_file: str | Path | None = None,
+    lab_id: str | None = None,
+    wiring: NodeWiring | None = None,
+) -> Bus:
+    """A tool's bus session (not yet open): `name` is how it appears in keys, `role` what the hub lets it do."""
+    endpoints = client_endpoints(lab, role, connect=connect, credential_file=credential_file)
+    return Bus(lab_id or lab.lab.lab_id, name, endpoints, wiring=wiring)
+
+
+def hub_listen_endpoints(lab: LabConfig) -> tuple[str, ...]:
+    extra = (lab.bus.remote_listen_endpoint,) if lab.bus.remote_listen_endpoint else ()
+    return (lab.bus.hub_endpoint, *extra)
+
+
+def hub_wirings(lab: LabConfig) -> dict[str, NodeWiring]:
+    """The declarations the hub's allow-list is made of: the launcher's, every service pushlab has and each of the
+    lab file (enabled or not), so a service started beside a running lab is let in with what it declares."""
+    from lab_config.service_registry import LAUNCHER_MODULE, SERVICE_MODULES, wiring_for
+
+    modules = {"launcher": LAUNCHER_MODULE, **SERVICE_MODULES, **lab.service_modules}
+    return {name: wiring_for(module) for name, module in modules.items()}
+
+
+def hub_endpoints(lab: LabConfig) -> BusEndpoints:
+    """The hub: a router listening on the lab's endpoints; with access control, usrpwd logins against the lab's
+    dictionary, TLS with the lab's certificate, and the allow-list of every role."""
+    listen = hub_listen_endpoints(lab)
+    if not lab.bus.access_control:
+        return BusEndpoints(listen=listen, mode="router")
+    from protocols.access_policy import access_control
+
+    folder = lab_secrets.ensure_lab_secrets(lab)
+    users = lab_secrets.read_users(folder)
+    wirings = hub_wirings(lab)
+    security = HubSecurity(
+        user=lab_secrets.HUB_ROLE,
+        password=users[lab_secrets.HUB_ROLE],
+        users_file=str((folder / lab_secrets.USERS_FILE).resolve()),
+        access_control=access_control(lab.lab.lab_id, wirings),
+        tls_cert_file=str((folder / lab_secrets.HUB_CERT).resolve()),
+        tls_key_file=str((folder / lab_secrets.HUB_KEY).resolve()),
+    )
+    return BusEndpoints(listen=listen, mode="router", hub=security)
