@@ -17,6 +17,11 @@ class LauncherConfig(ConfigBlock):
     restart_backoff_max_s: float = Field(default=5.0, ge=0, le=600, description="cap of the doubling back-off")
     restart_limit_count: int = Field(default=5, ge=0, le=1000, description="restarts allowed within restart_window_s")
     restart_window_s: float = Field(default=60.0, gt=0, le=86400)
+    hub_reconnect_timeout_s: float = Field(
+        default=15.0, gt=0, le=600,
+        description="after a hub restart, each service's first heartbeat through the new hub must come within this "
+        "(its client session reconnects first; 15 s covers a loaded 2-core machine)",
+    )  # fmt: skip
     stable_after_s: float = Field(default=10.0, gt=0, le=3600, description="running this long resets the back-off")
     stop_timeout_s: float = Field(default=5.0, gt=0, le=120, description="SIGTERM grace before SIGKILL")
     status_period_s: float = Field(default=0.5, gt=0, le=10, description="service_status publish period")

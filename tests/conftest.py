@@ -19,10 +19,20 @@ def lab_dir(tmp_path: Path) -> Path:
 
 @pytest.fixture(scope="session")
 def planner_artifact(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A real push model for the planner's tests: N2 trained on the 400-push fixture (about 10 s, once)."""
+    """A real push model for the planner's tests: N2 trained on the 400-push fixture (about 10 s), once for the
+    whole run: parallel workers share the folder above their own temporary ones, the first trains under a lock
+    and the others load what it saved (`train_fixture_model` returns an artifact already there)."""
+    import fcntl
+    import os
+
     from services.tools.plan_bench.fixture_model import train_fixture_model
 
-    return train_fixture_model(tmp_path_factory.mktemp("planner-model"))
+    base = tmp_path_factory.getbasetemp()
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "planner-model"  # this run's
+    shared.mkdir(exist_ok=True)
+    with (shared / ".lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        return train_fixture_model(shared)
 
 
 #: files whose tests take longest (`--durations`, issue 22): collected first, so parallel workers start them
@@ -40,8 +50,9 @@ SLOW_FILES = (
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """`integration` on every test under tests/integration, `slow` on those of SLOW_FILES (`make unit` runs
-    neither); the slow files first."""
+    """`integration` on every test under tests/integration, each file one xdist group (its tests run on one
+    worker, in order: they share robot addresses and labs); `slow` on those of SLOW_FILES (`make unit` runs
+    neither); the slow files first. Tests outside tests/integration go to whichever worker is free."""
     root = Path(__file__).parent
 
     def rank(item: pytest.Item) -> int:
@@ -52,6 +63,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         rel = Path(str(item.path)).relative_to(root).as_posix()
         if rel.startswith("integration/"):
             item.add_marker(pytest.mark.integration)
+            item.add_marker(pytest.mark.xdist_group(rel))  # a file's tests on one worker: its addresses, its lab
         if rel in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
     items.sort(key=rank)  # stable: the order within a file and among the rest stays

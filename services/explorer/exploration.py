@@ -19,12 +19,9 @@ from protocols.messages.push import SNAPSHOT_MOMENTS
 from protocols.push_dataset import DatasetWriter
 from services.explorer.config import ExplorerConfig
 from services.explorer.push_sampler import NoAcceptablePush, draw_push
+from services.runtime.link_error import LinkError
 
 log = logging.getLogger("pushlab.explorer")
-
-
-class LinkError(Exception):
-    """A service of the lab did not answer or refused (camera, robot, sim)."""
 
 
 class ExplorationLink(Protocol):

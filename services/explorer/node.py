@@ -29,7 +29,8 @@ from protocols.messages import (
     now_ns,
 )
 from services.explorer.config import ExplorerConfig
-from services.explorer.exploration import LinkError, PushExplorer
+from services.explorer.exploration import PushExplorer
+from services.runtime.link_error import LinkError
 from services.runtime.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.explorer")

@@ -11,7 +11,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from services.runtime.child_death import die_with_parent
+from services.runtime.python_process import start_python
 
 
 class ChildProcess:
@@ -24,7 +24,7 @@ class ChildProcess:
         on_line: Callable[[str, str], None],
     ) -> None:
         self.name = name
-        self.command = command
+        self.command = command  # `python -m` module and its arguments
         self.env = env
         self.log_path = log_path
         self.on_line = on_line
@@ -38,14 +38,12 @@ class ChildProcess:
 
     def start(self) -> None:
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
-        self.proc = subprocess.Popen(
-            self.command,
+        self.proc = start_python(
+            *self.command,
             env={**os.environ, **self.env, "PYTHONUNBUFFERED": "1"},
-            stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,  # Ctrl-C reaches the launcher only; it stops children in order
-            preexec_fn=die_with_parent,  # SIGTERM if the launcher dies, even by SIGKILL
+            new_session=True,  # Ctrl-C reaches the launcher only; it stops children in order
+            with_parent=True,  # SIGTERM if the launcher dies, even by SIGKILL
         )
         self.started_at_s = time.monotonic()
         self._pump = threading.Thread(target=self._pump_output, args=(self.proc,), daemon=True)

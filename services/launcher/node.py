@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import threading
-import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -21,6 +19,7 @@ from services.launcher.hub import DENIED_PREFIX, READY_LINE
 from services.launcher.hub_denials import TRACE_FILTER
 from services.launcher.supervisor import HeartbeatBook
 from services.launcher.wiring import WIRING
+from services.runtime.bounded_wait import wait_until
 from services.runtime.lab_access import hub_listen_endpoints, lab_client
 
 SERVICE_NAME = "launcher"
@@ -48,14 +47,16 @@ class LauncherNode:
         """Start the hub, wait for it, open the launcher's session on it."""
         self._log = log
         self._start_hub(logs_dir)
-        deadline = time.monotonic() + HUB_START_S
-        while not self._hub_ready.wait(0.05):
+
+        def hub_died() -> str | None:
             hub = self._hub
-            if hub is not None and hub.exit_code() is not None:
-                hub.join_output()
-                raise BusError(f"the hub did not start (exit {hub.exit_code()}): {' | '.join(self._hub_tail)}")
-            if time.monotonic() > deadline:
-                raise BusError(f"the hub did not say it was ready within {HUB_START_S:g} s (see {HUB_NAME}.log)")
+            if hub is None or hub.exit_code() is None:
+                return None
+            hub.join_output()
+            return f"it exited with {hub.exit_code()}: {' | '.join(self._hub_tail)}"
+
+        wait_until(self._hub_ready.is_set, HUB_START_S, f"the hub did not start (see {HUB_NAME}.log)",
+                   failed=hub_died, error=BusError)  # fmt: skip
         self.bus.open(retry_for_s=HUB_START_S)
         self.bus.subscribe(topics.HEARTBEAT, self._on_heartbeat)
 
@@ -69,7 +70,7 @@ class LauncherNode:
         self._hub_ready.clear()
         self._hub = ChildProcess(
             HUB_NAME,
-            [sys.executable, "-m", "services.launcher.hub", "--config", str(Path(self.lab.source).resolve())],
+            ["services.launcher.hub", "--config", str(Path(self.lab.source).resolve())],
             {"RUST_LOG": TRACE_FILTER},
             logs_dir / f"{HUB_NAME}.log",
             self._on_hub_line,
@@ -93,7 +94,8 @@ class LauncherNode:
                 self._log(HUB_NAME, f"denied: {key[0]} {key[1]} on {key[2]} ({total} so far)")
             return
         if line.startswith(READY_LINE):
-            self.heartbeats.excuse_silence()  # clients reconnect from now: a full heartbeat timeout to do it
+            # clients reconnect from now, each with hub_reconnect_timeout_s for its first beat through this hub
+            self.heartbeats.excuse_silence(reconnect_s=self.lab.launcher.hub_reconnect_timeout_s)
             self._hub_ready.set()
         self._hub_tail.append(line.strip()[:300])
         self._log(HUB_NAME, line)
@@ -107,7 +109,7 @@ class LauncherNode:
             self._hub_restarts += 1
             self._start_hub(self._logs_dir)
         if not self._hub_ready.is_set():
-            self.heartbeats.excuse_silence()
+            self.heartbeats.excuse_silence(reconnect_s=self.lab.launcher.hub_reconnect_timeout_s)
 
     def hub_status(self) -> HubStatus:
         with self._lock:

@@ -7,7 +7,6 @@ ServiceStatus values the bus wiring publishes.
 from __future__ import annotations
 
 import signal
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -30,23 +29,41 @@ class HeartbeatBook:
         self._seen: dict[tuple[str, int], float] = {}
         self._detail: dict[tuple[str, int], str] = {}
         self._ready: set[tuple[str, int]] = set()
+        #: (service, pid) silent since a hub outage: (when the hub came back, seconds it has for a first beat)
+        self._reconnecting: dict[tuple[str, int], tuple[float, float]] = {}
         self._lock = threading.Lock()
 
     def record(self, service: str, pid: int, state: str, now_s: float | None = None, detail: str = "") -> None:
         with self._lock:
             self._seen[(service, pid)] = time.monotonic() if now_s is None else now_s
             self._detail[(service, pid)] = detail
+            self._reconnecting.pop((service, pid), None)
             if state in ("ok", "degraded"):
                 self._ready.add((service, pid))
 
-    def excuse_silence(self, now_s: float | None = None) -> None:
+    def excuse_silence(self, now_s: float | None = None, reconnect_s: float = 0.0) -> None:
         """The bus itself was down (the hub exited and is starting again): no heartbeat could arrive, so the
-        silence so far is the bus's, not any service's. Every process's clock starts again now; one that stays
-        silent for a heartbeat timeout after the bus is back is hung as before."""
+        silence so far is the bus's, not any service's. Every process's clock starts again now, and each has
+        `reconnect_s` (at least a heartbeat timeout) for its first beat through the new hub (its client session
+        reconnects, which takes longer on a loaded machine); after that beat a silence counts as before."""
         with self._lock:
             now = time.monotonic() if now_s is None else now_s
             for key in self._seen:
                 self._seen[key] = now
+                self._reconnecting[key] = (now, reconnect_s)
+
+    def hung_for(self, service: str, pid: int | None, timeout_s: float, now_s: float) -> float | None:
+        """How long the process has been silent, when that is longer than it may be: `timeout_s` since its last
+        beat, or, with no beat since a hub outage, the larger of that and its reconnect time. Else None."""
+        key = (service, pid or -1)
+        with self._lock:
+            seen = self._seen.get(key)
+            if seen is None:
+                return None
+            back = self._reconnecting.get(key)
+            limit = timeout_s if back is None else max(timeout_s, back[1])
+            silent = now_s - (seen if back is None else back[0])
+            return silent if silent > limit else None
 
     def last(self, service: str, pid: int | None) -> float | None:
         if pid is None:
@@ -78,8 +95,8 @@ class Supervised:
 
 
 def service_command(lab: LabConfig, name: str) -> list[str]:
-    source = str(Path(lab.source).resolve())
-    return [sys.executable, "-m", lab.service_modules[name], "--config", source, "--service", name]
+    """The module and arguments a service runs with (`python -m` of this interpreter)."""
+    return [lab.service_modules[name], "--config", str(Path(lab.source).resolve()), "--service", name]
 
 
 class Supervisor:
@@ -130,9 +147,10 @@ class Supervisor:
                 svc.detail = f"no heartbeat within {self.config.startup_timeout_s:g} s: killed"
         elif svc.state == "running":
             svc.last_beat_s = self.heartbeats.last(svc.name, svc.child.pid)
-            if svc.last_beat_s is not None and now - svc.last_beat_s > self.config.heartbeat_timeout_s:
+            silent = self.heartbeats.hung_for(svc.name, svc.child.pid, self.config.heartbeat_timeout_s, now)
+            if silent is not None:
                 svc.child.signal(signal.SIGKILL)
-                svc.detail = f"silent for {now - svc.last_beat_s:.1f} s: killed as hung"
+                svc.detail = f"silent for {silent:.1f} s: killed as hung"
         elif svc.state == "restarting" and now >= svc.restart_at_s:
             self._start(svc, now)
 

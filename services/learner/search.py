@@ -13,7 +13,6 @@ import json
 import math
 import os
 import subprocess
-import sys
 import time
 import warnings
 from collections.abc import Callable
@@ -31,6 +30,7 @@ from services.learner.config import LearnerConfig, SearchConfig
 from services.learner.networks import LayerSpec, NetSpec
 from services.learner.training import train_net
 from services.learner.training_data import TrainingData
+from services.runtime.python_process import start_python
 
 ACTIVATIONS = ("linear", "tanh", "relu")
 
@@ -193,14 +193,7 @@ def start_workers(job_paths: list[Path], log_dir: Path) -> list[subprocess.Popen
     procs = []
     for i, path in enumerate(job_paths):
         log = (log_dir / f"worker-{i}.log").open("wb")
-        procs.append(
-            subprocess.Popen(
-                [sys.executable, "-m", "services.learner.search_worker", str(path)],
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                env=env,
-            )
-        )
+        procs.append(start_python("services.learner.search_worker", str(path), stdout=log, env=env, with_parent=False))
         log.close()
     return procs
 

@@ -29,11 +29,12 @@ from protocols.messages import (
 from protocols.messages.plan import ExecutionState
 from protocols.model_shelf import DEFAULT_MODELS_DIR
 from services.planner.config import PlannerConfig
-from services.planner.plan_execution import ExecutionRecord, LinkError, PlanExecutor
+from services.planner.plan_execution import ExecutionRecord, PlanExecutor
 from services.planner.plan_messages import execute_reply, plan_message
 from services.planner.planning_cell import PlanningCell
 from services.planner.push_planner import PushPlanner
 from services.planner.push_rollouts import PushModel
+from services.runtime.link_error import LinkError
 from services.runtime.service_node import ServiceNode
 
 log = logging.getLogger("pushlab.planner")

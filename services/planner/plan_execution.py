@@ -23,14 +23,11 @@ from services.planner.planning_cell import se2_distances
 from services.planner.push_controls import random_controls
 from services.planner.push_planner import PlannedPath, PushPlanner
 from services.planner.push_rollouts import directed_choice, roll_out
+from services.runtime.link_error import LinkError
 
 Vec = NDArray[np.float64]
 #: escape pushes in a row before an execution gives up (the box stuck where no push frees it)
 MAX_ESCAPES_IN_A_ROW = 5
-
-
-class LinkError(RuntimeError):
-    """The robot or the camera could not do what was asked (a refused push, a lost localisation)."""
 
 
 class CellLink(Protocol):

@@ -17,6 +17,8 @@ from protocols.messages import SE2Pose
 from services.robot.config import RobotConfig
 
 Point = tuple[float, float, float]
+#: view-clear rest points tried (each needs the controller's inverse kinematics) before the park point
+MAX_REST_CANDIDATES = 4
 
 
 def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> float:
@@ -104,3 +106,16 @@ def rest_points_after_push(
     return view_clear_points(
         retreat, [start, moved], cell, cfg.occluder_radius_m, cfg.occluder_height_m, cfg.view_clear_radii_m, half
     )
+
+
+def rest_choices(
+    retreat: Point, start: SE2Pose, direction_rad: float, distance_m: float, cell: CellConfig, cfg: RobotConfig
+) -> list[Point]:
+    """Where the arm goes after a push, in the order the robot tries them (the first its controller has inverse
+    kinematics for): none when the retreat point above Start is itself clear of the camera's view; else the
+    first MAX_REST_CANDIDATES view-clear points, then the park point. The robot service and the in-process cell
+    both follow it, so a bench measures the robot the lab runs."""
+    candidates = rest_points_after_push(retreat, start, direction_rad, distance_m, cell, cfg)
+    if candidates[:1] == [retreat]:
+        return []
+    return [*candidates[:MAX_REST_CANDIDATES], cfg.park_point_m]

@@ -17,13 +17,12 @@ import os
 import select
 import signal
 import subprocess
-import sys
 import threading
 import time
 from typing import Any
 
 from services.robot.arm_connection import ArmReading
-from services.runtime.child_death import die_with_parent
+from services.runtime.python_process import start_python
 
 log = logging.getLogger("pushlab.robot.arm")
 
@@ -154,14 +153,12 @@ class IsolatedArm:
         self._drop_worker(kill=True)
         requests_read, self._requests = os.pipe()
         self._replies, replies_write = os.pipe()
-        command = [
-            sys.executable, "-m", "services.robot.ur_rtde_worker", "--host", self.host,
+        self._proc = start_python(
+            "services.robot.ur_rtde_worker", "--host", self.host,
             "--tcp-offset", json.dumps(self.tcp_offset), "--frequency-hz", str(self.frequency_hz),
             "--requests-fd", str(requests_read), "--replies-fd", str(replies_write),
-        ]  # fmt: skip
-        self._proc = subprocess.Popen(
-            command, stdin=subprocess.DEVNULL, pass_fds=(requests_read, replies_write), preexec_fn=die_with_parent
-        )
+            stdout=None, stderr=None, pass_fds=(requests_read, replies_write),
+        )  # fmt: skip
         os.close(requests_read)
         os.close(replies_write)
         self._pending = b""

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from lab_config.cell import CellConfig
 from protocols.messages import PushRequest, PushResult, now_ns
 from services.robot.arm_connection import ArmConnection
-from services.robot.camera_view import rest_points_after_push
+from services.robot.camera_view import rest_choices
 from services.robot.config import RobotConfig
 from services.robot.push_path import (
     Point,
@@ -30,8 +30,6 @@ log = logging.getLogger("pushlab.robot.push")
 POLL_S = 0.001  # between watches; `watch` itself waits for the stream's next state (ur_rtde_arm.py)
 SNAPSHOT_WAIT_S = 3.0
 SNAPSHOT_TRIGGERS = ("before", "contact")
-#: view-clear rest points tried (each needs the controller's inverse kinematics) before the park point
-MAX_REST_CANDIDATES = 4
 
 
 class PushRefused(Exception):
@@ -150,12 +148,10 @@ class PushExecutor:
         controller has no inverse kinematics for are skipped; a move that fails anyway leaves the push valid (it
         is done): the arm is made safe where it is and the explorer parks it if the camera cannot see the box."""
         p = request.object_pose
-        candidates = rest_points_after_push(
-            wp.retreat, p, wp.direction_rad, request.push.distance_m, self.cell, self.cfg
-        )
-        if candidates[:1] == [wp.retreat]:
-            return
-        for rest in [*candidates[:MAX_REST_CANDIDATES], self.cfg.park_point_m]:
+        choices = rest_choices(wp.retreat, p, wp.direction_rad, request.push.distance_m, self.cell, self.cfg)
+        if not choices:
+            return  # the retreat point is clear of the view
+        for rest in choices:
             if not self.arm.ik_has_solution(table_to_base(rest, self.cell)):
                 continue
             try:

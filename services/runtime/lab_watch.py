@@ -1,8 +1,10 @@
-"""What a driver of a running lab (the demo, the soak) hears of the launcher: each service's supervision state."""
+"""What a driver of a running lab (the demo, the soak, the fuzz bench, the tests) hears of the launcher: each
+service's supervision state, kept as it arrives. The one status watch: drivers that hear more extend it."""
 
 from __future__ import annotations
 
 import threading
+from collections.abc import Sequence
 
 from protocols import topics
 from protocols.bus import Bus
@@ -21,7 +23,15 @@ class ServiceStatusWatch:
         with self.lock:
             self.statuses[status.service] = status
 
-    def running(self, services: list[str]) -> bool:
+    def status(self, service: str) -> ServiceStatus | None:
+        with self.lock:
+            return self.statuses.get(service)
+
+    def pids_of(self, services: Sequence[str]) -> dict[str, int | None]:
+        with self.lock:
+            return {s: self.statuses[s].pid if s in self.statuses else None for s in services}
+
+    def running(self, services: Sequence[str]) -> bool:
         with self.lock:
             return all(s in self.statuses and self.statuses[s].state == "running" for s in services)
 

@@ -6,10 +6,8 @@ from __future__ import annotations
 
 import contextlib
 import subprocess
-import sys
 import tempfile
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -17,10 +15,10 @@ from lab_config import LabConfig, load_lab_config
 from protocols import topics
 from protocols.bus import Bus
 from protocols.messages import Heartbeat
+from services.runtime.bounded_wait import wait_until
+from services.runtime.python_process import REPO, python_process
 
 START_TIMEOUT_S = 60.0
-STOP_TIMEOUT_S = 15.0
-REPO = Path(__file__).resolve().parents[2]
 
 
 def free_port() -> int:
@@ -72,7 +70,7 @@ def service_process(
     env: dict[str, str] | None = None,
 ) -> Iterator[subprocess.Popen]:
     """Run the service `name` of the lab_config at `config_path` (`python -m <its module>`); yield once its
-    heartbeat says ok; on exit SIGTERM, then SIGKILL after STOP_TIMEOUT_S. Its output goes to `log_path` (or
+    heartbeat says ok; on exit SIGTERM, then SIGKILL (`python_process`). Its output goes to `log_path` (or
     nowhere), `env` replaces its environment. Raises RuntimeError naming the service (and the log's tail) if it
     dies or is not ready in time."""
     lab = load_lab_config(config_path)
@@ -87,36 +85,21 @@ def service_process(
     bus.subscribe(topics.HEARTBEAT, on_beat, service=name)
     with contextlib.ExitStack() as stack:
         out = stack.enter_context(open(log_path, "wb")) if log_path is not None else subprocess.DEVNULL
-        proc = subprocess.Popen(
-            [sys.executable, "-m", module, "--config", str(config_path), "--service", name],
-            cwd=REPO,
-            env=env,
-            stdout=out,
-            stderr=subprocess.STDOUT,
+        proc = stack.enter_context(
+            python_process(module, "--config", str(config_path), "--service", name, cwd=REPO, env=env, stdout=out)
         )
         started.append(proc.pid)
-        deadline = time.monotonic() + timeout_s
+
+        def died() -> str | None:
+            return None if proc.poll() is None else f"exited with {proc.returncode}"
+
         try:
-            while not ready.wait(0.05):
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    tail = log_path.read_text(errors="replace")[-3000:] if log_path is not None else ""
-                    state = f"exited with {proc.returncode}" if proc.poll() is not None else "is not ready"
-                    raise RuntimeError(f"the {name} service {state} (waited up to {timeout_s:g} s)\n{tail}")
-            yield proc
-        finally:
-            stop_process(proc)
-
-
-def stop_process(proc: subprocess.Popen, timeout_s: float = STOP_TIMEOUT_S) -> None:
-    """SIGTERM, then SIGKILL if it does not exit in time."""
-    if proc.poll() is not None:
-        return
-    proc.terminate()
-    try:
-        proc.wait(timeout_s)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(5)
+            wait_until(ready.is_set, timeout_s, f"the {name} service's first ok heartbeat", failed=died,
+                       error=RuntimeError)  # fmt: skip
+        except RuntimeError as exc:
+            tail = log_path.read_text(errors="replace")[-3000:] if log_path is not None else ""
+            raise RuntimeError(f"{exc}\n{tail}") from None
+        yield proc
 
 
 @contextlib.contextmanager

@@ -35,8 +35,9 @@ class CollisionWatch:
         self.physics = physics
         m = physics.model
         table = m.geom("table").id
-        obstacles = [int(g) for g in physics._obstacle_geoms]
-        arm = sorted(physics._arm_geoms - {physics.pusher_geom})
+        c = physics.contacts
+        obstacles = [int(g) for g in c.obstacle_geoms]
+        arm = sorted(c.arm_geoms - {c.pusher_geom})
         pair_kind = np.full((m.ngeom, m.ngeom), -1, dtype=np.int8)
 
         def mark(a: list[int], b: list[int], kind: str) -> None:
@@ -44,10 +45,10 @@ class CollisionWatch:
                 for j in b:
                     pair_kind[i, j] = pair_kind[j, i] = KINDS.index(kind)
 
-        mark([physics.box_geom], obstacles, "box-obstacle")
-        mark([physics.pusher_geom], obstacles, "pusher-obstacle")
+        mark([c.box_geom], obstacles, "box-obstacle")
+        mark([c.pusher_geom], obstacles, "pusher-obstacle")
         mark(arm, obstacles, "arm-obstacle")
-        mark([physics.pusher_geom], [table], "pusher-table")
+        mark([c.pusher_geom], [table], "pusher-table")
         mark(arm, [table], "arm-table")
         self._pair_kind = pair_kind
         cell = physics.cell

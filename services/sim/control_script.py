@@ -9,7 +9,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.sim import ur_kinematics as kin
 from services.sim.motion import (
     ArmController,
     JointMove,
@@ -20,12 +19,13 @@ from services.sim.motion import (
     SpeedMove,
 )
 from services.sim.registers import RegisterStore
+from services.sim.script_queries import ScriptQueries, ik
+from services.sim.script_registers import CommandRefused, ScriptRegisters
 from services.sim.script_upload import ScriptProgram
 
 log = logging.getLogger("pushlab.sim.script")
 
 STOP_SCRIPT = 255
-_UR_IK_LIMIT_RAD = 2 * np.pi
 #: URScript servoj: lookahead_time 0.03-0.2 s, gain 100-2000
 SERVO_LOOKAHEAD_RANGE_S = (0.03, 0.2)
 SERVO_GAIN_RANGE = (100.0, 2000.0)
@@ -56,11 +56,12 @@ class Command:
     """One command id of the ur_rtde control script: what it is, its handler, how the handshake goes for it."""
 
     name: str
-    handler: str  # method of ControlScript
+    handler: str  # method of ControlScript, or of ScriptQueries when `query`
     realtime: bool = False  # processed every cycle with no ready/done handshake (servo, speed, ...)
     motion: bool = False  # refused (done, no motion) in a protective stop
     signals_done: bool = False  # the handler signals done itself (motions: when they end; async: at once)
     args: tuple[Arg, ...] = ()
+    query: bool = False  # answered from the arm's model, no motion (ScriptQueries)
 
 
 _SERVO_ARGS = (
@@ -91,34 +92,31 @@ COMMANDS: dict[int, Command] = {
     16: Command("servoStop", "_servo_stop", args=(_pos("acceleration", 0),)),
     33: Command("stopL", "_stop_l", signals_done=True, args=(_pos("deceleration", 0),)),
     34: Command("stopJ", "_stop_j", signals_done=True, args=(_pos("deceleration", 0),)),
-    29: Command("setTcp", "_set_tcp", args=(_vec("tcp_offset"),)),
-    40: Command("getTCPOffset", "_get_tcp_offset"),
-    43: Command("getForwardKinematics()", "_fk_default"),
-    44: Command("getForwardKinematics(q, tcp)", "_fk_args", args=(_vec("q"),)),
-    58: Command("getActualToolFlangePose", "_flange_pose", realtime=True),
-    46: Command("getInverseKinematics(x)", "_ik_default", args=(_vec("x"),)),
+    29: Command("setTcp", "set_tcp", args=(_vec("tcp_offset"),), query=True),
+    40: Command("getTCPOffset", "get_tcp_offset", query=True),
+    43: Command("getForwardKinematics()", "fk_default", query=True),
+    44: Command("getForwardKinematics(q, tcp)", "fk_args", args=(_vec("q"),), query=True),
+    58: Command("getActualToolFlangePose", "flange_pose", realtime=True, query=True),
+    46: Command("getInverseKinematics(x)", "ik_default", args=(_vec("x"),), query=True),
     30: Command(
         "getInverseKinematics(x, qnear, ...)",
-        "_ik_args",
+        "ik_args",
         args=(_vec("x"), _vec("qnear", 6), Arg("max_position_error", 12), Arg("max_orientation_error", 13)),
+        query=True,
     ),
-    60: Command("getInverseKinematicsHasSolution(x)", "_ik_has_solution_default"),
-    61: Command("getInverseKinematicsHasSolution(x, qnear, ...)", "_ik_has_solution_args"),
-    36: Command("isPoseWithinSafetyLimits", "_pose_within_limits"),
-    37: Command("isJointsWithinSafetyLimits", "_joints_within_limits"),
-    38: Command("getJointTorques", "_joint_torques", realtime=True),
-    39: Command("poseTrans", "_pose_trans", args=(_vec("p_from"), _vec("p_from_to", 6))),
-    47: Command("isSteady", "_is_steady"),
-    17: Command("setPayload", "_accepted"),  # position-controlled arm: accepted, no effect
-    35: Command("setWatchdog", "_accepted"),  # accepted, not enforced
-    99: Command("kickWatchdog", "_accepted"),
+    60: Command("getInverseKinematicsHasSolution(x)", "ik_has_solution_default", query=True),
+    61: Command("getInverseKinematicsHasSolution(x, qnear, ...)", "ik_has_solution_args", query=True),
+    36: Command("isPoseWithinSafetyLimits", "pose_within_limits", query=True),
+    37: Command("isJointsWithinSafetyLimits", "joints_within_limits", query=True),
+    38: Command("getJointTorques", "joint_torques", realtime=True, query=True),
+    39: Command("poseTrans", "pose_trans", args=(_vec("p_from"), _vec("p_from_to", 6)), query=True),
+    47: Command("isSteady", "is_steady", query=True),
+    17: Command("setPayload", "accepted", query=True),  # position-controlled arm: accepted, no effect
+    35: Command("setWatchdog", "accepted", query=True),  # accepted, not enforced
+    99: Command("kickWatchdog", "accepted", query=True),
 }
 #: real-time commands the simulated controller does not model (force mode, jog, ...): no handshake, no effect
 UNMODELLED_REALTIME = {6, 25, 26, 27, 66, 67, 68, 69, 70, 71}
-
-
-class CommandRefused(MotionFault):
-    """A command's arguments are out of range: a real controller stops the program with a runtime error."""
 
 
 @dataclass
@@ -155,35 +153,13 @@ class ControlScript:
     _last_progress: int = -1
 
     def __post_init__(self) -> None:
+        self.io = ScriptRegisters(self.program, self.regs)
+        self.queries = ScriptQueries(self.io, self.arm, self.actual_q)
         self._write_progress(-1)  # reset_async_progress()
-        self._out_int(0, 1)  # signal_ready()
-
-    # --- register helpers ---------------------------------------------------------------------------
-    def _in_int(self, i: int) -> int:
-        return int(self.regs.input_int[i + self.program.int_offset])
-
-    def _in_doubles(self, start: int, n: int) -> np.ndarray:
-        o = start + self.program.float_offset
-        return np.array(self.regs.input_double[o : o + n], dtype=float)
-
-    def _in_double(self, i: int) -> float:
-        return float(self.regs.input_double[i + self.program.float_offset])
-
-    def _out_int(self, i: int, value: int) -> None:
-        j = i + self.program.int_offset
-        if self.regs.output_int[j] != int(value):
-            self.regs.output_int[j] = int(value)
-            self._outputs_changed = True
-
-    def _out_doubles(self, values: np.ndarray) -> None:
-        o = self.program.float_offset
-        new = [float(v) for v in values]
-        if self.regs.output_double[o : o + 6] != new:
-            self.regs.output_double[o : o + 6] = new
-            self._outputs_changed = True
+        self.io.out_int(0, 1)  # signal_ready()
 
     def _write_progress(self, value: int) -> None:
-        self._out_int(2, self.progress.word(value))
+        self.io.out_int(2, self.progress.word(value))
 
     # --- one control cycle ----------------------------------------------------------------------------
     def cycle(self) -> None:
@@ -191,9 +167,9 @@ class ControlScript:
         that changed an output register has the RTDE streams send now."""
         if not self.running:
             return
-        self._outputs_changed = False
+        self.io.changed = False
         self._cycle()
-        if self._outputs_changed:
+        if self.io.changed:
             self.regs.note_outputs()
 
     def _cycle(self) -> None:
@@ -206,16 +182,16 @@ class ControlScript:
                         return
                     if self._motion_finished(self.blocking):
                         self.blocking = None
-                        self._out_int(0, 2)  # signal_done_with_cmd()
+                        self.io.out_int(0, 2)  # signal_done_with_cmd()
                     return
-                cmd = self._in_int(0)
+                cmd = self.io.in_int(0)
                 command = COMMANDS.get(cmd)
                 if cmd in UNMODELLED_REALTIME or (command is not None and command.realtime):
                     self._process(cmd)
-                    self._out_int(0, 1)
+                    self.io.out_int(0, 1)
                 elif cmd == 0:
                     self.executing = False
-                    self._out_int(0, 1)
+                    self.io.out_int(0, 1)
                 elif not self.executing:
                     self.executing = True
                     self._process(cmd)
@@ -250,7 +226,7 @@ class ControlScript:
             self.async_motion = motion
             self._last_progress = 0
             self._write_progress(0)
-            self._out_int(0, 2)
+            self.io.out_int(0, 2)
         else:
             self.blocking = motion
 
@@ -269,19 +245,19 @@ class ControlScript:
         if command is None:
             if cmd not in UNMODELLED_REALTIME:
                 self.on_message(f"command {cmd} is not supported by the simulated controller")
-                self._out_int(0, 2)
+                self.io.out_int(0, 2)
             return
         if command.motion and self.protective_stopped():
-            self._out_int(0, 2)  # the client sees the safety bits and reports failure itself
+            self.io.out_int(0, 2)  # the client sees the safety bits and reports failure itself
             return
         self._check_args(command)
-        getattr(self, command.handler)()
+        getattr(self.queries if command.query else self, command.handler)()
         if not command.realtime and not command.signals_done:
-            self._out_int(0, 2)
+            self.io.out_int(0, 2)
 
     def _check_args(self, command: Command) -> None:
         for arg in command.args:
-            values = self._in_doubles(arg.first, arg.count)
+            values = self.io.in_doubles(arg.first, arg.count)
             shown = values.tolist() if arg.count > 1 else float(values[0])
             if not np.all(np.isfinite(values)):
                 raise CommandRefused(f"{command.name}: {arg.name} is not finite ({shown})")
@@ -289,11 +265,11 @@ class ControlScript:
                 raise CommandRefused(f"{command.name}: {arg.name} must be > 0, got {shown}")
             if arg.within is not None and not np.all((values >= arg.within[0]) & (values <= arg.within[1])):
                 raise CommandRefused(f"{command.name}: {arg.name} must be in {list(arg.within)}, got {shown}")
-        if command.name in ("moveJ", "moveL_FK") and np.any(np.abs(self._in_doubles(0, 6)) > self.arm.limit_rad):
+        if command.name in ("moveJ", "moveL_FK") and np.any(np.abs(self.io.in_doubles(0, 6)) > self.arm.limit_rad):
             raise CommandRefused(f"{command.name}: joint target beyond the +-{self.arm.limit_rad:.4f} rad limit")
 
     def _move_args(self) -> tuple[np.ndarray, float, float, bool]:
-        return self._in_doubles(0, 6), self._in_double(6), self._in_double(7), self._in_int(1) == 1
+        return self.io.in_doubles(0, 6), self.io.in_double(6), self.io.in_double(7), self.io.in_int(1) == 1
 
     def _move_j(self) -> None:
         q, v, a, is_async = self._move_args()
@@ -301,7 +277,7 @@ class ControlScript:
 
     def _move_j_ik(self) -> None:
         pose, v, a, is_async = self._move_args()
-        q = self._ik(pose, self.arm.q)
+        q = ik(self.arm, pose, self.arm.q)
         self._start(JointMove(self.arm.q, q, v, a), is_async)
 
     def _move_l(self) -> None:
@@ -321,10 +297,10 @@ class ControlScript:
                     f"movePath: waypoint {entry.kind}({list(entry.target)}, a={entry.accel}, "
                     f"v={entry.speed}) has a non-finite target or a speed/acceleration <= 0"
                 )
-        self._start(PathMove(self.arm, self.program.path), self._in_int(1) == 1)
+        self._start(PathMove(self.arm, self.program.path), self.io.in_int(1) == 1)
 
     def _speed(self, cartesian: bool) -> None:
-        velocity, accel = self._in_doubles(0, 6), self._in_double(6)
+        velocity, accel = self.io.in_doubles(0, 6), self.io.in_double(6)
         if isinstance(self.arm.motion, SpeedMove) and self.arm.motion.cartesian == cartesian:
             self.arm.motion.update(velocity, accel)
         else:
@@ -338,7 +314,7 @@ class ControlScript:
         self._speed(cartesian=True)
 
     def _servo(self, q: np.ndarray) -> None:
-        lookahead = self._in_double(9)
+        lookahead = self.io.in_double(9)
         if isinstance(self.arm.motion, ServoMove):
             self.arm.motion.update(q, lookahead)
         else:
@@ -346,31 +322,31 @@ class ControlScript:
             self.arm.start(ServoMove(q, lookahead))
 
     def _servo_j(self) -> None:
-        self._servo(self._in_doubles(0, 6))
+        self._servo(self.io.in_doubles(0, 6))
 
     def _servo_l(self) -> None:
-        self._servo(self._ik(self._in_doubles(0, 6), self.arm.q))
+        self._servo(ik(self.arm, self.io.in_doubles(0, 6), self.arm.q))
 
     def _speed_stop(self) -> None:
         if isinstance(self.arm.motion, SpeedMove):
-            self.arm.motion.stop(self._in_double(0), self.arm.motion.cartesian)
+            self.arm.motion.stop(self.io.in_double(0), self.arm.motion.cartesian)
 
     def _servo_stop(self) -> None:
         if isinstance(self.arm.motion, ServoMove):
-            self.arm.motion.stop(self._in_double(0), False)
+            self.arm.motion.stop(self.io.in_double(0), False)
 
     def _stop(self, cartesian: bool) -> None:
-        decel, is_async = self._in_double(0), self._in_int(1) == 1
+        decel, is_async = self.io.in_double(0), self.io.in_int(1) == 1
         motion = self.arm.motion
         self._stop_async_move()
         self.arm.stop(decel, cartesian)
         if motion is None:
-            self._out_int(0, 2)
+            self.io.out_int(0, 2)
             return
         if is_async:
             self.async_motion = motion
             self._write_progress(0)
-            self._out_int(0, 2)
+            self.io.out_int(0, 2)
         else:
             self.blocking = motion
 
@@ -379,77 +355,3 @@ class ControlScript:
 
     def _stop_j(self) -> None:
         self._stop(cartesian=False)
-
-    def _set_tcp(self) -> None:
-        self.arm.tcp = self._in_doubles(0, 6)
-
-    def _get_tcp_offset(self) -> None:
-        self._out_doubles(self.arm.tcp)
-
-    def _fk_default(self) -> None:
-        self._out_doubles(kin.matrix_to_pose(kin.forward(self.arm.dh, self.actual_q(), self.arm.tcp)))
-
-    def _fk_args(self) -> None:
-        """ur_rtde 1.6.5 sends q alone (recipe 6) when the TCP argument is empty or all zero, and q with the TCP
-        (recipe 12) otherwise; the script reads the TCP from registers 6-11 either way, so after a q-only package
-        they hold stale values (a real controller would compute with those). The simulated controller answers what
-        the client means: the TCP offset that came with q, else the active TCP."""
-        q = self._in_doubles(0, 6)
-        tcp = self._in_doubles(6, 6) if self._sent_with_command(6, 6) else self.arm.tcp
-        if not np.all(np.isfinite(tcp)):
-            raise CommandRefused(f"getForwardKinematics: tcp_offset is not finite ({tcp.tolist()})")
-        self._out_doubles(kin.matrix_to_pose(kin.forward(self.arm.dh, q, tcp)))
-
-    def _flange_pose(self) -> None:
-        self._out_doubles(kin.matrix_to_pose(kin.forward(self.arm.dh, self.actual_q())))
-
-    def _ik_default(self) -> None:
-        self._out_doubles(self._ik(self._in_doubles(0, 6), self.actual_q()))
-
-    def _ik_args(self) -> None:
-        self._out_doubles(self._ik(self._in_doubles(0, 6), self._in_doubles(6, 6)))
-
-    def _ik_has_solution_default(self) -> None:
-        self._out_int(1, int(self._ik_or_none(self._in_doubles(0, 6), self.actual_q()) is not None))
-
-    def _ik_has_solution_args(self) -> None:
-        self._out_int(1, int(self._ik_or_none(self._in_doubles(0, 6), self._in_doubles(6, 6)) is not None))
-
-    def _pose_within_limits(self) -> None:
-        self._out_int(1, int(self._ik_or_none(self._in_doubles(0, 6), self.actual_q()) is not None))
-
-    def _joints_within_limits(self) -> None:
-        q = self._in_doubles(0, 6)
-        self._out_int(1, int(bool(np.all(np.isfinite(q)) and np.all(np.abs(q) <= self.arm.limit_rad))))
-
-    def _joint_torques(self) -> None:  # position-controlled: report zero external torque
-        self._out_doubles(np.zeros(6))
-
-    def _pose_trans(self) -> None:
-        p_from, p_from_to = self._in_doubles(0, 6), self._in_doubles(6, 6)
-        self._out_doubles(kin.matrix_to_pose(kin.pose_to_matrix(p_from) @ kin.pose_to_matrix(p_from_to)))
-
-    def _is_steady(self) -> None:
-        self._out_int(1, int(not self.arm.busy))
-
-    def _accepted(self) -> None:
-        pass
-
-    def _sent_with_command(self, first: int, count: int) -> bool:
-        """Whether the data package that carried this command also wrote these input double registers."""
-        written = self.regs.command_doubles.get(self.program.int_offset)
-        if written is None:  # registers written directly (no RTDE package): take them as sent
-            return True
-        o = self.program.float_offset
-        return all(first + o + i in written for i in range(count))
-
-    def _ik_or_none(self, pose: np.ndarray, near: np.ndarray) -> np.ndarray | None:
-        if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(near))):
-            return None
-        return kin.inverse_near(self.arm.dh, kin.pose_to_matrix(pose), near, self.arm.tcp, _UR_IK_LIMIT_RAD)
-
-    def _ik(self, pose: np.ndarray, near: np.ndarray) -> np.ndarray:
-        q = self._ik_or_none(pose, near)
-        if q is None:
-            raise MotionFault(f"inverse kinematics failed for pose {np.round(pose, 4).tolist()}")
-        return q

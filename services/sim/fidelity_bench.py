@@ -20,7 +20,7 @@ from services.sim.box_pushes import PushOutcome, SidePush, run_side_push
 from services.sim.cell_errors import no_errors
 from services.sim.config import ContactConfig, ProcessNoiseConfig, SimConfig
 from services.sim.physics import CellPhysics
-from services.sim.quasi_static_reference import PushResult, corner_supports, simulate_push, uniform_supports
+from services.sim.quasi_static_reference import ReferencePush, corner_supports, simulate_push, uniform_supports
 from services.sim.scripted_push import InProcessArm
 
 BOX_AT_M = (0.0, -0.05)
@@ -56,7 +56,7 @@ class SweepResult:
     def yaw_spread_ok(self, ratio: float) -> bool:
         return self.yaw_spread_rad() <= max(ratio * abs(float(self.rotations().mean())), YAW_SPREAD_MIN_RAD)
 
-    def matches(self, ref: PushResult, ratio: float) -> tuple[float, float, bool]:
+    def matches(self, ref: ReferencePush, ratio: float) -> tuple[float, float, bool]:
         """Rotation error (rad) and translation error (m) of the sweep's mean against the reference, and whether
         both are within `ratio` of it (rotation: or 0.1 deg for a push that should not turn)."""
         rot_err = abs(float(self.rotations().mean()) - ref.rotation_rad)
@@ -109,7 +109,7 @@ class _Cell:
         return out
 
 
-def reference(cell: CellConfig, sim: SimConfig, push: SidePush, model: str) -> PushResult:
+def reference(cell: CellConfig, sim: SimConfig, push: SidePush, model: str) -> ReferencePush:
     b = cell.box
     support = corner_supports(b.length_m, b.width_m) if model == "corners" else uniform_supports(b.length_m, b.width_m)
     return simulate_push(

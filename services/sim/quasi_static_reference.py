@@ -59,7 +59,7 @@ def uniform_supports(length_m: float, width_m: float, per_side: tuple[int, int] 
 
 
 @dataclass(frozen=True)
-class PushResult:
+class ReferencePush:
     """Object motion in the object's frame at the start (m, rad) and the pusher's slip along the edge (m)."""
 
     forward_m: float  # along the push direction
@@ -161,7 +161,7 @@ def simulate_push(
     push_angle_rad: float = 0.0,
     travel_m: float = 0.03,
     step_m: float = 1e-4,
-) -> PushResult:
+) -> ReferencePush:
     """Push the box (centre at the origin, yaw 0) on its long side facing -y: the pusher (a disc of
     `pusher_radius_m`) first touches that face at x = `contact_offset_m`, heading into the box at `push_angle_rad`
     from the inward normal (+y), and travels `travel_m` after first contact."""
@@ -201,7 +201,7 @@ def simulate_push(
     forward_axis = heading
     side_axis = np.array([-heading[1], heading[0]])
     tangent_local = np.array([1.0, 0.0])
-    return PushResult(
+    return ReferencePush(
         forward_m=float(pose[:2] @ forward_axis),
         sideways_m=float(pose[:2] @ side_axis),
         rotation_rad=float(pose[2]),

@@ -85,9 +85,9 @@ class InProcessArm:
         ph.step(q, self.arm.qd)
         if self.step_watch is not None:
             self.step_watch()
-        if tick and ph.pusher_box_contact():  # once per control period, as the sim service checks
+        if tick and ph.contacts.pusher_box_contact():  # once per control period, as the sim service checks
             self.contact_seen = True
-            point = ph.pusher_box_contact_point()
+            point = ph.contacts.pusher_box_contact_point()
             if point is not None:
                 self.first_contact_box_m = self.first_contact_box_m or point
                 self.last_contact_box_m = point

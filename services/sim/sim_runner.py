@@ -243,7 +243,7 @@ class SimRunner:
         if not control_tick:
             return  # contacts are checked once per control period, as a real controller's safety system does
         self._watch_box_contacts()
-        hits = ph.arm_collisions()
+        hits = ph.contacts.arm_collisions()
         if hits and not ctl.protective_stop and ph.time_s > self._grace_until_s:
             ctl.trigger_protective_stop(", ".join(sorted(set(hits))))
             self.stats.protective_stops += 1
@@ -254,19 +254,19 @@ class SimRunner:
         push), when the box starts touching an obstacle (a plan that hit one), and any other arm part near it
         (every 3rd period while the tip is low, with a 2 mm margin)."""
         ph = self.physics
-        touching = ph.pusher_box_contact()
+        touching = ph.contacts.pusher_box_contact()
         if touching and not self._pusher_touching:
-            point = ph.pusher_box_contact_point()
+            point = ph.contacts.pusher_box_contact_point()
             if point is not None:
                 self.on_contact("pusher_box", "pusher", point, ph.box_pose())
         self._pusher_touching = touching
-        on_obstacle = ph.box_obstacle_contact()
+        on_obstacle = ph.contacts.box_obstacle_contact()
         if on_obstacle and not self._box_on_obstacle:
             self.on_contact("box_obstacle", "obstacle", (0.0, 0.0), ph.box_pose())
         self._box_on_obstacle = on_obstacle
         self._ticks += 1
-        if self._ticks % 3 == 0 and ph.pusher_tip_height_m() < self._near_box_height_m:
-            near = set(ph.arm_box_contacts(margin_m=0.002))
+        if self._ticks % 3 == 0 and ph.contacts.pusher_tip_height_m() < self._near_box_height_m:
+            near = set(ph.contacts.arm_box_contacts(margin_m=0.002))
             for geom in near - self._arm_touching:
                 self.on_contact("arm_box", geom, (0.0, 0.0), ph.box_pose())
             self._arm_touching = near

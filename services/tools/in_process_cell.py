@@ -16,18 +16,14 @@ from lab_config import LabConfig
 from lab_config.cell import CellConfig
 from protocols.messages import ObjectPose, PushSpec, SE2Pose
 from services.camera.config import CameraServiceConfig
-from services.robot.camera_view import rest_points_after_push
+from services.robot.camera_view import rest_choices
 from services.robot.config import RobotConfig
+from services.robot.push_executor import PushRefused  # the robot's refusal: the same error as the service's
 from services.robot.push_path import PushWaypoints, base_to_table, push_waypoints, workspace_problems
 from services.sim.config import SimConfig
 
+#: frames the localiser gets to report a settled pose before a localisation fails
 MAX_LOCALIZE_FRAMES = 30
-#: rest points tried after a push before the park point (as the robot service does)
-MAX_REST_CANDIDATES = 8
-
-
-class PushRefused(ValueError):
-    """The robot would refuse this push (outside its workspace), as the robot service does."""
 
 
 class ProtectiveStop(RuntimeError):
@@ -76,6 +72,11 @@ class InProcessCell:
         self.localizer = self._new_localizer()
         self.collisions = CollisionWatch(self.rendered.physics)
         self._steps_seen = 0
+        self._watch_arm()
+
+    def _watch_arm(self) -> None:
+        """The arm's step watch: every collision at every physics step when evaluating, else the controller's
+        once-per-tick check that the arm touches nothing."""
         self.arm.step_watch = self._watch_collisions if self.watch_collisions else self._watch_arm_each_tick
 
     def _watch_arm_each_tick(self) -> None:
@@ -83,7 +84,7 @@ class InProcessCell:
         self._steps_seen += 1
         if self._steps_seen % self.arm.steps_per_tick or self._stopped:
             return
-        hits = self.rendered.physics.arm_collisions()
+        hits = self.rendered.physics.contacts.arm_collisions()
         if hits:
             self._stopped = tuple(sorted(set(hits)))
             self.arm.arm.halt(self.rendered.physics.arm_q())
@@ -108,7 +109,7 @@ class InProcessCell:
         physics = self.rendered.physics
         physics.restart(pose, seed)
         self.arm = InProcessArm.for_cell(physics)
-        self.arm.step_watch = self._watch_collisions if self.watch_collisions else self._watch_arm_each_tick
+        self._watch_arm()
         self.rendered.renderer.reseed_sensor(seed)
         self.localizer = self._new_localizer()
         self.collisions = CollisionWatch(physics)
@@ -172,9 +173,9 @@ class InProcessCell:
             out.contact = self.rendered.frame()[1]
         self.move(wp.target, cfg.push_speed_m_s)
         self.move(wp.retreat, cfg.transit_speed_m_s)
-        rests = rest_points_after_push(wp.retreat, object_pose, wp.direction_rad, push.distance_m, self.cell, cfg)
-        rest = next((r for r in [*rests[:MAX_REST_CANDIDATES], cfg.park_point_m] if self._reachable(r)), wp.retreat)
-        if rest != wp.retreat:
+        choices = rest_choices(wp.retreat, object_pose, wp.direction_rad, push.distance_m, self.cell, cfg)
+        rest = next((r for r in choices if self._reachable(r)), None)  # the robot service's rule
+        if rest is not None:
             self.move(rest, cfg.transit_speed_m_s)
         self.pushes_count += 1
         return out
@@ -191,6 +192,10 @@ class InProcessCell:
         r = self.cell.robot
         target = kin.pose_to_matrix(np.array(tool_down_pose_in_base(point, r.base_pose, r.base_height_m)))
         return bool(kin.inverse_all(self.arm.arm.dh, target, self.arm.arm.tcp))
+
+    def settle(self, seconds: float = 0.2) -> None:
+        """Physics steps with the arm holding still (the box comes to rest on its feet)."""
+        self.arm.run(settle_s=seconds)
 
     def reset_box(self, pose: SE2Pose) -> SE2Pose:
         placed = self.rendered.reset_box(pose)

@@ -10,7 +10,8 @@ import pytest
 from protocols import topics
 from protocols.bus import Bus, BusEndpoints, QueryTimeout, RemoteError
 from protocols.messages import LocalizeRequest
-from tests.helpers import PYTHON, REPO, free_port, wait_for
+from services.runtime.python_process import start_python
+from tests.helpers import REPO, free_port, wait_for
 
 LAB = "bustest"
 
@@ -23,13 +24,10 @@ def hub():
 
 
 def _peer(mode, endpoint, *extra):
-    proc = subprocess.Popen(
-        [PYTHON, "-m", "tests.fixtures.bus_peer", mode, "--connect", endpoint, "--lab-id", LAB, *extra],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    return proc
+    return start_python(
+        "tests.fixtures.bus_peer", mode, "--connect", endpoint, "--lab-id", LAB, *extra,
+        cwd=REPO, stdout=subprocess.PIPE, stderr=None, text=True,
+    )  # fmt: skip
 
 
 def test_malformed_and_wrong_schema_payloads_are_dropped_and_the_subscriber_keeps_going(hub, caplog):

@@ -19,8 +19,9 @@ from protocols import push_dataset
 from protocols.foxglove_view import SCENE_TOPIC, TF_TOPIC
 from protocols.mcap_log import read_bus_messages
 from protocols.model_artifact import load_artifact
+from services.runtime.python_process import start_python, stop_process
 from services.runtime.service_processes import lab_file_text, sim_sections
-from tests.helpers import PYTHON, REPO, needs, wait_for
+from tests.helpers import REPO, needs, wait_for
 
 ADDRESS = "127.0.0.51"
 
@@ -43,9 +44,9 @@ def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
     config = tmp_path / "lab.toml"
     config.write_text(lab_file_text(tmp_path, "demotest", sections))
     out = tmp_path / "demo"
-    demo = subprocess.Popen(
-        [PYTHON, "-m", "services.tools.cli", "demo", "--quick", "--config", str(config), "--out", str(out)],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ, "COLUMNS": "160"},
+    demo = start_python(
+        "services.tools.cli", "demo", "--quick", "--config", str(config), "--out", str(out),
+        cwd=REPO, stdout=subprocess.PIPE, text=True, env={**os.environ, "COLUMNS": "160"},
     )  # fmt: skip
     try:
         # a crash mid-exploration: the launcher restarts the explorer, the demo goes on and reports it
@@ -55,8 +56,7 @@ def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
         explorer.kill()
         stdout, _ = demo.communicate(timeout=420)
     finally:
-        if demo.poll() is None:
-            demo.kill()
+        stop_process(demo)  # reaped however the wait above ended
     return DemoRun(out, stdout, demo.returncode)
 
 

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pandas as pd
 import psutil
-import pytest
 from rich.console import Console
 
 from lab_config import load_lab_config
@@ -108,11 +107,12 @@ def _pid_of(service: str, lab_file: Path) -> int | None:
 
 
 class MidPushKiller:
-    """Kills `service` with SIGKILL at the first push_started event after the dataset holds `after` samples."""
+    """Kills each service of `plan` in turn with SIGKILL, at the first push_started event after the dataset holds
+    that step's number of samples (the lab has come back from the previous kill and pushed again by then)."""
 
-    def __init__(self, robot: RobotLab, dataset: Path, service: str, after: int) -> None:
-        self.robot, self.dataset, self.service, self.after = robot, dataset, service, after
-        self.killed_pid: int | None = None
+    def __init__(self, robot: RobotLab, dataset: Path, plan: list[tuple[str, int]]) -> None:
+        self.robot, self.dataset, self.plan = robot, dataset, list(plan)
+        self.killed: dict[str, int] = {}
         self._armed = threading.Event()
         self._bus = lab_client(robot.lab, "killer", OPERATOR_ROLE)
 
@@ -137,26 +137,42 @@ class MidPushKiller:
         return push_dataset.read_table(self.dataset).num_rows
 
     def _on_event(self, event: LogEvent, key: str) -> None:
-        if self.killed_pid is not None or event.event != "push_started" or self._count() < self.after:
+        if not self.plan or event.event != "push_started" or self._count() < self.plan[0][1]:
             return
-        pid = _pid_of(self.service, self.robot.path)
+        service, _ = self.plan[0]
+        pid = _pid_of(service, self.robot.path)
         if pid is not None:
             psutil.Process(pid).kill()
-            self.killed_pid = pid
+            self.killed[service] = pid
+            self.plan.pop(0)
 
 
-@pytest.mark.parametrize(("service", "address"), [("explorer", "127.0.0.32"), ("robot", "127.0.0.33"),
-                                                  ("camera", "127.0.0.34"), ("sim", "127.0.0.35")])  # fmt: skip
-def test_kill_9_mid_push_loses_no_sample_and_duplicates_none(tmp_path, service, address):
-    pushes = 8
-    labs, dataset = _explore(tmp_path, address, pushes)
-    with MidPushKiller(labs[0], dataset, service, after=3) as killer:
-        outcome = run_exploration(labs, dataset, pushes, Console(quiet=True), timeout_s=200, show_progress=False)
-    assert killer.killed_pid is not None, f"{service} was never killed"
-    assert outcome.samples == pushes, f"the exploration did not go on after the kill: {outcome.samples}/{pushes}"
+def _log_tails(outcome: ExploreOutcome, services: tuple[str, ...] = ("launcher", "explorer", "robot", "sim")) -> str:
+    """The end of each service's log in the sessions: what a failure message needs to say why."""
+    out = []
+    for session in outcome.sessions:
+        for name in services:
+            for log in sorted(Path(session).glob(f"**/{name}.log")):
+                out.append(f"\n--- {log.name}:\n" + "\n".join(log.read_text(errors="replace").splitlines()[-15:]))
+    return "".join(out)
+
+
+#: each service killed mid-push in turn, in one exploration: (service, samples in the dataset before its kill)
+KILLS = [("explorer", 3), ("robot", 5), ("camera", 7), ("sim", 9)]
+
+
+def test_kill_9_mid_push_of_each_service_in_turn_loses_no_sample_and_duplicates_none(tmp_path):
+    pushes = 12
+    labs, dataset = _explore(tmp_path, "127.0.0.32", pushes)
+    with MidPushKiller(labs[0], dataset, KILLS) as killer:
+        outcome = run_exploration(labs, dataset, pushes, Console(quiet=True), timeout_s=300, show_progress=False)
+    logs = _log_tails(outcome)
+    assert set(killer.killed) == {s for s, _ in KILLS}, f"killed {sorted(killer.killed)}; left {killer.plan}{logs}"
+    assert outcome.samples == pushes, f"the exploration stopped after the kills: {outcome.samples}/{pushes}{logs}"
     _check_dataset(dataset, outcome, pushes)
     _, statuses = _logged(outcome)
-    assert max(s.restarts for s in statuses if s.service == service) >= 1, f"{service} was not restarted"
+    for service, _ in KILLS:
+        assert max(s.restarts for s in statuses if s.service == service) >= 1, f"{service} was not restarted"
 
 
 def test_two_robots_feed_one_dataset_and_meet_at_a_router(tmp_path):

@@ -20,23 +20,27 @@ from protocols.bus import Bus, BusEndpoints
 from protocols.mcap_log import ReadReport, read_bus_messages
 from services.runtime.lab_access import lab_client
 from services.runtime.lab_secrets import OPERATOR_ROLE, ensure_lab_secrets
+from services.runtime.lab_watch import ServiceStatusWatch
+from services.runtime.python_process import start_python
 from services.runtime.service_processes import free_port
 from tests.helpers import PYTHON, REPO, wait_for, write_lab_config
 
 
 class BeatLog:
+    """Every heartbeat heard, with when; the statuses through the lab's one status watch."""
+
     def __init__(self):
         self.lock = threading.Lock()
         self.beats = []  # (monotonic, service, pid, state)
-        self.statuses = {}
+        self.watch: ServiceStatusWatch | None = None
 
     def on_beat(self, beat, key):
         with self.lock:
             self.beats.append((time.monotonic(), beat.service, beat.pid, beat.state))
 
-    def on_status(self, status, key):
-        with self.lock:
-            self.statuses[status.service] = status
+    def status(self, service):
+        assert self.watch is not None, "not listening"
+        return self.watch.status(service)
 
     def pids(self, service, state="ok"):
         with self.lock:
@@ -58,18 +62,12 @@ def _listening(lab, log: BeatLog) -> Iterator[Bus]:
     """A test client of the lab's hub feeding `log` with heartbeats and service statuses."""
     with _client(lab) as bus:
         bus.subscribe(topics.HEARTBEAT, log.on_beat)
-        bus.subscribe(topics.SERVICE_STATUS, log.on_status)
+        log.watch = ServiceStatusWatch(bus)
         yield bus
 
 
 def _start_launcher(cfg: Path) -> subprocess.Popen:
-    return subprocess.Popen(
-        [PYTHON, "-m", "services.tools.cli", "up", str(cfg), "--quiet"],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    return start_python("services.tools.cli", "up", str(cfg), "--quiet", cwd=REPO, stdout=subprocess.PIPE, text=True)
 
 
 def _session_processes(session_marker: str) -> list[int]:
@@ -126,9 +124,9 @@ burst_count = 40
             second_pid = wait_for(lambda: [p for p in log.pids("ticker") if p != first_pid], 10, "ticker ready")[0]
             wait_for(
                 lambda: (
-                    log.statuses.get("ticker")
-                    and log.statuses["ticker"].restarts == 1
-                    and log.statuses["ticker"].state == "running"
+                    log.status("ticker")
+                    and log.status("ticker").restarts == 1
+                    and log.status("ticker").state == "running"
                 ),
                 5,
                 "service_status to show the restart",
@@ -187,7 +185,7 @@ heartbeat_period_s = 0.2
             wait_for(lambda: (session / "ticker-hung-once").exists(), 10, "the ticker to freeze")
             second_pid = wait_for(lambda: [p for p in log.pids("ticker") if p != first_pid], 20, "a new ticker")[0]
             assert not psutil.pid_exists(first_pid) or psutil.Process(first_pid).status() == psutil.STATUS_ZOMBIE
-            wait_for(lambda: log.statuses["ticker"].restarts == 1, 5, "the status to count the restart")
+            wait_for(lambda: log.status("ticker").restarts == 1, 5, "the status to count the restart")
             children = _session_processes(str(session))
             assert set(children) >= {second_pid, log.pids("recorder")[0]}
             launcher.kill()  # SIGKILL: no chance to stop anything itself
@@ -225,14 +223,14 @@ module = "tests.fixtures.crashing_service"
     try:
         with _listening(lab, log):
             wait_for(
-                lambda: log.statuses.get("crasher") and log.statuses["crasher"].state == "failed",
+                lambda: log.status("crasher") and log.status("crasher").state == "failed",
                 60,
                 "the crasher to be given up on",
             )
-            status = log.statuses["crasher"]
+            status = log.status("crasher")
             assert status.restarts == 2 and "restart limit 2 reached" in status.detail
             assert "code 3" in status.detail
-            assert log.statuses["recorder"].state == "running"
+            assert log.status("recorder").state == "running"
     finally:
         launcher.send_signal(signal.SIGTERM)
         out, _ = launcher.communicate(timeout=30)

@@ -30,7 +30,7 @@ def test_a_pusher_driven_into_a_wall_is_counted_stops_the_arm_and_fails_the_push
             cell.push(box, push)
         assert cell.collisions.counts["pusher-obstacle"] >= 1
         assert cell.collisions.steps_checked == cell.rendered.physics._steps  # every physics step, not each tick
-        tip_z = cell.rendered.physics.pusher_tip_height_m()
+        tip_z = cell.rendered.physics.contacts.pusher_tip_height_m()
         assert tip_z > 0.1, "lifted clear after the stop, as the robot service does"
         # released: a push from the free side goes ahead
         from_the_side = ControlMap(LAB.cell.box.footprint).push_spec(np.array([0.25, 0.5, 0.5]))

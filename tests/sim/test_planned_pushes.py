@@ -66,15 +66,15 @@ def test_obstacles_can_be_taken_off_the_table_and_put_back(tmp_path):
     hold = physics.arm_q()
     for _ in range(50):
         physics.step(hold, np.zeros(6))
-    assert not physics.box_obstacle_contact() and not physics.obstacles_on_table
+    assert not physics.contacts.box_obstacle_contact() and not physics.obstacles_on_table
     physics.place_obstacles(True)
     physics.step(hold, np.zeros(6))
-    assert physics.obstacles_on_table and physics.box_obstacle_contact()
+    assert physics.obstacles_on_table and physics.contacts.box_obstacle_contact()
     physics.place_obstacles(False)
     physics.reset_box(cell.box.start_pose)
     for _ in range(50):
         physics.step(hold, np.zeros(6))
-    assert not physics.box_obstacle_contact()
+    assert not physics.contacts.box_obstacle_contact()
 
 
 def test_a_bench_run_depends_on_its_seed_alone_not_on_what_ran_before_it(planner_artifact):

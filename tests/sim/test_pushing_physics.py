@@ -35,7 +35,7 @@ class Cell:
         out = run_side_push(self.arm, push)
         assert self.arm.contact_seen
         assert self.physics.warning_counts() == {}
-        assert self.physics.arm_collisions() == []
+        assert self.physics.contacts.arm_collisions() == []
         return out
 
 

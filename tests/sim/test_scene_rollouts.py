@@ -30,7 +30,7 @@ def test_random_control_rollout_without_warnings(tmp_path, variant, support):
     assert physics.warning_counts() == {}
     assert np.all(np.isfinite(physics.data.qpos))
     assert abs(physics.box_pose().x_m) < 0.1, "the box moved a little under the nudges"
-    feet = physics.data.qpos[physics.foot_qpos]
+    feet = physics.data.qpos[physics.supports.foot_qpos]
     assert np.all(np.abs(feet) < 0.001), "every support point stays on the table (no hop, no sinking)"
 
 
@@ -42,11 +42,11 @@ def test_arm_parts_touching_an_obstacle_or_the_table_are_collisions(tmp_path):
     physics = CellPhysics(cell, SimConfig(), no_errors(), tmp_path)
     arm = InProcessArm.for_cell(physics)
     arm.move_l(np.array([0.1, -0.1, 0.25]), 0.25, 1.0)
-    assert physics.arm_collisions() == []
+    assert physics.contacts.arm_collisions() == []
     arm.move_l(np.array([0.1, -0.1, 0.05]), 0.1, 1.0)  # through the top of the 10 cm obstacle
-    hits = physics.arm_collisions()
+    hits = physics.contacts.arm_collisions()
     assert any("obstacle0" in h and "pusher" in h for h in hits), hits
     arm.move_l(np.array([0.1, -0.1, 0.25]), 0.25, 1.0)
     arm.move_l(np.array([-0.2, -0.2, 0.25]), 0.25, 1.0)
     arm.move_l(np.array([-0.2, -0.2, -0.02]), 0.1, 1.0)  # the tip 2 cm into the table
-    assert any("table" in h for h in physics.arm_collisions())
+    assert any("table" in h for h in physics.contacts.arm_collisions())

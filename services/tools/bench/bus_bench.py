@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import statistics
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -17,6 +16,8 @@ import zenoh
 from protocols import codec, topics
 from protocols.bus import Bus, BusEndpoints
 from protocols.messages import BusProbe
+from services.runtime.bounded_wait import wait_until
+from services.runtime.python_process import start_python
 from services.runtime.service_processes import free_port
 from services.tools.bench.bus_echo import raw_keys
 
@@ -79,10 +80,8 @@ def run_bus_bench(
 ) -> tuple[list[LatencyResult], list[ThroughputResult]]:
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    echo = subprocess.Popen(
-        [sys.executable, "-m", "services.tools.bench.bus_echo", "--connect", endpoint, "--lab-id", LAB_ID],
-        stdout=subprocess.PIPE,
-        text=True,
+    echo = start_python(
+        "services.tools.bench.bus_echo", "--connect", endpoint, "--lab-id", LAB_ID, stdout=subprocess.PIPE, text=True
     )
     pinned = _pin_apart(echo.pid)
     try:
@@ -174,14 +173,14 @@ def _seq_of(payload: bytes) -> int:
 
 
 def _wait_for_echo(ep: _Endpoint) -> None:
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline:
+    def answered() -> bool:
         try:
             ep.round_trip_us(0, timeout_s=0.2)
-            return
+            return True
         except TimeoutError:
-            continue
-    raise RuntimeError("echo process never answered")
+            return False
+
+    wait_until(answered, 10, "the echo process's first answer", period_s=0.0, error=RuntimeError)
 
 
 def _throughput(mode: str, ep: _Endpoint, n: int) -> ThroughputResult:

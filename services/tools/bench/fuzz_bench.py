@@ -17,9 +17,6 @@ import logging
 import math
 import signal
 import socket
-import subprocess
-import sys
-import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -35,12 +32,15 @@ from protocols import topics
 from protocols.bus import Bus
 from protocols.mcap_log import ReadReport, read_bus_messages
 from protocols.message_examples import EXAMPLES
-from protocols.messages import CameraFrameHeader, Heartbeat, LogEvent, ObjectPose, PushRequest, ServiceStatus
+from protocols.messages import CameraFrameHeader, Heartbeat, LogEvent, ObjectPose, PushRequest
 from protocols.push_geometry import sample_push
+from services.runtime.bounded_wait import wait_until
 from services.runtime.goal_line import Goal
 from services.runtime.lab_access import lab_client
 from services.runtime.lab_secrets import OPERATOR_ROLE
-from services.runtime.service_processes import REPO, lab_file_text, sim_sections
+from services.runtime.lab_watch import ServiceStatusWatch
+from services.runtime.python_process import REPO, python_process
+from services.runtime.service_processes import lab_file_text, sim_sections
 from services.tools.bench.hostile_payloads import frame_mutations, mutations
 from services.tools.bench.rtde_mutations import rtde_mutations
 from services.tools.bench.rtde_oracle import REPLIES, Expected, RtdeOracle, dashboard_reply
@@ -145,26 +145,20 @@ class FuzzFigures:
         goal.require("a push after the fuzz ok", self.push_after == "ok", f"push after: {self.push_after or '-'}")
 
 
-class LabWatch:
+class FuzzWatch(ServiceStatusWatch):
     """What the bench hears from the lab: statuses, heartbeats (gaps, rejected counts), arm states, robot events."""
 
     def __init__(self, bus: Bus) -> None:
-        self.lock = threading.Lock()
-        self.statuses: dict[str, ServiceStatus] = {}
+        super().__init__(bus)
         self.beats: dict[str, Heartbeat] = {}
         self.last_beat_s: dict[str, float] = {}
         self.window = Window()
         self.arm_lost = 0
         self.truths: list[ObjectPose] = []
-        bus.subscribe(topics.SERVICE_STATUS, self._on_status)
         bus.subscribe(topics.HEARTBEAT, self._on_beat)
         bus.subscribe(topics.ARM_STATE, lambda m, k: self._count_arm_state())
         bus.subscribe(topics.EVENT, self._on_event, service="robot")
         bus.subscribe(topics.GROUND_TRUTH_POSE, lambda m, k: self.truths.append(m))
-
-    def _on_status(self, status: ServiceStatus, key: str) -> None:
-        with self.lock:
-            self.statuses[status.service] = status
 
     def _on_beat(self, beat: Heartbeat, key: str) -> None:
         now = time.monotonic()
@@ -183,14 +177,6 @@ class LabWatch:
         if event.event == "arm_lost":
             with self.lock:
                 self.arm_lost += 1
-
-    def all_running(self) -> bool:
-        with self.lock:
-            return all(s in self.statuses and self.statuses[s].state == "running" for s in SERVICES)
-
-    def pids(self) -> dict[str, int | None]:
-        with self.lock:
-            return {s: self.statuses[s].pid if s in self.statuses else None for s in SERVICES}
 
     @contextlib.contextmanager
     def measuring(self, into: Window) -> Iterator[None]:
@@ -229,42 +215,32 @@ def run_fuzz_bench(
     cfg.write_text(lab_text(directory))
     lab = load_lab_config(cfg)
     figures = FuzzFigures(per_key=per_key)
-    launcher = subprocess.Popen(
-        [sys.executable, "-m", "services.tools.cli", "up", str(cfg), "--quiet"],
-        cwd=REPO,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.STDOUT,
+    launcher = python_process(
+        "services.tools.cli", "up", str(cfg), "--quiet", cwd=REPO, stop_signal=signal.SIGINT, stop_timeout_s=60
     )
-    try:
-        with lab_client(lab, "fuzzer", OPERATOR_ROLE).open(retry_for_s=60.0) as bus:
-            watch = LabWatch(bus)
-            _wait(watch.all_running, 120, "every service to run")
-            _wait(lambda: bool(watch.truths), 30, "the box pose")
-            figures.pids_before = watch.pids()
-            with watch.measuring(figures.baseline):
-                time.sleep(QUIET_WINDOW_S)  # the quiet baseline window is the measurement itself
-            figures.push_before_s, _ = _one_push(bus, lab, watch, "before")
-            rejected_before = {s: b.rejected_count for s, b in watch.beats.items()}
-            with watch.measuring(figures.during):
-                _timed(figures, "bus", lambda: fuzz_streams(bus, lab, per_key, figures, progress))
-                _timed(figures, "queries", lambda: fuzz_queries(bus, lab, per_key, figures, progress))
-                _timed(figures, "rtde", lambda: fuzz_rtde(ADDRESS, rtde_packets, figures, progress))
-                _timed(figures, "dashboard", lambda: fuzz_dashboard(ADDRESS, dashboard_lines, figures))
-            time.sleep(2 * lab.launcher.heartbeat_timeout_s)  # long enough for a hung service to be noticed
-            figures.push_after_s, figures.push_after = _one_push(bus, lab, watch, "after")
-            figures.pids_after = watch.pids()
-            with watch.lock:
-                figures.restarts = {s: watch.statuses[s].restarts for s in SERVICES if s in watch.statuses}
-                figures.arm_lost_events = watch.arm_lost
-                figures.rejected_reported = {
-                    s: b.rejected_count - rejected_before.get(s, 0) for s, b in watch.beats.items()
-                }
-    finally:
-        launcher.send_signal(signal.SIGINT)
-        try:
-            launcher.wait(60)
-        except subprocess.TimeoutExpired:
-            launcher.kill()
+    with launcher, lab_client(lab, "fuzzer", OPERATOR_ROLE).open(retry_for_s=60.0) as bus:
+        watch = FuzzWatch(bus)
+        _wait(lambda: watch.running(SERVICES), 120, "every service to run")
+        _wait(lambda: bool(watch.truths), 30, "the box pose")
+        figures.pids_before = watch.pids_of(SERVICES)
+        with watch.measuring(figures.baseline):
+            time.sleep(QUIET_WINDOW_S)  # the quiet baseline window is the measurement itself
+        figures.push_before_s, _ = _one_push(bus, lab, watch, "before")
+        rejected_before = {s: b.rejected_count for s, b in watch.beats.items()}
+        with watch.measuring(figures.during):
+            _timed(figures, "bus", lambda: fuzz_streams(bus, lab, per_key, figures, progress))
+            _timed(figures, "queries", lambda: fuzz_queries(bus, lab, per_key, figures, progress))
+            _timed(figures, "rtde", lambda: fuzz_rtde(ADDRESS, rtde_packets, figures, progress))
+            _timed(figures, "dashboard", lambda: fuzz_dashboard(ADDRESS, dashboard_lines, figures))
+        time.sleep(2 * lab.launcher.heartbeat_timeout_s)  # long enough for a hung service to be noticed
+        figures.push_after_s, figures.push_after = _one_push(bus, lab, watch, "after")
+        figures.pids_after = watch.pids_of(SERVICES)
+        with watch.lock:
+            figures.restarts = {s: watch.statuses[s].restarts for s in SERVICES if s in watch.statuses}
+            figures.arm_lost_events = watch.arm_lost
+            figures.rejected_reported = {
+                s: b.rejected_count - rejected_before.get(s, 0) for s, b in watch.beats.items()
+            }
     _read_log(directory, lab, figures)
     return figures
 
@@ -276,14 +252,10 @@ def _timed(figures: FuzzFigures, phase: str, work: Callable[[], None]) -> None:
 
 
 def _wait(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"fuzz bench: gave up waiting for {what} after {timeout_s:g} s")
-        time.sleep(0.05)
+    wait_until(condition, timeout_s, f"fuzz bench: {what}", error=RuntimeError)
 
 
-def _one_push(bus: Bus, lab: LabConfig, watch: LabWatch, name: str) -> tuple[float, str]:
+def _one_push(bus: Bus, lab: LabConfig, watch: FuzzWatch, name: str) -> tuple[float, str]:
     rng = np.random.default_rng(len(name))
     pose = watch.truths[-1].pose
     request = PushRequest(

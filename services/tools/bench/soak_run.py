@@ -15,6 +15,7 @@ from lab_config import LabConfig
 from protocols import push_dataset, topics
 from protocols.bus import Bus, BusError
 from protocols.messages import HubStatus, ObjectPose
+from services.runtime.bounded_wait import wait_until
 from services.runtime.lab_access import lab_client
 from services.runtime.lab_secrets import OPERATOR_ROLE
 from services.runtime.lab_watch import ServiceStatusWatch
@@ -98,10 +99,8 @@ class SoakDriver:
         from services.tools.exploration.exploration_run import DatasetProgress
 
         services = self.lab.enabled_services()
-        deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while not watch.running(services):
-            if stop.wait(0.2) or time.monotonic() > deadline:
-                raise RuntimeError(f"the lab did not start within {STARTUP_TIMEOUT_S:.0f} s")
+        wait_until(lambda: watch.running(services), STARTUP_TIMEOUT_S, "the lab's start", period_s=0.2, stop=stop,
+                   error=RuntimeError)  # fmt: skip
         dataset = self.out / "dataset"
         counts = DatasetProgress(dataset)
         started = time.monotonic()

@@ -33,6 +33,7 @@ from protocols.messages import (
     ResetObjectRequest,
     SE2Pose,
 )
+from services.runtime.bounded_wait import wait_until
 from services.runtime.lab_access import lab_client
 from services.runtime.lab_secrets import OPERATOR_ROLE
 from services.runtime.lab_watch import ServiceStatusWatch
@@ -65,7 +66,7 @@ class DemoOutcome:
     error: str = ""
 
 
-class LabWatch(ServiceStatusWatch):
+class DemoWatch(ServiceStatusWatch):
     """What the driver hears from the lab: service states and restarts, events, plans, execution progress."""
 
     def __init__(self, bus: Bus) -> None:
@@ -106,16 +107,10 @@ class LabWatch(ServiceStatusWatch):
 
 
 def _wait(what: str, ready: Callable[[], bool], timeout_s: float, stop: threading.Event) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not ready():
-        if stop.is_set():
-            raise DemoError("stopped")
-        if time.monotonic() > deadline:
-            raise DemoError(f"{what}: not within {timeout_s:g} s")
-        stop.wait(0.2)
+    wait_until(ready, timeout_s, what, period_s=0.2, stop=stop, error=DemoError)
 
 
-def _retrying(what: str, call: Callable[[], T], watch: LabWatch, services: list[str], stop: threading.Event) -> T:
+def _retrying(what: str, call: Callable[[], T], watch: DemoWatch, services: list[str], stop: threading.Event) -> T:
     """A bus call that may meet a restarting service: once more after the lab is whole again."""
     try:
         return call()
@@ -139,7 +134,7 @@ class DemoDriver:
         try:
             bus.open(retry_for_s=30)
             with bus:
-                watch = LabWatch(bus)
+                watch = DemoWatch(bus)
                 self._phases(bus, watch, stop)
                 self.outcome.restarts = watch.restarts()
         except (DemoError, BusError, ValueError, OSError) as exc:
@@ -150,7 +145,7 @@ class DemoDriver:
     def _phase(self, name: str, started: float) -> None:
         self.outcome.phase_s[name] = time.monotonic() - started
 
-    def _phases(self, bus: Bus, watch: LabWatch, stop: threading.Event) -> None:
+    def _phases(self, bus: Bus, watch: DemoWatch, stop: threading.Event) -> None:
         t = time.monotonic()
         with self.console.status("starting the lab: " + ", ".join(self.services)):
             _wait("every service running", lambda: watch.running(self.services), STARTUP_TIMEOUT_S, stop)
@@ -171,7 +166,7 @@ class DemoDriver:
         self._phase("plan", t)
 
     # --- explore ---------------------------------------------------------------------------------------------
-    def _explore(self, watch: LabWatch, stop: threading.Event) -> None:
+    def _explore(self, watch: DemoWatch, stop: threading.Event) -> None:
         from services.tools.exploration.exploration_run import DatasetProgress
 
         wanted = self.size.pushes
@@ -209,18 +204,18 @@ class DemoDriver:
 
     # --- plan and execute ------------------------------------------------------------------------------------
     @staticmethod
-    def _loaded(watch: LabWatch, model_id: str) -> bool:
+    def _loaded(watch: DemoWatch, model_id: str) -> bool:
         with watch.lock:
             return any(
                 e.service == "planner" and e.event == "model_loaded" and model_id in e.message for e in watch.events
             )
 
-    def _put_box(self, bus: Bus, watch: LabWatch, stop: threading.Event) -> None:
+    def _put_box(self, bus: Bus, watch: DemoWatch, stop: threading.Event) -> None:
         request = ResetObjectRequest(pose=SE2Pose.of(*START_POSE), reason="demo: the box to the start")
         _retrying("put the box at the start", lambda: bus.query(topics.RESET_OBJECT, request, timeout_s=10), watch,
                   self.services, stop)  # fmt: skip
 
-    def _execute(self, bus: Bus, watch: LabWatch, stop: threading.Event) -> None:
+    def _execute(self, bus: Bus, watch: DemoWatch, stop: threading.Event) -> None:
         placed = _retrying(
             "put the wall on the table",
             lambda: bus.query(topics.PLACE_OBSTACLES, ObstaclesPlacement(on_table=True), timeout_s=10),
@@ -245,7 +240,7 @@ class DemoDriver:
             except BusError as exc:  # a service restarting: the comparison is cut short, said so on the page
                 self.outcome.open_loop_reason = f"stopped: {exc}"
 
-    def _mpc(self, bus: Bus, watch: LabWatch, stop: threading.Event, request_id: str) -> ExecuteReply | None:
+    def _mpc(self, bus: Bus, watch: DemoWatch, stop: threading.Event, request_id: str) -> ExecuteReply | None:
         """One multi-step MPC execution through `planner/execute`, its progress as a bar; None if the query
         failed (the reason in outcome.error)."""
         _wait("the planner running", lambda: watch.running(["planner"]), 60.0, stop)
@@ -286,7 +281,7 @@ class DemoDriver:
                 progress.update(task, completed=r.pushes_count, state=state, note=f"{r.plans_count} plans")
         return result[0] if result else None
 
-    def _open_loop(self, bus: Bus, watch: LabWatch, stop: threading.Event, plan: Plan) -> None:
+    def _open_loop(self, bus: Bus, watch: DemoWatch, stop: threading.Event, plan: Plan) -> None:
         """The MPC's first plan once more from the start, every push made without replanning (each placed on the
         box as the camera sees it, as any push is): where open loop takes the box (thesis figure 5.13)."""
         self._put_box(bus, watch, stop)

@@ -5,7 +5,7 @@ noise, the robot's push motions and the camera's tag localisation on rendered fr
 from __future__ import annotations
 
 from protocols.messages import PushSpec, SE2Pose
-from services.planner.plan_execution import LinkError
+from services.runtime.link_error import LinkError
 from services.tools.in_process_cell import InProcessCell, ProtectiveStop, PushRefused
 
 

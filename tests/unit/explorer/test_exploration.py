@@ -13,7 +13,8 @@ from lab_config.cell import CellConfig
 from protocols import push_dataset as ds
 from protocols.messages import ObjectPose, PushRequest, PushResult, SE2Pose
 from services.explorer.config import ExplorerConfig
-from services.explorer.exploration import LinkError, PushExplorer
+from services.explorer.exploration import PushExplorer
+from services.runtime.link_error import LinkError
 
 CELL = CellConfig()
 

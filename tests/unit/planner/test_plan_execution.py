@@ -12,10 +12,11 @@ from lab_config import load_lab_config
 from protocols.messages import PushSpec, SE2Pose
 from protocols.se2 import compose_arrays
 from services.planner.config import PlannerConfig
-from services.planner.plan_execution import LinkError, PlanExecutor
+from services.planner.plan_execution import PlanExecutor
 from services.planner.planner_model import push_model
 from services.planner.planning_cell import PlanningCell
 from services.planner.push_planner import PushPlanner
+from services.runtime.link_error import LinkError
 
 LAB = load_lab_config()
 CFG = LAB.services["planner"]
