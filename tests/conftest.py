@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -73,3 +74,26 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         if rel in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
     items.sort(key=rank)  # stable: the order within a file and among the rest stays
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> Iterator[None]:
+    """With PUSHLAB_TEST_CPU=FILE, each test's CPU seconds (this process and every child it reaped: the labs,
+    services and commands it ran) are appended to FILE, a line `<seconds>\\t<test id>`: what to cut when the suite
+    is CPU-bound, which `--durations` (wall time, shared with the tests beside it) cannot say."""
+    import os
+    import resource
+
+    out = os.environ.get("PUSHLAB_TEST_CPU")
+    if not out:
+        yield
+        return
+
+    def used() -> float:
+        me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+    before = used()
+    yield
+    with open(out, "a") as f:
+        f.write(f"{used() - before:.2f}\t{item.nodeid}\n")

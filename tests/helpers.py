@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
+from services.runtime.bounded_wait import wait_until
 from services.runtime.service_processes import free_port, lab_file_text
 
 __all__ = [
@@ -48,15 +48,12 @@ def needs(reason: str | None) -> None:
 
 
 def wait_for(predicate: Callable[[], object], timeout_s: float, what: str, period_s: float = 0.02) -> object:
-    """Poll `predicate` until it returns something truthy; fail the test naming `what` on timeout."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() >= deadline:
-            pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(period_s)
+    """Poll `predicate` until it returns something truthy (`services.runtime.bounded_wait`); fail the test naming
+    `what` on timeout."""
+    try:
+        return wait_until(predicate, timeout_s, what, period_s=period_s)
+    except TimeoutError as exc:
+        pytest.fail(f"timed out waiting for {exc}")
 
 
 def write_lab_config(

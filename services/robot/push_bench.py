@@ -4,6 +4,7 @@ whether any other arm part ever comes near the box. Sim and robot run as process
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -15,6 +16,7 @@ from protocols import topics
 from protocols.bus import Bus
 from protocols.messages import ContactReport, ObjectPose, PushRequest, ResetObjectRequest, SE2Pose
 from protocols.push_geometry import sample_push
+from services.runtime.bounded_wait import wait_until
 from services.runtime.service_processes import service_processes, sim_sections, throwaway_lab
 
 ADDRESS = "127.0.0.10"
@@ -88,6 +90,6 @@ def _reset_somewhere(bus: Bus, rng: np.random.Generator, truths: list[ObjectPose
         ),
         timeout_s=10,
     )
-    deadline = time.monotonic() + 5.0
-    while time.monotonic() < deadline and not (truths and truths[-1].stamp_ns > reply.stamp_ns):
-        time.sleep(0.02)
+    with contextlib.suppress(TimeoutError):  # judged below on the truth there is
+        wait_until(lambda: truths and truths[-1].stamp_ns > reply.stamp_ns, 5.0, "a true pose after the push",
+                   period_s=0.02)  # fmt: skip

@@ -20,6 +20,7 @@ from protocols.foxglove_view import SCENE_TOPIC
 from protocols.messages import ObjectPose, SE2Pose
 from services.runtime.service_processes import free_port, throwaway_lab
 from services.tools.monitor.foxglove_bridge import FoxgloveBridge, run_bridge
+from tests.helpers import wait_for
 
 
 def _decoder(name: str, schema_b64: str):
@@ -40,10 +41,7 @@ def test_a_foxglove_client_sees_the_lab_read_only(tmp_path):
         )
         thread.start()
         try:
-            deadline = time.monotonic() + 20
-            while not ready and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert ready, "the bridge did not start"
+            wait_for(lambda: ready, 20, "the bridge's start")
 
             def publish(x: float) -> None:
                 bus.publish(topics.OBJECT_POSE, ObjectPose(pose=SE2Pose.of(x, 0.02, 0.1), quality=1.0, settled=True))

@@ -13,6 +13,7 @@ import rtde_receive
 
 from protocols import topics
 from protocols.messages import FrameRequest, ResetObjectRequest, SE2Pose
+from services.runtime.bounded_wait import wait_until
 from tests.helpers import wait_for
 from tests.sim_process import running_sim
 
@@ -37,14 +38,16 @@ def test_a_requested_frame_arrives_with_its_intrinsics_and_shows_the_tags(sim):
 
     def requested_frame():  # ask until our subscription has reached the sim (frame_rate_hz = 0 there)
         reply = sim.bus.query(topics.RENDER_FRAME, FrameRequest(purpose="test"), timeout_s=20)
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
+
+        def match() -> list:
             with lock:
-                match = [(h, d) for h, d in frames if h.seq == reply.seq]
-            if match:
-                return (reply, *match[0])
-            time.sleep(0.01)
-        return None
+                return [(h, d) for h, d in frames if h.seq == reply.seq]
+
+        try:
+            found = wait_until(match, 1.0, "the requested frame", period_s=0.01)
+        except TimeoutError:
+            return None
+        return (reply, *found[0])
 
     reply, header, data = wait_for(requested_frame, 20, "the requested frame")
     assert header.stamp_ns == reply.frame_stamp_ns

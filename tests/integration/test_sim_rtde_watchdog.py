@@ -15,6 +15,7 @@ import rtde_control
 import rtde_receive
 
 from protocols import topics
+from services.runtime.bounded_wait import wait_until
 from tests.helpers import PYTHON, REPO, wait_for
 from tests.sim_process import running_sim
 
@@ -99,12 +100,11 @@ def test_a_killed_or_stalled_client_has_the_arm_stopped_within_the_watchdog_time
 
 def _stopped_at(receive, deadline_s: float) -> float | None:
     """When every joint speed first fell below 0.01 rad/s (polled at 2 ms), or None by the deadline."""
-    end = time.monotonic() + deadline_s
-    while time.monotonic() < end:
-        if np.max(np.abs(receive.getActualQd())) < 0.01:
-            return time.monotonic()
-        time.sleep(0.002)
-    return None
+    try:
+        return wait_until(lambda: np.max(np.abs(receive.getActualQd())) < 0.01 and time.monotonic(), deadline_s,
+                          "the arm at rest", period_s=0.002)  # fmt: skip
+    except TimeoutError:
+        return None
 
 
 def test_another_client_that_claims_a_spare_register_and_leaves_does_not_stop_the_arm(sim):
