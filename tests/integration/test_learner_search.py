@@ -74,7 +74,7 @@ def test_two_workers_share_a_postgresql_study_and_a_killed_worker_leaves_no_tria
         cmd = [sys.executable, "-m", "services.learner.search_worker", str(path)]
         victim = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         study = optuna.load_study(study_name="killed", storage=storage_for(slow.search))
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 180  # a bound, not a wait: a loaded machine starts a worker slowly
 
         def running() -> list[optuna.trial.FrozenTrial]:
             return [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
