@@ -50,11 +50,6 @@ SLOW_FILES = (
 )
 
 
-#: integration files whose tests share nothing: each starts its own lab or bench on an address of its own (the
-#: benches bind 127.0.0.9, .10, .11, the farm's .2/.3 and the soak's .65), so they may run on different workers
-INDEPENDENT_TESTS_FILES = ("integration/test_benches.py",)
-
-
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """`integration` on every test under tests/integration, each file one xdist group (its tests run on one
     worker, in order: they share robot addresses and labs); `slow` on those of SLOW_FILES (`make unit` runs
@@ -69,8 +64,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         rel = Path(str(item.path)).relative_to(root).as_posix()
         if rel.startswith("integration/"):
             item.add_marker(pytest.mark.integration)
-            # a file's tests on one worker (its addresses, its lab), but for files of independent tests
-            item.add_marker(pytest.mark.xdist_group(item.nodeid if rel in INDEPENDENT_TESTS_FILES else rel))
+            item.add_marker(pytest.mark.xdist_group(rel))  # a file's tests on one worker: its addresses, its labs
         if rel in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
     items.sort(key=rank)  # stable: the order within a file and among the rest stays
