@@ -36,8 +36,9 @@ def planner_artifact(tmp_path_factory: pytest.TempPathFactory) -> Path:
         return train_fixture_model(shared)
 
 
-#: files whose tests take longest (`--durations`, issue 22): collected first, so parallel workers start them
-#: first and the suite does not end waiting on one long file that began last
+#: files whose tests take longest (`--durations`, issue 22): collected first and, with xdist's reordering of
+#: groups by their number of tests turned off (`--no-loadscope-reorder` in pyproject), started first, so the suite
+#: does not end on one worker running a long file that began last
 SLOW_FILES = (
     "integration/test_demo.py",
     "integration/test_benches.py",

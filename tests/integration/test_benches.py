@@ -4,6 +4,7 @@ verdict is a timing runs with `--goal` set so that it cannot be met, and the tes
 the line names that condition (the figures themselves are the benches' business, not the tests')."""
 
 import os
+import re
 import subprocess
 
 from tests.helpers import PYTHON, REPO
@@ -81,10 +82,11 @@ def test_bench_fuzz_judges_every_input_and_keeps_a_running_lab_up():
     the arm-state stream's rate set to fail, every other condition met."""
     text = _bench("fuzz", "--per-key", "40", "--rtde-packets", "1500", "--dashboard-lines", "50",
                   "--goal", "arm_state_ratio=1000", expect=1)  # fmt: skip
-    assert "malformed payloads on 35 stream keys" in text and "1,400" in text  # 40 x 35
-    assert "400 answered 'bad request'" in text  # 40 x 10 queryables (the learner's and the planner's too)
-    assert "push after the fuzz" in text and "problem:" not in text
-    last = _last(text)
+    last = _last(text)  # one line, whatever width the tables above took
+    assert "1,400/1,400 payloads kept as rejected" in last, last  # 40 x 35 stream keys
+    assert "400/400 requests refused" in last, last  # 40 x 10 queryables (the learner's and the planner's too)
+    assert "push after: ok" in last, last
+    assert "problem:" not in text, text[-6000:]
     failed = last.split(": NOT met: ", 1)[1].split(" (ok: ", 1)[0]
     assert failed.startswith("the robot's arm-state stream >= 1000x") and ";" not in failed, last  # that alone
     assert "0 of 1,500 RTDE packets not as a UR treats them" in last and "50/50 dashboard lines" in last
@@ -139,13 +141,14 @@ def test_bench_soak_samples_every_service_and_ends_with_a_goal_line(tmp_path):
     config = tmp_path / "lab.toml"
     config.write_text(lab_file_text(tmp_path, "soaktest", sections))
     out = tmp_path / "soak"
-    text = _bench("soak", "--pushes", "30", "--config", str(config), "--out", str(out), "--sample-period-s", "1",
+    text = _bench("soak", "--pushes", "15", "--config", str(config), "--out", str(out), "--sample-period-s", "1",
                   "--goal", "fd_growth=-1", expect=1)  # fmt: skip
     for process in ("recorder", "sim", "robot", "camera", "explorer", "hub", "launcher"):
         assert f"│ {process:>8} │" in text, process
-    assert "pushes: 3" in text and "restarts: none" in text
+    done = re.search(r"pushes: (\d+) in", text)
+    assert done and int(done.group(1)) >= 15 and "restarts: none" in text, text[-3000:]
     assert (out / "soak.png").stat().st_size > 10_000
     lines = (out / "samples.csv").read_text().splitlines()
     assert len(lines) >= 7 and {line.split(",")[3] for line in lines} >= {"hub", "explorer", "sim"}
     last = _last(text)
-    assert last.startswith("goal (30 pushes;") and "NOT met: file descriptors +-1 at most" in last
+    assert last.startswith("goal (15 pushes;") and "NOT met: file descriptors +-1 at most" in last

@@ -24,6 +24,11 @@ from services.runtime.service_processes import lab_file_text, sim_sections
 from tests.helpers import REPO, needs, wait_for
 
 ADDRESS = "127.0.0.51"
+# the whole loop, smaller than --quick's 120 pushes and up to 150 MPC pushes (there 240 CPU-s, 250 s wall): every
+# phase and output is the same kind, the MPC gives up sooner (the page says so; reaching a goal: the plan bench test)
+PUSHES = 30
+KILL_AT_ROWS = 10
+MPC_PUSHES = 6
 
 
 @dataclass(frozen=True)
@@ -40,17 +45,19 @@ def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
     sections = (
         sim_sections(ADDRESS, 0.0) + f'[services.robot]\narm_host = "{ADDRESS}"\n[services.camera]\n'
         "[services.recorder]\nflush_period_s = 0.5\n"
+        f"[services.planner]\nmax_pushes_count = {MPC_PUSHES}\n"
     )
     config = tmp_path / "lab.toml"
     config.write_text(lab_file_text(tmp_path, "demotest", sections))
     out = tmp_path / "demo"
     demo = start_python(
-        "services.tools.cli", "demo", "--quick", "--config", str(config), "--out", str(out),
+        "services.tools.cli", "demo", "--quick", "--pushes", str(PUSHES), "--config", str(config), "--out", str(out),
         cwd=REPO, stdout=subprocess.PIPE, text=True, env={**os.environ, "COLUMNS": "160"},
     )  # fmt: skip
     try:
         # a crash mid-exploration: the launcher restarts the explorer, the demo goes on and reports it
-        wait_for(lambda: _rows(out / "dataset") >= 40 or demo.poll() is not None, 240, "40 explored pushes")
+        rows = KILL_AT_ROWS
+        wait_for(lambda: _rows(out / "dataset") >= rows or demo.poll() is not None, 240, f"{rows} explored pushes")
         explorer = wait_for(lambda: _service_process("explorer", config), 10, "the explorer process")
         assert isinstance(explorer, psutil.Process)
         explorer.kill()
@@ -67,13 +74,13 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(quick_demo: DemoRu
     page = (out / "report.html").read_text()
     assert summary["error"] == ""
     rows = push_dataset.read_table(out / "dataset").num_rows
-    assert rows == summary["dataset_rows"] == summary["mcap_push_samples"] >= 120
+    assert rows == summary["dataset_rows"] == summary["mcap_push_samples"] >= PUSHES
     for name in ("analytic", "B0", "N2"):
         manifest = load_artifact(Path(summary["models"][name]["folder"])).manifest
         assert summary["models"][name]["test_se2_m"] == manifest.metrics["test_se2_m"]
         assert f"{name}: test SE(2) error {1000 * manifest.metrics['test_se2_m']:.1f} mm" in page
     mpc = summary["mpc"]
-    assert mpc is not None and mpc["pushes"] >= 1
+    assert mpc is not None and 1 <= mpc["pushes"] <= MPC_PUSHES
     assert mpc["true_distance_to_goal"] is not None, "the sim's ground truth after the execution"
     assert mpc["reached"] == (mpc["true_distance_to_goal"] <= 0.05), "the verdict is the truth's"
     assert mpc["reached"] or "did not reach the goal" in page

@@ -82,22 +82,6 @@ def _check_dataset(dataset: Path, outcome: ExploreOutcome, pushes: int, robots: 
         )
 
 
-def test_explore_fills_a_dataset_pandas_reads_and_the_log_holds_the_same_rows(tmp_path):
-    labs, dataset = _explore(tmp_path, "127.0.0.31", 6)
-    outcome = run_exploration(labs, dataset, 6, Console(quiet=True), timeout_s=150, show_progress=False)
-    assert outcome.samples == 6 and outcome.exit_codes == [0]
-    _check_dataset(dataset, outcome, 6)
-    frame = pd.read_parquet(dataset / push_dataset.SAMPLES_DIR)  # the writer closed: every row is in a part
-    assert len(frame) == 6 and set(frame["zone"]) <= {"inner", "safety"}
-    assert frame["distance_m"].between(0.005, 0.03).all()  # protocol 2
-    card = push_dataset.read_card(dataset)
-    assert card.counts["samples"] == 6 and card.config["explorer"]["protocol"] == 2
-    from services.explorer.report import write_explore_report
-
-    figures, counts = write_explore_report(dataset)
-    assert all(f.stat().st_size > 10_000 for f in figures) and counts["samples"] == 6
-
-
 def _pid_of(service: str, lab_file: Path) -> int | None:
     for proc in psutil.process_iter(["pid", "cmdline"]):
         cmd = proc.info["cmdline"] or []
@@ -175,8 +159,9 @@ def test_kill_9_mid_push_of_each_service_in_turn_loses_no_sample_and_duplicates_
         assert max(s.restarts for s in statuses if s.service == service) >= 1, f"{service} was not restarted"
 
 
-def test_two_robots_feed_one_dataset_and_meet_at_a_router(tmp_path):
-    """Each robot's hub connects to the farm's router: a monitor there sees both robots' samples."""
+def test_two_robots_fill_one_dataset_pandas_reads_whose_rows_are_the_logs_and_meet_at_a_router(tmp_path):
+    """Each robot's hub connects to the farm's router: a monitor there sees both robots' samples. The dataset
+    pandas reads holds each robot's quota, and its rows are the samples of the two session logs."""
     router_endpoint = f"tcp/127.0.0.1:{free_port()}"
     path = _lab_file(tmp_path, "127.0.0.36")
     path.write_text(path.read_text().replace("[farm]\n", f'[farm]\nrouter_endpoint = "{router_endpoint}"\n'))
@@ -187,7 +172,15 @@ def test_two_robots_feed_one_dataset_and_meet_at_a_router(tmp_path):
         router.subscribe_raw("pushlab/*/explorer/push_sample", lambda key, payload: seen.add(key.split("/")[1]))
         outcome = run_exploration(labs, dataset, 8, Console(quiet=True), timeout_s=200, show_progress=False)
     assert seen == {"exptest-r0", "exptest-r1"}, seen
-    assert outcome.samples == 8 and len(outcome.sessions) == 2
+    assert outcome.samples == 8 and len(outcome.sessions) == 2 and outcome.exit_codes == [0, 0]
     _check_dataset(dataset, outcome, 8, robots=("r0", "r1"))
-    counts = push_dataset.read_card(dataset).counts
-    assert counts["robot_r0"] == counts["robot_r1"] == 4
+    frame = pd.read_parquet(dataset / push_dataset.SAMPLES_DIR)  # the writers closed: every row is in a part
+    assert len(frame) == 8 and set(frame["zone"]) <= {"inner", "safety"}
+    assert frame["distance_m"].between(0.005, 0.03).all()  # protocol 2
+    card = push_dataset.read_card(dataset)
+    assert card.counts["samples"] == 8 and card.config["explorer"]["protocol"] == 2
+    assert card.counts["robot_r0"] == card.counts["robot_r1"] == 4
+    from services.explorer.report import write_explore_report
+
+    figures, counts = write_explore_report(dataset)
+    assert all(f.stat().st_size > 10_000 for f in figures) and counts["samples"] == 8

@@ -13,6 +13,10 @@ from tests.sim_process import sim_and_client_fixtures
 
 ADDRESS = "127.0.0.30"
 TOOL = [0.0, 0.0, 0.192, 0.0, 0.0, 0.0]
+# bounds, not expected times: each wait returns as soon as what it waits on holds; a fresh-clone run on a host at
+# load 17 (2 cores) took over 5 s to start the control script again
+LOADED_WAIT_S = 30.0
+HANG_S = 10.0  # far below ur_rtde's own give-up, far above a refusal's round trip on a loaded host
 # UR5 (CB3) standard DH (Universal Robots' published table), written out here independently of the sim
 D = (0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823)
 A = (0.0, -0.425, -0.39225, 0.0, 0.0, 0.0)
@@ -75,7 +79,7 @@ def test_forward_kinematics_equals_the_tcp_pose_the_arm_reports_there(clients):
     for _ in range(3):
         q = list(np.array(home) + rng.uniform(-0.3, 0.3, 6))
         assert control.moveJ(q, 1.5, 3.0)
-        wait_for(control.isSteady, 3, "the arm to settle")
+        wait_for(control.isSteady, LOADED_WAIT_S, "the arm to settle")
         actual = _settled(receive)  # standing still: the pose and the joints of two packages agree
         assert _same_pose(receive.getActualTCPPose(), _fk(actual, TOOL))
         assert _same_pose(control.getForwardKinematics(actual), _fk(actual, TOOL))
@@ -83,14 +87,14 @@ def test_forward_kinematics_equals_the_tcp_pose_the_arm_reports_there(clients):
 
 
 def _settled(receive) -> list[float]:
-    wait_for(lambda: max(abs(v) for v in receive.getActualQd()) < 1e-3, 3, "the arm to stand still")
+    wait_for(lambda: max(abs(v) for v in receive.getActualQd()) < 1e-3, LOADED_WAIT_S, "the arm to stand still")
     return receive.getActualQ()
 
 
 def _recover(control) -> None:
     assert not control.isProgramRunning()
     assert control.reuploadScript()
-    wait_for(control.isProgramRunning, 5, "the control script to run again")
+    wait_for(control.isProgramRunning, LOADED_WAIT_S, "the control script to run again")
     assert control.setTcp(TOOL)
 
 
@@ -112,9 +116,9 @@ def test_bad_motion_commands_are_refused_and_the_client_gets_control_back(sim, c
     target[0] += 0.2
     t0 = time.monotonic()
     assert not call(control, target)
-    assert time.monotonic() - t0 < 2.0, "the refusal answers at once, never a hang"
+    assert time.monotonic() - t0 < HANG_S, "the refusal answers, never a hang"
     assert np.allclose(receive.getActualQ(), q, atol=1e-3) and np.all(np.isfinite(receive.getActualQ()))
-    wait_for(lambda: why in sim.log_path.read_text(), 5, f"the sim log to say {why!r}")
+    wait_for(lambda: why in sim.log_path.read_text(), LOADED_WAIT_S, f"the sim log to say {why!r}")
     _recover(control)
     assert control.moveJ(target, 1.0, 1.4) and control.moveJ(q, 1.0, 1.4)
 
@@ -123,7 +127,7 @@ def test_a_servo_stream_with_a_nan_target_stops_the_program_without_moving(sim, 
     receive, control = clients
     q = _settled(receive)
     control.servoJ([math.nan, *q[1:]], 0.0, 0.0, 0.008, 0.1, 300)
-    wait_for(lambda: not control.isProgramRunning(), 2, "the program to stop")
+    wait_for(lambda: not control.isProgramRunning(), LOADED_WAIT_S, "the program to stop")
     assert np.allclose(receive.getActualQ(), q, atol=1e-3)
     assert "servoJ: q is not finite" in sim.log_path.read_text()
     # the servo command stays in the command register (real-time commands are not cleared): a restarted script

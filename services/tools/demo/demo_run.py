@@ -129,6 +129,11 @@ class DemoDriver:
         self.outcome = DemoOutcome()
         self.services = lab.enabled_services()
 
+    @property
+    def _max_pushes(self) -> int:
+        """The planner's limit on one execution's pushes (`[services.planner].max_pushes_count`)."""
+        return int(self.lab.services["planner"].max_pushes_count)  # type: ignore[attr-defined]
+
     def run(self, stop: threading.Event) -> None:
         bus = lab_client(self.lab, "demo", OPERATOR_ROLE)
         try:
@@ -247,7 +252,7 @@ class DemoDriver:
         request = ExecuteRequest(
             request_id=request_id, goal=SE2Pose.of(*GOAL_POSE), executor="multi_step", strategy="chained"
         )
-        limit = 150
+        limit = self._max_pushes
         with Progress(
             TextColumn("[bold]multi-step MPC[/] {task.fields[state]}"), BarColumn(), MofNCompleteColumn(),
             TextColumn("{task.fields[note]}"), TimeElapsedColumn(), console=self.console,
@@ -288,9 +293,12 @@ class DemoDriver:
         localize = LocalizeRequest(settle_timeout_s=10)
         pose = bus.query(topics.LOCALIZE, localize, timeout_s=15).pose
         self.outcome.open_loop = [pose]
+        pushes = plan.pushes[: self._max_pushes]  # an execution's limit, open loop as closed
+        if len(pushes) < len(plan.pushes):
+            self.outcome.open_loop_reason = f"the first {len(pushes)} of the plan's {len(plan.pushes)} pushes (limit)"
         with Progress(TextColumn("[bold]open loop[/]"), BarColumn(), MofNCompleteColumn(), console=self.console) as bar:
-            task = bar.add_task("pushes", total=len(plan.pushes))
-            for i, push in enumerate(plan.pushes):
+            task = bar.add_task("pushes", total=len(pushes))
+            for i, push in enumerate(pushes):
                 if stop.is_set():
                     return
                 reply = bus.query(

@@ -20,6 +20,9 @@ from services.runtime.stop_signals import stop_on_signals
 from services.tools.exploration.farm import RobotLab, shares, write_robot_labs
 
 POLL_S = 0.2
+#: after the dataset holds the pushes asked for, how long each explorer gets to finish (publish its last sample,
+#: flush its journal into a part) before its lab is stopped anyway
+FINISH_TIMEOUT_S = 60.0
 
 
 @dataclass
@@ -73,6 +76,14 @@ class DatasetProgress:
             for k, v in c.items():
                 total[k] = total.get(k, 0) + v
         return total
+
+
+def explorer_finished(folder: Path, robot: RobotLab, counts: dict[str, int]) -> bool:
+    """The robot's explorer is done: its quota is in the dataset and its journal is flushed into a part, which it
+    does only after publishing its last sample (so the session log holds every row)."""
+    journal = folder / push_dataset.SAMPLES_DIR / f"journal-{robot.robot_id}.jsonl"
+    flushed = not journal.exists() or journal.stat().st_size == 0
+    return counts.get(f"robot_{robot.robot_id}", 0) >= robot.quota and flushed
 
 
 def _journal(path: Path) -> list[PushSample]:
@@ -165,6 +176,7 @@ def run_exploration(
     counts: dict[str, int] = {}
     watch = DatasetProgress(dataset)
     history: list[tuple[float, int, list[int]]] = []
+    finished_by: float | None = None
     try:
         for t in threads:
             t.start()
@@ -193,7 +205,9 @@ def run_exploration(
                 )
                 progress.update(task, completed=n, rate=rate, zones=zones)
                 if n >= pushes:
-                    break
+                    finished_by = finished_by or now + FINISH_TIMEOUT_S
+                    if now >= finished_by or all(explorer_finished(dataset, r, counts) for r in labs):
+                        break
                 if not any(t.is_alive() for t in threads):
                     break
                 if timeout_s is not None and now - started > timeout_s:

@@ -22,6 +22,8 @@ class RobotLab:
     robot_id: str
     lab: LabConfig
     path: Path
+    #: the samples of this robot the dataset holds when its explorer is done
+    quota: int
 
 
 def shares(total: int, robots: int) -> list[int]:
@@ -108,5 +110,5 @@ def write_robot_labs(
         )
         path = folder / f"lab-r{i}.toml"
         path.write_text(tomli_w.dumps(derived))
-        labs.append(RobotLab(f"r{i}", load_lab_config(path), path))
+        labs.append(RobotLab(f"r{i}", load_lab_config(path), path, pushes))
     return labs

@@ -5,7 +5,9 @@ from __future__ import annotations
 import pytest
 
 from lab_config import load_lab_config
+from protocols import push_dataset
 from services.runtime.service_processes import lab_file_text
+from services.tools.exploration.exploration_run import explorer_finished
 from services.tools.exploration.farm import shares, write_robot_labs
 
 SECTIONS = """
@@ -35,6 +37,20 @@ def test_each_robot_gets_its_own_lab(tmp_path):
         assert explorer.enabled and explorer.robot_id == f"r{i}" and explorer.seed == 5 + i  # type: ignore[attr-defined]
         assert sim.camera.frame_rate_hz == 0.0  # type: ignore[attr-defined]
     assert [r.lab.services["explorer"].pushes_count for r in labs] == [3, 2]  # type: ignore[attr-defined]
+    assert [r.quota for r in labs] == [3, 2]
+
+
+def test_an_explorer_is_finished_when_its_quota_is_in_a_part_not_only_in_its_journal(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_text(lab_file_text(tmp_path, "farmtest", SECTIONS, hub_port=17000))
+    (robot,) = write_robot_labs(load_lab_config(path), tmp_path / "labs", [2], dataset_dir=tmp_path / "d")
+    journal = tmp_path / "d" / push_dataset.SAMPLES_DIR / "journal-r0.jsonl"
+    assert not explorer_finished(tmp_path / "d", robot, {"robot_r0": 1})
+    journal.parent.mkdir(parents=True)
+    journal.write_text('{"sample_id": "r0-000001"}\n')  # written, maybe not yet published
+    assert not explorer_finished(tmp_path / "d", robot, {"robot_r0": 2})
+    journal.write_text("")  # flushed into a part, which the explorer does after its last publish
+    assert explorer_finished(tmp_path / "d", robot, {"robot_r0": 2})
 
 
 def test_a_lab_without_a_robot_cannot_explore(tmp_path):
