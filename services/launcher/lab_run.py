@@ -33,6 +33,8 @@ class CombinedLog:
 
     def line(self, service: str, text: str) -> None:
         with self._lock:
+            if self._file.closed:  # an output pump still draining after the session ended: the line is late
+                return
             self._file.write(f"{service:>12} | {text}\n")
         if self._echo:
             self._console.print(f"[cyan]{service:>12}[/] | {escape(text)}", highlight=False, soft_wrap=True)
@@ -44,7 +46,8 @@ class CombinedLog:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._file.close()
+        with self._lock:
+            self._file.close()
 
 
 def run_lab(
@@ -66,26 +69,28 @@ def run_lab(
     node = LauncherNode(lab)
     try:
         with CombinedLog(session.logs_dir / "combined.log", console, echo_logs) as combined:
-            node.open(session.logs_dir, combined.line)
-            combined.line(
-                "launcher", f"session {session.session_id} in {session.directory}; hub {lab.bus.hub_endpoint}"
-            )
-            supervisor = Supervisor(lab, session, node.heartbeats, combined.line, combined.state_change)
-            live = Live(console=console, auto_refresh=False) if console.is_terminal else None
-            if live:
-                live.start()
             try:
-                _supervise(lab, session, supervisor, node, live, stop, duration_s)
-            finally:
-                combined.line("launcher", "stopping all services")
-                supervisor.stop_all()
-                statuses = supervisor.statuses()
-                node.publish(statuses)
+                node.open(session.logs_dir, combined.line)
+                combined.line(
+                    "launcher", f"session {session.session_id} in {session.directory}; hub {lab.bus.hub_endpoint}"
+                )
+                supervisor = Supervisor(lab, session, node.heartbeats, combined.line, combined.state_change)
+                live = Live(console=console, auto_refresh=False) if console.is_terminal else None
                 if live:
-                    live.update(status_table(session.session_id, statuses, 0.0), refresh=True)
-                    live.stop()
+                    live.start()
+                try:
+                    _supervise(lab, session, supervisor, node, live, stop, duration_s)
+                finally:
+                    combined.line("launcher", "stopping all services")
+                    supervisor.stop_all()
+                    statuses = supervisor.statuses()
+                    node.publish(statuses)
+                    if live:
+                        live.update(status_table(session.session_id, statuses, 0.0), refresh=True)
+                        live.stop()
+            finally:
+                node.close()  # the hub stops here: its last lines still reach the open log
     finally:
-        node.close()
         restore_signals()
     return session, 1 if any(st.state == "failed" for st in statuses) else 0
 
