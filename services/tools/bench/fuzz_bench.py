@@ -1,4 +1,5 @@
-"""`pushlab bench fuzz`: a running lab (launcher, recorder, sim, robot, camera as processes) under hostile input.
+"""`pushlab bench fuzz`: a running lab (launcher, recorder, sim, robot, camera, learner, planner as processes) under
+hostile input.
 
 A peer on the bus sends malformed payloads on every typed stream key and malformed requests to every queryable;
 a client hammers the sim's RTDE port (30004) with mutated packets and its dashboard (29999) with garbage lines.
@@ -46,7 +47,9 @@ from services.tools.bench.rtde_mutations import rtde_mutations
 from services.tools.bench.rtde_oracle import REPLIES, Expected, RtdeOracle, dashboard_reply
 
 ADDRESS = "127.0.0.11"
-SERVICES = ("recorder", "sim", "robot", "camera")
+#: every service of the bench's lab (`lab_text`): each must run before the fuzz (the learner's and the planner's
+#: queryables are fuzzed too; a planner still starting answers nothing) and keep its pid through it
+SERVICES = ("recorder", "sim", "robot", "camera", "learner", "planner")
 #: every VALID_EVERY-th payload on the bus is a valid event the MCAP must hold
 VALID_EVERY = 10
 #: malformed requests in flight at once per queryable
