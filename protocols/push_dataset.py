@@ -160,6 +160,11 @@ def journal_files(folder: Path) -> list[Path]:
     return sorted(p for p in samples.iterdir() if _JOURNAL.match(p.name))
 
 
+def journal_file(folder: Path, writer: str) -> Path:
+    """Where `writer`'s journal lives (it exists only while the writer has rows not yet in a part, or is open)."""
+    return folder / SAMPLES_DIR / f"journal-{_check_writer(writer)}.jsonl"
+
+
 def _check_writer(writer: str) -> str:
     if not WRITER_NAME.match(writer):
         raise ValueError(f"writer name {writer!r}: lower-case letters, digits and _ only")
@@ -207,7 +212,7 @@ class DatasetWriter:
         if part_size < 1:
             raise ValueError(f"part_size must be at least 1, got {part_size}")
         self.folder, self.writer, self.part_size = folder, _check_writer(writer), part_size
-        self.journal_path = folder / SAMPLES_DIR / f"journal-{writer}.jsonl"
+        self.journal_path = journal_file(folder, writer)
         self.journal_path.parent.mkdir(parents=True, exist_ok=True)
         (folder / SNAPSHOTS_DIR).mkdir(parents=True, exist_ok=True)
         in_parts = (

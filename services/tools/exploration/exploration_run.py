@@ -81,7 +81,7 @@ class DatasetProgress:
 def explorer_finished(folder: Path, robot: RobotLab, counts: dict[str, int]) -> bool:
     """The robot's explorer is done: its quota is in the dataset and its journal is flushed into a part, which it
     does only after publishing its last sample (so the session log holds every row)."""
-    journal = folder / push_dataset.SAMPLES_DIR / f"journal-{robot.robot_id}.jsonl"
+    journal = push_dataset.journal_file(folder, robot.robot_id)
     flushed = not journal.exists() or journal.stat().st_size == 0
     return counts.get(f"robot_{robot.robot_id}", 0) >= robot.quota and flushed
 

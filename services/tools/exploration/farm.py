@@ -22,8 +22,11 @@ class RobotLab:
     robot_id: str
     lab: LabConfig
     path: Path
-    #: the samples of this robot the dataset holds when its explorer is done
-    quota: int
+
+    @property
+    def quota(self) -> int:
+        """The samples of this robot the dataset holds when its explorer is done (its `pushes_count`)."""
+        return int(self.lab.services["explorer"].pushes_count)  # type: ignore[attr-defined]
 
 
 def shares(total: int, robots: int) -> list[int]:
@@ -110,5 +113,5 @@ def write_robot_labs(
         )
         path = folder / f"lab-r{i}.toml"
         path.write_text(tomli_w.dumps(derived))
-        labs.append(RobotLab(f"r{i}", load_lab_config(path), path, pushes))
+        labs.append(RobotLab(f"r{i}", load_lab_config(path), path))
     return labs

@@ -44,7 +44,7 @@ def test_an_explorer_is_finished_when_its_quota_is_in_a_part_not_only_in_its_jou
     path = tmp_path / "lab.toml"
     path.write_text(lab_file_text(tmp_path, "farmtest", SECTIONS, hub_port=17000))
     (robot,) = write_robot_labs(load_lab_config(path), tmp_path / "labs", [2], dataset_dir=tmp_path / "d")
-    journal = tmp_path / "d" / push_dataset.SAMPLES_DIR / "journal-r0.jsonl"
+    journal = push_dataset.journal_file(tmp_path / "d", "r0")
     assert not explorer_finished(tmp_path / "d", robot, {"robot_r0": 1})
     journal.parent.mkdir(parents=True)
     journal.write_text('{"sample_id": "r0-000001"}\n')  # written, maybe not yet published
