@@ -8,9 +8,12 @@ the others keep being served.
 
 from __future__ import annotations
 
+import fcntl
 import logging
+import select
 import socket
 import struct
+import termios
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -26,6 +29,9 @@ log = logging.getLogger("pushlab.sim.rtde")
 
 ACCEPT_POLL_S = 0.2
 MAX_SETUP_INPUT_RECIPES = 255
+#: the longest an uploaded program waits for the RTDE inputs sent before it to be applied (a real controller takes
+#: ~0.1 s or more to start a program; the sim starts it at the next control cycle, so it orders the two itself)
+INPUTS_BEFORE_PROGRAM_WAIT_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -106,6 +112,7 @@ class RtdeServer:
         self._input_owner: dict[str, int] = {}
         self._owner_lock = threading.Lock()
         self._next_conn_id = 0
+        self._sessions: dict[int, _RtdeSession] = {}
 
     # --- lifecycle ------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -176,10 +183,40 @@ class RtdeServer:
         self.stats.rtde_connections += 1
         session = _RtdeSession(self, conn, conn_id)
         reader = wire.PacketReader()
-        for data in self._received(conn):
-            for kind, payload in reader.feed(data):
-                session.handle(kind, payload)
-        session.stop_streaming()
+        self._sessions[conn_id] = session
+        conn.settimeout(0.5)
+        try:
+            while not self._stop.is_set():
+                if not select.select([conn], [], [], 0.5)[0]:
+                    continue
+                with session.input_lock:  # what is read is applied before inputs_applied can look
+                    data = conn.recv(65536)
+                    if not data:
+                        return
+                    for kind, payload in reader.feed(data):
+                        session.handle(kind, payload)
+        finally:
+            self._sessions.pop(conn_id, None)
+            session.stop_streaming()
+
+    def inputs_applied(self) -> bool:
+        """Whether every RTDE connection has applied all that has arrived from it: nothing unread in its socket
+        and nothing being handled."""
+        for session in list(self._sessions.values()):
+            with session.input_lock:
+                if _unread_bytes(session.conn):
+                    return False
+        return True
+
+    def _wait_for_inputs_applied(self) -> None:
+        """A client clears the command register (RTDE, 30004) before it uploads a program (30003), and a new
+        program reads that register first: the program starts after what the client sent before it, as on a
+        controller whose program start takes far longer than an RTDE input's (a stale command run again by the
+        new program otherwise, seen on a loaded host). Bounded: a client that never stops streaming waits
+        INPUTS_BEFORE_PROGRAM_WAIT_S at most."""
+        deadline = time.monotonic() + INPUTS_BEFORE_PROGRAM_WAIT_S
+        while not self.inputs_applied() and time.monotonic() < deadline:
+            time.sleep(0.0005)
 
     def claim_inputs(self, conn_id: int, names: list[str]) -> bool:
         with self._owner_lock:
@@ -247,7 +284,9 @@ class RtdeServer:
             programs, buffer = split_programs(buffer)
             for text in programs:
                 self.stats.programs_received += 1
-                self.controller.load_program(parse_program(text))
+                program = parse_program(text)
+                self._wait_for_inputs_applied()
+                self.controller.load_program(program)
 
 
 #: dashboard commands whose reply never changes (UR dashboard server reference)
@@ -281,6 +320,7 @@ class _RtdeSession:
         self.send_lock = threading.Lock()
         self.streaming = threading.Event()
         self.stream_thread: threading.Thread | None = None
+        self.input_lock = threading.Lock()  # held while what was read from the socket is handled
 
     def send(self, data: bytes) -> None:
         with self.send_lock:
@@ -415,6 +455,14 @@ class _RtdeSession:
                     next_t = time.monotonic()  # an early package: the next period counts from it
         except OSError:
             return
+
+
+def _unread_bytes(conn: socket.socket) -> int:
+    """Bytes that arrived in the socket and are not read yet (0 once it is closed)."""
+    try:
+        return struct.unpack("i", fcntl.ioctl(conn.fileno(), termios.FIONREAD, b"\0\0\0\0"))[0]
+    except (OSError, ValueError):
+        return 0
 
 
 def _zero(name: str) -> object:
