@@ -94,8 +94,12 @@ def test_inverse_and_forward_kinematics_round_trip(clients):
 def test_speedj_moves_and_speed_stop_stops(clients):
     receive, control = clients
     before = receive.getActualQ()[5]
-    control.speedJ([0, 0, 0, 0, 0, 0.3], 1.0, 0.008)
-    wait_for(lambda: receive.getActualQ()[5] > before + 0.05, 5, "wrist 3 to turn")
+
+    def turned() -> bool:  # a speed-control loop sends its command each cycle (the watchdog stops a silent one)
+        control.speedJ([0, 0, 0, 0, 0, 0.3], 1.0, 0.008)
+        return receive.getActualQ()[5] > before + 0.05
+
+    wait_for(turned, 5, "wrist 3 to turn")
     control.speedStop(2.0)
     wait_for(control.isSteady, 3, "the arm to stop")
     q = receive.getActualQ()
