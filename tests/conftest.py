@@ -36,39 +36,74 @@ def planner_artifact(tmp_path_factory: pytest.TempPathFactory) -> Path:
         return train_fixture_model(shared)
 
 
-#: files whose tests take longest (`--durations`, issue 22): collected first and, with xdist's reordering of
-#: groups by their number of tests turned off (`--no-loadscope-reorder` in pyproject), started first, so the suite
-#: does not end on one worker running a long file that began last
-SLOW_FILES = (
+#: integration files whose tests share nothing (no module fixture; each test its own addresses, lab or command):
+#: each of their tests is an xdist unit of its own, so their long tests spread over the workers
+SPLIT_FILES = ("integration/test_benches.py", "integration/test_explorer.py", "integration/test_learner_commands.py")
+
+#: the longest units (a file, or a test of SPLIT_FILES), longest first (`--durations`, issue 22); marked `slow`
+LONG_UNITS = (
+    "integration/test_benches.py::test_bench_plan_",
+    "integration/test_explorer.py::test_kill_9_",
     "integration/test_demo.py",
-    "integration/test_benches.py",
-    "integration/test_explorer.py",
-    "integration/test_learner_commands.py",
+    "integration/test_benches.py::test_bench_explore_",
     "integration/test_learner_search.py",
+    "integration/test_learner_commands.py::test_report_models_",
+    "integration/test_explorer.py::test_two_robots_",
+    "integration/test_benches.py::test_bench_fuzz_",
     "integration/test_cell_pushes.py",
+    "integration/test_benches.py::test_bench_soak_",
     "integration/test_robot_resilience.py",
     "integration/test_planner_node.py",
 )
 
+#: integration files that mostly wait on real time (watchdogs, restarts, timeouts: under half a core busy), most
+#: waiting first. Each long unit starts beside one of them, so a worker that waits leaves its core to the long
+#: unit on the other, and the suite does not end on two workers that both wait (`--no-loadscope-reorder` keeps it)
+WAITING_FILES = (
+    "integration/test_sim_rtde_watchdog.py",
+    "integration/test_recorder.py",
+    "integration/test_sim_rtde_fuzz.py",
+    "integration/test_sim_ur_rtde.py",
+    "integration/test_isolated_arm.py",
+    "integration/test_sim_ur5e.py",
+    "integration/test_sim_bus.py",
+    "integration/test_monitor.py",
+    "integration/test_launcher.py",
+    "integration/test_access_control.py",
+    "integration/test_sim_ur_rtde_kinematics.py",
+    "integration/test_learner_node.py",
+    "integration/test_foxglove_bridge.py",
+)
 
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """`integration` on every test under tests/integration, each file one xdist group (its tests run on one
-    worker, in order: they share robot addresses and labs); `slow` on those of SLOW_FILES (`make unit` runs
-    neither); the slow files first. Tests outside tests/integration go to whichever worker is free."""
+
+@pytest.hookimpl(wrapper=True)  # after pytest's own reordering by fixture scope, which would undo this order
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> Iterator[None]:
+    """`integration` on every test under tests/integration, each integration file one xdist group (its tests on
+    one worker, in order: they share robot addresses and labs) but the tests of SPLIT_FILES, each its own unit;
+    `slow` on the LONG_UNITS (`make unit` runs neither). The order: long units and WAITING_FILES alternately,
+    then the other integration files, then the rest (unit and sim tests: short, each its own unit)."""
     root = Path(__file__).parent
 
-    def rank(item: pytest.Item) -> int:
+    def position(item: pytest.Item) -> int:
         rel = Path(str(item.path)).relative_to(root).as_posix()
-        return SLOW_FILES.index(rel) if rel in SLOW_FILES else len(SLOW_FILES)
+        nodeid = f"{rel}::{item.name}"
+        for i, unit in enumerate(LONG_UNITS):
+            if nodeid.startswith(unit if "::" in unit else unit + "::"):
+                return 2 * i
+        if rel in WAITING_FILES:
+            return 2 * WAITING_FILES.index(rel) + 1
+        return 2 * (len(LONG_UNITS) + len(WAITING_FILES)) + (0 if rel.startswith("integration/") else 1)
 
-    for item in items:
+    for item in items:  # before the yield: `-m` deselects by these markers
         rel = Path(str(item.path)).relative_to(root).as_posix()
         if rel.startswith("integration/"):
             item.add_marker(pytest.mark.integration)
-            item.add_marker(pytest.mark.xdist_group(rel))  # a file's tests on one worker: its addresses, its labs
-        if rel in SLOW_FILES:
-            item.add_marker(pytest.mark.slow)
-    items.sort(key=rank)  # stable: the order within a file and among the rest stays
+            if rel not in SPLIT_FILES:
+                item.add_marker(pytest.mark.xdist_group(rel))
+            if position(item) % 2 == 0 and position(item) < 2 * len(LONG_UNITS):
+                item.add_marker(pytest.mark.slow)
+    yield
+    items.sort(key=position)  # stable: the order within a file and among the rest stays
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -100,8 +100,19 @@ def test_bench_explore_prints_the_floor_one_robot_a_farm_and_a_verdict():
     assert _last(text).startswith("goal (one robot >= 1e+09 pushes/h") and "NOT met: one robot >= 1e+09" in _last(text)
 
 
+#: half of the lab_config's translate_y (20 cm): every executor, half the pushes (each a render and a detection)
+SHORT_SCENARIO = """[[scenarios]]
+name = "short_y"
+kind = "translation"
+start = [0.0, -0.04, 0.0]
+goal = [0.0, 0.06, 0.0]
+"""
+
+
 def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, planner_artifact):
-    out = _bench("plan", "--model", str(planner_artifact), "--scenarios", "translate_y", "--seeds", "1",
+    scenarios = tmp_path / "scenarios.toml"
+    scenarios.write_text(SHORT_SCENARIO)
+    out = _bench("plan", "--model", str(planner_artifact), "--scenarios-file", str(scenarios), "--seeds", "1",
                  "--workers", "1", "--out", str(tmp_path), expect=1)  # fmt: skip
     for label in ("greedy / directed", "mpc / random", "multi_step / steered", "open_loop / chained", "no reuse"):
         assert label in out, out
@@ -111,7 +122,7 @@ def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, pl
     from services.tools.plan_bench.bench_output import read_results
 
     meta, results = read_results(tmp_path / "plan_runs.json")
-    assert len(results) == 12 and meta["seeds"] == 1 and meta["scenarios"] == ["translate_y"]
+    assert len(results) == 12 and meta["seeds"] == 1 and meta["scenarios"] == ["short_y"]
     assert all(r.pushes == len(r.trajectory) - 1 or not r.camera_reached for r in results)
     assert all(r.reached == (r.true_error <= 0.05) for r in results)  # the verdict is the truth's
     assert all(len(r.plan_times_s) <= len(r.solve_times_s) for r in results)
@@ -121,7 +132,7 @@ def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, pl
         cwd=REPO, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert report.returncode == 0, report.stdout + report.stderr
-    for name in ("trees_translate_y.png", "executions.png"):  # the trees of the scenario the bench ran
+    for name in ("trees_short_y.png", "executions.png"):  # the trees of the scenario the bench ran
         assert (tmp_path / "report" / name).stat().st_size > 10_000
     bad = subprocess.run(
         [PYTHON, "-m", "services.tools.cli", "report", "plans", "--runs", str(tmp_path / "missing.json")],
