@@ -69,7 +69,7 @@ class SimController:
         self.watchdog_stops = 0
         #: called with the reason when the watchdog stops the arm (the sim publishes it as an event)
         self.on_watchdog: Callable[[str], None] = lambda why: None
-        self._watchdog_tripped = False
+        self._tripped_script: ControlScript | None = None  # the program the watchdog stops once the arm is at rest
         self.registers = RegisterStore()
         self.arm = ArmController(dh, np.array(q0, dtype=float), joint_limit_rad)
         self.script: ControlScript | None = None
@@ -198,10 +198,13 @@ class SimController:
         program (which must not run: its registers would command the arm again)."""
         script, regs, motion = self.script, self.registers, self.arm.motion
         assert script is not None
-        if self._watchdog_tripped:
-            if not self.arm.busy:
-                script.running = False
-                self._watchdog_tripped = False
+        if self._tripped_script is not None:
+            if self.arm.busy:
+                return True  # the arm still stopping: no program drives it
+            tripped, self._tripped_script = self._tripped_script, None
+            if script is not tripped:
+                return False  # a program uploaded meanwhile (the next client): it runs, it is not stopped
+            script.running = False
             return True
         if motion is None or not script.running:
             return False
@@ -213,7 +216,7 @@ class SimController:
             why = "the commanding RTDE client disconnected while the arm moved"
         else:
             return False
-        self._watchdog_tripped = True
+        self._tripped_script = script
         self.watchdog_stops += 1
         self.arm.stop(self.watchdog_decel_rad_s2, isinstance(motion, SpeedMove) and motion.cartesian)
         self.messages.append(f"rtde watchdog: {why}: arm stopped")
