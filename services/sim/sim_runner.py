@@ -30,6 +30,9 @@ log = logging.getLogger("pushlab.sim")
 
 #: after a protective stop is released, contacts present at release may persist this long (to move away)
 RELEASE_GRACE_S = 2.0
+#: the most wall time the physics makes up when it fell behind its pace (a stall, a slow host); beyond it the pace
+#: goes on from where it is, so sim time never runs in bursts faster than the real-time factor asks
+MAX_CATCH_UP_S = 0.05
 
 
 @dataclass
@@ -39,6 +42,7 @@ class SimStats:
     wall_time_s: float = 0.0
     resets: int = 0
     protective_stops: int = 0
+    behind_s: float = 0.0  # wall time the physics fell behind its pace and did not make up (a slow host)
 
     @property
     def real_time_factor(self) -> float:
@@ -55,10 +59,12 @@ class SimStatus:
     rtde_protocol_errors: int
     arm_steady: bool
     renderer_error: BaseException | None
+    behind_s: float = 0.0
 
     def summary(self) -> str:
         return (
-            f"t={self.sim_time_s:.1f} s, rtf {self.real_time_factor:.2f}, resets {self.resets}, "
+            f"t={self.sim_time_s:.1f} s, rtf {self.real_time_factor:.2f}, behind {self.behind_s:.2f} s, "
+            f"resets {self.resets}, "
             f"protective stops {self.protective_stops}, max RTDE gap {self.max_rtde_gap_s * 1000:.0f} ms, "
             f"RTDE connections closed for protocol errors {self.rtde_protocol_errors}"
         )
@@ -183,6 +189,7 @@ class SimRunner:
         return SimStatus(
             sim_time_s=s.sim_time_s,
             real_time_factor=s.real_time_factor,
+            behind_s=s.behind_s,
             resets=s.resets,
             protective_stops=s.protective_stops,
             max_rtde_gap_s=self.server.stats.max_stream_gap_s if self.server is not None else 0.0,
@@ -225,7 +232,10 @@ class SimRunner:
                 pace = rtf if rtf > 0 else (1.0 if idle else 0.0)
                 if pace > 0:
                     ahead = (t - paced_sim) / pace - (now - paced_wall)
-                    if ahead > 0.0005:
+                    if ahead < -MAX_CATCH_UP_S:  # behind: go on from here, no burst faster than the pace
+                        self.stats.behind_s -= ahead
+                        paced_wall, paced_sim = now, t
+                    elif ahead > 0.0005:
                         if not idle:
                             time.sleep(ahead)
                         elif self._wake.wait(ahead):  # a command arrived: on to its control cycle now

@@ -3,6 +3,8 @@ object resets counted, time at the configured real-time factor while RTDE keeps 
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 import time
 
@@ -91,18 +93,53 @@ def test_ground_truth_stays_on_its_evaluation_key_and_resets_are_counted(sim):
     wait_for(lambda: truths and abs(truths[-1].pose.x_m) < 1e-3, 5, "ground truth at the reset pose")
 
 
+def _detail_figure(detail: str, name: str, unit: str) -> float:
+    """A figure of the sim's heartbeat detail (`SimStatus.summary`): "t=12.3 s, rtf 2.98, behind 0.00 s, ..."."""
+    head = name if name.endswith("=") else f"{name} "
+    return float(detail.split(head)[1].split(f" {unit}")[0])
+
+
 def test_sim_time_runs_at_the_real_time_factor_while_rtde_streams_at_wall_clock_rate(sim):
+    beats = []
+    sim.bus.subscribe(topics.HEARTBEAT, lambda m, k: beats.append(m), service="sim")
+    wait_for(lambda: beats, 5, "a sim heartbeat")
+    behind_before = _detail_figure(beats[-1].detail, "behind", "s")
     receive = rtde_receive.RTDEReceiveInterface(ADDRESS)
     try:
         t_sim0, t_wall0 = receive.getTimestamp(), time.monotonic()
         time.sleep(1.0)  # a measurement interval, not a wait for a condition
         ratio = (receive.getTimestamp() - t_sim0) / (time.monotonic() - t_wall0)
-        assert 2.4 < ratio < 3.6
     finally:
         receive.disconnect()
-    beats = []
-    sim.bus.subscribe(topics.HEARTBEAT, lambda m, k: beats.append(m), service="sim")
-    wait_for(lambda: beats, 5, "a sim heartbeat")
+    seen = len(beats)
+    wait_for(lambda: len(beats) > seen, 5, "a sim heartbeat after the interval")
     detail = beats[-1].detail
-    gap_ms = float(detail.split("max RTDE gap ")[1].split(" ms")[0])
+    behind_s = _detail_figure(detail, "behind", "s") - behind_before
+    assert ratio < 3.6, f"sim time ran {ratio:.2f}x wall time, the factor is 3"  # no catch-up burst (0.05 s at most)
+    # as fast as asked unless the host was too slow for it: then the sim says how far it fell behind
+    assert ratio > 2.4 or behind_s > 0.1, f"{ratio:.2f}x wall time and not behind ({detail})"
+    gap_ms = _detail_figure(detail, "max RTDE gap", "ms")
     assert gap_ms < 500, f"the RTDE stream stalled: {detail}"
+
+
+def test_a_stalled_sim_goes_on_at_its_pace_without_a_burst_and_says_how_far_it_fell_behind(sim):
+    """A second's stall of the host (SIGSTOP): the sim goes on at 3x from where it is, it does not run the lost
+    three sim seconds flat out, and its heartbeat counts the second as behind."""
+    beats: list[tuple[float, str]] = []
+    sim.bus.subscribe(topics.HEARTBEAT, lambda m, k: beats.append((time.monotonic(), m.detail)), service="sim")
+    wait_for(lambda: beats, 5, "a sim heartbeat")
+    behind_before = _detail_figure(beats[-1][1], "behind", "s")
+    os.kill(sim.proc.pid, signal.SIGSTOP)
+    try:
+        time.sleep(1.0)  # the stall itself, not a wait for a condition
+    finally:
+        os.kill(sim.proc.pid, signal.SIGCONT)
+    resumed = time.monotonic()
+    wait_for(lambda: beats[-1][0] > resumed, 5, "a sim heartbeat after the stall")
+    first = beats[-1]
+    wait_for(lambda: beats[-1][0] > first[0] + 2.0, 10, "sim heartbeats 2 s apart")
+    last = beats[-1]
+    sim_s = _detail_figure(last[1], "t=", "s") - _detail_figure(first[1], "t=", "s")
+    ratio = sim_s / (last[0] - first[0])
+    assert ratio < 3.6, f"sim time ran {ratio:.2f}x wall time after the stall: a catch-up burst"
+    assert _detail_figure(last[1], "behind", "s") - behind_before > 0.8, last[1]
