@@ -94,7 +94,9 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(quick_demo: DemoRu
     logged = Counter(m.key for mcap in Path(summary["session"]).glob("*.mcap") for m in read_bus_messages(mcap)
                      if m.role == "foxglove")  # fmt: skip
     assert logged[SCENE_TOPIC] > 10 and logged[TF_TOPIC] > 10, "the session log has the Foxglove scene and frames"
-    assert summary["restarts"].get("explorer", 0) >= 1 and "explorer 1" in page
+    # the kill above: one restart at least (a loaded host may have the launcher restart a late-beating one too)
+    restarts = summary["restarts"].get("explorer", 0)
+    assert restarts >= 1 and f"explorer {restarts}" in page, summary["restarts"]
 
 
 def test_the_report_page_renders_in_a_browser(quick_demo: DemoRun, tmp_path: Path) -> None:
