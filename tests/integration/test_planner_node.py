@@ -27,7 +27,8 @@ def test_plan_and_execute_over_the_bus(tmp_path, planner_artifact):
         sim.bus.subscribe(topics.PLAN, lambda m, k: (lock.acquire(), plans.append(m), lock.release()))
         sim.bus.subscribe(topics.EXECUTION_PROGRESS, lambda m, k: (lock.acquire(), progress.append(m), lock.release()))
         sim.bus.subscribe(topics.GROUND_TRUTH_POSE, lambda m, k: (lock.acquire(), truths.append(m), lock.release()))
-        with lab_service(sim, "planner", f'model_dir = "{planner_artifact}"'):
+        # the plan's time limit a bound (OMPL stops at the first exact solution), not a loaded host's CPU share
+        with lab_service(sim, "planner", f'model_dir = "{planner_artifact}"\nplan_time_limit_s = 20.0'):
             start, goal = SE2Pose.of(0.0, 0.0, 0.0), SE2Pose.of(0.08, 0.02, 0.0)
             wait_for(lambda: _plans(sim, start, goal), 60, "the planner answering plan queries")
             reply = sim.bus.query(

@@ -18,7 +18,7 @@ from services.planner.push_planner import PushPlanner
 lab = load_lab_config()
 cfg = lab.services["planner"]
 planner = PushPlanner(push_model(lab, __import__("pathlib").Path({artifact!r})), PlanningCell.for_lab(lab, cfg), cfg)
-path = planner.plan((-0.1, 0.0, 0.0), (0.05, 0.0, 0.0), "directed")
+path = planner.plan((-0.1, 0.0, 0.0), (0.05, 0.0, 0.0), "directed", time_limit_s=120.0)  # a bound: first exact
 assert path.exact
 {tail}
 """

@@ -17,6 +17,9 @@ LAB = load_lab_config()
 CFG = LAB.services["planner"]
 assert isinstance(CFG, PlannerConfig)
 SCENARIOS = {s.name: s for s in CFG.scenarios}
+#: a bound for the plans that must be exact, not an expected time: OMPL returns at the first exact solution, and a
+#: wall-clock limit is CPU time on an idle host only (two suites side by side failed a 3 s and a 10 s limit)
+EXACT_BOUND_S = 120.0
 
 
 def _planner(artifact, scenario: str, seed: int = 1, **changes: object) -> tuple[PushPlanner, object]:
@@ -29,7 +32,7 @@ def _planner(artifact, scenario: str, seed: int = 1, **changes: object) -> tuple
 @pytest.mark.parametrize("strategy", ["random", "directed", "steered", "chained"])
 def test_each_strategy_plans_a_translation_on_rrt(planner_artifact, strategy):
     planner, sc = _planner(planner_artifact, "translate_x")
-    path = planner.plan(sc.start, sc.goal, strategy)
+    path = planner.plan(sc.start, sc.goal, strategy, time_limit_s=EXACT_BOUND_S)
     assert path.exact and path.pushes_count > 0 and path.strategy == strategy
     assert path.end_distance(0.5) <= CFG.goal_threshold_m
     again = planner.rolled(strategy, "RRT", path.start, path.goal, path.controls, True)
@@ -43,7 +46,7 @@ def test_each_strategy_plans_a_translation_on_rrt(planner_artifact, strategy):
 @pytest.mark.parametrize("strategy", ["directed", "chained"])
 def test_plans_around_the_wall_never_touch_it(planner_artifact, strategy):
     planner, sc = _planner(planner_artifact, "around_obstacle")
-    path = planner.plan(sc.start, sc.goal, strategy, time_limit_s=10.0)
+    path = planner.plan(sc.start, sc.goal, strategy, time_limit_s=EXACT_BOUND_S)
     assert path.exact
     assert planner.cell.valid_poses(path.poses).all(), "every planned pose clear of the wall and on the table"
     assert max(path.poses[:, 1]) > -0.02 + LAB.cell.box.width_m / 2, "the box goes round the wall's top end"
@@ -83,5 +86,5 @@ def test_a_box_too_near_the_wall_gets_an_escape_push(planner_artifact):
 
 def test_intermediate_states_and_longer_durations_still_plan(planner_artifact):
     planner, sc = _planner(planner_artifact, "rotate_60deg", intermediate_states=True, max_control_duration_count=10)
-    path = planner.plan(sc.start, sc.goal, "directed", time_limit_s=10.0)
+    path = planner.plan(sc.start, sc.goal, "directed", time_limit_s=EXACT_BOUND_S)
     assert path.exact and path.end_distance(0.5) <= CFG.goal_threshold_m
