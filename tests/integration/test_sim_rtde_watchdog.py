@@ -20,7 +20,10 @@ from tests.helpers import PYTHON, REPO, wait_for
 from tests.sim_process import running_sim
 
 ADDRESS = "127.0.0.63"
-MARGIN_S = 0.25  # a control period (8 ms), the stream's latency, the stop ramp and a loaded machine's jitter
+MARGIN_S = 0.25  # a control period (8 ms), the stop ramp and a loaded machine's jitter: the sim's own reaction
+#: the arm at rest as a client sees it adds the stream period, the client's receive thread and this test's poll,
+#: each a thread a loaded host wakes late (0.461 s observed for a 0.2 s timeout with two suites side by side)
+OBSERVED_MARGIN_S = 0.4
 
 CLIENT = """
 import sys, time, rtde_control, rtde_receive
@@ -69,12 +72,16 @@ def test_a_killed_or_stalled_client_has_the_arm_stopped_within_the_watchdog_time
         client.send_signal(signal.SIGKILL if fault == "kill" else signal.SIGSTOP)
         stopped = _stopped_at(receive, deadline_s=5.0)
         assert stopped is not None, f"the arm kept moving after its client's {fault}"
-        limit = (rtde.watchdog_timeout_s if fault == "stall" else 0.0) + MARGIN_S
+        timeout_s = rtde.watchdog_timeout_s if fault == "stall" else 0.0
+        limit = timeout_s + OBSERVED_MARGIN_S
         print(f"{mode} {fault}: the arm stopped {stopped - killed:.3f} s after (limit {limit:.2f} s)")
         assert stopped - killed <= limit, f"stopped {stopped - killed:.3f} s after the {fault} (limit {limit:.2f} s)"
         wait_for(lambda: events, 5, "the sim's rtde_watchdog event")
         expected = "no RTDE input" if fault == "stall" else "disconnected"
         assert expected in events[0], events
+        if fault == "stall":  # the sim's own reaction: "no RTDE input for 0.21 s during SpeedMove (timeout 0.2 s)"
+            silent_s = float(events[0].split("no RTDE input for ")[1].split(" s")[0])
+            assert silent_s <= timeout_s + MARGIN_S, events[0]
         client.kill()
         client.wait(10)
         time.sleep(0.3)  # the joint servos settle on the stopped target
