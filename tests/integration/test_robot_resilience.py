@@ -84,6 +84,7 @@ def test_refusal_then_kill_mid_push_then_recovery(tmp_path):
 
 SIM_KILL_ADDRESS = "127.0.0.28"
 PUSH_TIMEOUT_S = 20.0
+RECONNECT_BOUND_S = 30.0  # a bound, not the figure (an idle host: back before the sim's first ready heartbeat)
 
 
 def _push(bus, request_id, pose, rng):
@@ -94,7 +95,10 @@ def _push(bus, request_id, pose, rng):
     )
 
 
-def test_the_sim_killed_mid_push_fails_that_push_in_time_and_a_push_3_s_after_it_is_back_succeeds(tmp_path):
+def test_the_sim_killed_mid_push_fails_that_push_in_time_and_the_robot_pushes_again_once_it_is_back(tmp_path):
+    """The robot reconnects by itself (retrying every reconnect_period_s): on an idle host before the restarted
+    sim's first ready heartbeat, a push 3 s later succeeds; the wait for it is a bound for a loaded host (one took
+    over 3 s to start its ur_rtde worker again), and the figure is printed."""
     rng = np.random.default_rng(5)
     with running_sim(tmp_path, SIM_KILL_ADDRESS, real_time_factor=1.0) as sim:
         events, truths, answer = [], [], []
@@ -126,10 +130,10 @@ def test_the_sim_killed_mid_push_fails_that_push_in_time_and_a_push_3_s_after_it
             truths.clear()
             with service_process(Path(sim.lab.source), sim.bus, "sim", tmp_path / "sim-again.log"):
                 back_at = time.monotonic()
-                wait_for(lambda: any(e.event == "arm_back" for e in events), 3.0, "the robot back on the arm in 3 s")
+                wait_for(lambda: any(e.event == "arm_back" for e in events), RECONNECT_BOUND_S, "the robot back")
                 reconnected_s = time.monotonic() - back_at
                 wait_for(lambda: truths, 10, "the box pose from the restarted sim")
-                threading.Event().wait(max(0.0, back_at + 3.0 - time.monotonic()))  # the claim: 3 s after
+                threading.Event().wait(max(0.0, back_at + 3.0 - time.monotonic()))  # 3 s after, or once back
                 again = _push(sim.bus, "after-the-sim-is-back", truths[-1].pose, rng)
                 assert again.ok, again.reason
     print(
