@@ -100,7 +100,7 @@ def test_random_traffic_and_abrupt_disconnects_leave_other_clients_served(sim):
                 pass
             assert sim.proc.poll() is None, "the sim died during fuzzing"
         t0 = receive.getTimestamp()
-        wait_for(lambda: receive.getTimestamp() > t0 + 0.1, 3, "the bystander's stream to keep flowing")
+        wait_for(lambda: receive.getTimestamp() > t0 + 0.1, 10, "the bystander's stream to keep flowing")
         assert receive.isConnected()
         control = rtde_control.RTDEControlInterface(ADDRESS)
         q = receive.getActualQ()

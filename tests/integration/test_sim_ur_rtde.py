@@ -13,6 +13,8 @@ from tests.helpers import wait_for
 from tests.sim_process import sim_and_client_fixtures
 
 ADDRESS = "127.0.0.21"
+#: a bound for waits that end as soon as their condition holds (milliseconds on an idle host), not an expected time
+BOUND_S = 10.0
 TOOL = [0.0, 0.0, 0.192, 0.0, 0.0, 0.0]  # pusher tip centre: 0.2 m stick minus its 8 mm radius
 
 
@@ -37,7 +39,7 @@ def test_state_reads_match_the_controller(sim, clients):
         "TCP pose equal to controller FK",
     )
     t0 = receive.getTimestamp()
-    wait_for(lambda: receive.getTimestamp() > t0, 2, "the controller clock to advance")
+    wait_for(lambda: receive.getTimestamp() > t0, BOUND_S, "the controller clock to advance")
     assert control.getTCPOffset() == pytest.approx(TOOL)
 
 
@@ -48,7 +50,7 @@ def test_movej_and_movel_reach_their_targets(clients):
     target_q[0] += 0.3
     target_q[5] -= 0.4
     assert control.moveJ(target_q, 1.0, 1.4)
-    wait_for(lambda: _close(receive.getActualQ(), target_q, 0.001), 2, "joints within 1 mrad")
+    wait_for(lambda: _close(receive.getActualQ(), target_q, 0.001), BOUND_S, "joints within 1 mrad")
     assert _close(receive.getActualQ(), target_q, 0.01)
     start = receive.getActualTCPPose()
     goal = list(start)
@@ -56,7 +58,7 @@ def test_movej_and_movel_reach_their_targets(clients):
     goal[1] -= 0.05
     goal[2] -= 0.1
     assert control.moveL(goal, 0.25, 1.2)
-    wait_for(lambda: _close(receive.getActualTCPPose()[:3], goal[:3], 0.0005), 2, "TCP within 0.5 mm")
+    wait_for(lambda: _close(receive.getActualTCPPose()[:3], goal[:3], 0.0005), BOUND_S, "TCP within 0.5 mm")
     assert _close(receive.getActualTCPPose()[:3], goal[:3], 0.001)
     assert control.moveJ(home, 1.0, 1.4)
 
@@ -67,11 +69,11 @@ def test_an_async_movel_can_be_stopped_midway(clients):
     goal = list(start)
     goal[1] -= 0.2
     assert control.moveL(goal, 0.05, 0.5, True)
-    wait_for(lambda: control.getAsyncOperationProgress() >= 0, 2, "the async move to run")
-    wait_for(lambda: receive.getActualTCPPose()[1] < start[1] - 0.03, 10, "3 cm of travel")
+    wait_for(lambda: control.getAsyncOperationProgress() >= 0, BOUND_S, "the async move to run")
+    wait_for(lambda: receive.getActualTCPPose()[1] < start[1] - 0.03, BOUND_S, "3 cm of travel")
     control.stopL(2.0)
-    wait_for(lambda: control.getAsyncOperationProgress() < 0, 3, "the async operation to end")
-    wait_for(control.isSteady, 3, "the arm to stand still")
+    wait_for(lambda: control.getAsyncOperationProgress() < 0, BOUND_S, "the async operation to end")
+    wait_for(control.isSteady, BOUND_S, "the arm to stand still")
     stopped = receive.getActualTCPPose()[1]
     assert goal[1] + 0.05 < stopped < start[1] - 0.03, "stopped between start and goal"
     assert control.moveL(start, 0.25, 1.2)
@@ -99,9 +101,9 @@ def test_speedj_moves_and_speed_stop_stops(clients):
         control.speedJ([0, 0, 0, 0, 0, 0.3], 1.0, 0.008)
         return receive.getActualQ()[5] > before + 0.05
 
-    wait_for(turned, 5, "wrist 3 to turn")
+    wait_for(turned, BOUND_S, "wrist 3 to turn")
     control.speedStop(2.0)
-    wait_for(control.isSteady, 3, "the arm to stop")
+    wait_for(control.isSteady, BOUND_S, "the arm to stop")
     q = receive.getActualQ()
     q[5] = before
     assert control.moveJ(q, 1.0, 1.4)
@@ -113,14 +115,14 @@ def test_a_protective_stop_is_reported_and_cleared(clients):
     into_table = list(start)
     into_table[2] -= 0.5  # the pusher tip would end 25 cm below the table top
     assert not control.moveL(into_table, 0.25, 1.2)
-    wait_for(receive.isProtectiveStopped, 2, "the protective stop to show in RTDE")
+    wait_for(receive.isProtectiveStopped, BOUND_S, "the protective stop to show in RTDE")
     assert receive.getSafetyMode() == 3
     assert not control.moveL(start, 0.25, 1.2), "commands are refused while protectively stopped"
     dashboard = DashboardClient(ADDRESS)
     dashboard.connect()
     assert "PROTECTIVE_STOP" in dashboard.safetymode()
     dashboard.unlockProtectiveStop()
-    wait_for(lambda: receive.getSafetyMode() == 1, 2, "safety mode back to NORMAL")
+    wait_for(lambda: receive.getSafetyMode() == 1, BOUND_S, "safety mode back to NORMAL")
     dashboard.disconnect()
     assert control.moveL(start, 0.25, 1.2)
     assert _close(receive.getActualTCPPose()[:3], start[:3], 0.001)
@@ -148,4 +150,4 @@ def test_a_client_that_drops_and_reconnects_works_again(clients):
     assert control.moveJ(q, 1.0, 1.4)
     receive.disconnect()
     assert receive.reconnect()
-    wait_for(lambda: receive.getRobotMode() == 7, 2, "state after reconnecting")
+    wait_for(lambda: receive.getRobotMode() == 7, BOUND_S, "state after reconnecting")
