@@ -154,7 +154,7 @@ def test_a_file_past_max_file_bytes_is_closed_and_the_next_one_goes_on_without_a
                 time.sleep(0.15)  # the recorder checks the size at each flush
         time.sleep(0.5)
         recorder.send_signal(signal.SIGTERM)
-        assert recorder.wait(20) == 0
+        assert recorder.wait(120) == 0  # a bound: it drains its queue first (over 20 s with two suites side by side)
     files = sorted(session_dir.glob("s1.*.mcap"))
     assert len(files) >= 3, files
     seqs = []
