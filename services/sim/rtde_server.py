@@ -8,6 +8,7 @@ the others keep being served.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import logging
 import select
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from protocols import rtde_wire as wire
+from services.runtime.bounded_wait import wait_until
 from services.sim.registers import RegisterStore
 from services.sim.robot_state import RobotState, output_getter
 from services.sim.script_upload import ScriptProgram, parse_program, split_programs
@@ -214,9 +216,8 @@ class RtdeServer:
         controller whose program start takes far longer than an RTDE input's (a stale command run again by the
         new program otherwise, seen on a loaded host). Bounded: a client that never stops streaming waits
         INPUTS_BEFORE_PROGRAM_WAIT_S at most."""
-        deadline = time.monotonic() + INPUTS_BEFORE_PROGRAM_WAIT_S
-        while not self.inputs_applied() and time.monotonic() < deadline:
-            time.sleep(0.0005)
+        with contextlib.suppress(TimeoutError):  # past the bound the program starts all the same
+            wait_until(self.inputs_applied, INPUTS_BEFORE_PROGRAM_WAIT_S, "RTDE inputs applied", period_s=0.0005)
 
     def claim_inputs(self, conn_id: int, names: list[str]) -> bool:
         with self._owner_lock:
