@@ -31,9 +31,11 @@ def running_sim(
     real_time_factor: float = 2.0,
     controller_version: str = "3.15.8.106339",
     cell: str = "",
+    rtde_options: str = "",
 ) -> Iterator[SimProcess]:
-    """A sim process on `address`; `extra` (TOML: more [services.sim.*] blocks) after its block, `cell` before."""
-    sections = cell + sim_sections(address, real_time_factor, extra, controller_version)
+    """A sim process on `address`; `extra` (TOML: more [services.sim.*] blocks) after its block, `cell` before,
+    `rtde_options` (TOML lines) in its [services.sim.rtde] block."""
+    sections = cell + sim_sections(address, real_time_factor, extra, controller_version, rtde_options)
     log_path = directory / "sim.log"
     with (
         throwaway_lab("simtest", sections, directory) as (lab, bus, config_path),

@@ -110,16 +110,22 @@ def service_processes(config_path: Path, bus: Bus, *names: str) -> Iterator[list
 
 
 def sim_sections(
-    address: str, real_time_factor: float, extra: str = "", controller_version: str = "3.15.8.106339"
+    address: str,
+    real_time_factor: float,
+    extra: str = "",
+    controller_version: str = "3.15.8.106339",
+    rtde_options: str = "",
 ) -> str:
     """The `[services.sim]` block of a throwaway lab: RTDE on its own loopback `address`, frames only on request;
-    `extra` (TOML) goes at the end, for more sim blocks such as `[services.sim.errors]`."""
+    `extra` (TOML) goes at the end, for more sim blocks such as `[services.sim.errors]`; `rtde_options` (TOML
+    lines) into `[services.sim.rtde]`."""
     return f"""
 [services.sim]
 real_time_factor_ratio = {real_time_factor}
 [services.sim.rtde]
 host = "{address}"
 controller_version = "{controller_version}"
+{rtde_options}
 [services.sim.camera]
 frame_rate_hz = 0.0
 {extra}

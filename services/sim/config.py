@@ -133,18 +133,15 @@ class RtdeConfig(_Block):
         pattern=r"^\d+\.\d+\.\d+\.\d+$",
         description="3.x: CB3 at 125 Hz; 5.x: 500 Hz",
     )
-    # The watchdog a real program arms with URScript's rtde_set_watchdog(variable, min_frequency, "stop")
-    # (ur_rtde: setWatchdog(min_frequency=10 Hz) + kickWatchdog()); here it is always armed while the arm is under
-    # servo or speed control, and on a disconnect of the client that holds the inputs while the arm moves.
-    watchdog_timeout_s: float = Field(
-        default=0.2,
-        gt=0,
-        le=10,
-        description="wall-clock silence of the controlling client during servoJ/speedJ before the arm is stopped "
-        "(0.2 s = rtde_set_watchdog at 5 Hz; ur_rtde's client sends every 2-8 ms while it servos)",
-    )
+    # The RTDE watchdog is the program's, as on a UR: armed only by URScript rtde_set_watchdog (ur_rtde:
+    # setWatchdog(min_frequency) arms it, kickWatchdog() and every command feed it); its period is the client's.
     watchdog_decel_rad_s2: float = Field(
         default=10.0, gt=0, le=40, description="joint deceleration of the watchdog's stop (ur_rtde's stop default)"
+    )
+    stop_on_client_disconnect: bool = Field(
+        default=False,
+        description="NOT a UR behaviour (a UR keeps the program running on the last inputs): true stops the arm and "
+        "the program when the client holding the command register disconnects while the arm moves",
     )
 
 

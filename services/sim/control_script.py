@@ -4,6 +4,7 @@ loop per control cycle, speaking the register protocol, driving the ArmControlle
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -19,6 +20,7 @@ from services.sim.motion import (
     SpeedMove,
 )
 from services.sim.registers import RegisterStore
+from services.sim.rtde_watchdog import RtdeWatchdog
 from services.sim.script_queries import ScriptQueries, ik
 from services.sim.script_registers import CommandRefused, ScriptRegisters
 from services.sim.script_upload import ScriptProgram
@@ -112,10 +114,24 @@ COMMANDS: dict[int, Command] = {
     39: Command("poseTrans", "pose_trans", args=(_vec("p_from"), _vec("p_from_to", 6)), query=True),
     47: Command("isSteady", "is_steady", query=True),
     17: Command("setPayload", "accepted", query=True),  # position-controlled arm: accepted, no effect
-    35: Command("setWatchdog", "accepted", query=True),  # accepted, not enforced
-    99: Command("kickWatchdog", "accepted", query=True),
+    65: Command("setTargetPayload", "accepted", query=True),
+    59: Command("setGravity", "accepted", query=True),
+    # rtde_set_watchdog(the command register, min_frequency, "stop"); ur_rtde's kickWatchdog writes 0 (no command)
+    35: Command("setWatchdog", "_set_watchdog", args=(_pos("min_frequency", 0),)),
 }
-#: real-time commands the simulated controller does not model (force mode, jog, ...): no handshake, no effect
+#: commands of ur_rtde's script the simulated controller cannot carry out: it refuses each as a UR refuses a
+#: function it cannot run (a runtime error: the program stops, the client's call or its next one fails)
+UNMODELLED: dict[int, str] = {
+    6: "forceMode", 7: "forceModeStop", 8: "zeroFtSensor", 12: "servoC", 18: "teachMode", 19: "endTeachMode",
+    20: "forceModeSetDamping", 21: "forceModeSetGainScaling", 25: "toolContact", 26: "getStepTime",
+    27: "getActualJointPositionsHistory", 28: "getTargetWaypoint", 31: "triggerProtectiveStop", 41: "jogStart",
+    42: "jogStop", 51: "moveUntilContact", 52: "freedriveMode", 53: "endFreedriveMode", 54: "getFreedriveStatus",
+    55: "setExternalForceTorque", 56: "ftRtdeInputEnable", 57: "enableExternalFtSensor",
+    62: "startContactDetection", 63: "stopContactDetection", 64: "readContactDetection", 66: "getMassMatrix",
+    67: "getCoriolisAndCentrifugalTorques", 68: "getJacobian", 69: "getJacobianTimeDerivative",
+    70: "getTargetJointAccelerations", 71: "directTorque",
+}  # fmt: skip
+#: the real-time ones among them (ur_rtde sends these without the handshake)
 UNMODELLED_REALTIME = {6, 25, 26, 27, 66, 67, 68, 69, 70, 71}
 
 
@@ -150,6 +166,9 @@ class ControlScript:
     blocking: object | None = None  # the motion a synchronous command waits on
     async_motion: object | None = None
     progress: AsyncProgress = field(default_factory=AsyncProgress)
+    #: the program's RTDE watchdogs by input variable (rtde_set_watchdog); they end with the program
+    watchdogs: dict[str, RtdeWatchdog] = field(default_factory=dict)
+    clock: Callable[[], float] = time.monotonic
     _last_progress: int = -1
 
     def __post_init__(self) -> None:
@@ -241,11 +260,12 @@ class ControlScript:
             self.on_message("Received stop script!")
             self.running = False
             return
+        if cmd in UNMODELLED:
+            raise CommandRefused(f"{UNMODELLED[cmd]} (command {cmd}) is not simulated: the program stops")
         command = COMMANDS.get(cmd)
-        if command is None:
-            if cmd not in UNMODELLED_REALTIME:
-                self.on_message(f"command {cmd} is not supported by the simulated controller")
-                self.io.out_int(0, 2)
+        if command is None:  # no branch of the script matches: it signals done, nothing else
+            self.on_message(f"command {cmd} is not a command of the ur_rtde control script")
+            self.io.out_int(0, 2)
             return
         if command.motion and self.protective_stopped():
             self.io.out_int(0, 2)  # the client sees the safety bits and reports failure itself
@@ -349,6 +369,13 @@ class ControlScript:
             self.io.out_int(0, 2)
         else:
             self.blocking = motion
+
+    def _set_watchdog(self) -> None:
+        """ur_rtde's script: `rtde_set_watchdog("input_int_register_0", min_frequency, "stop")` (register 24 with
+        the upper register range); arming it again replaces it, as on a UR."""
+        variable = f"input_int_register_{self.program.int_offset}"
+        self.watchdogs[variable] = RtdeWatchdog(variable, self.io.in_double(0), "stop", self.clock())
+        self.on_message(f"set_watchdog: {variable} at {self.io.in_double(0):g} Hz, action stop")
 
     def _stop_l(self) -> None:
         self._stop(cartesian=True)

@@ -15,6 +15,7 @@ import numpy as np
 
 from services.sim import ur_kinematics as kin
 from services.sim.control_script import ControlScript
+from services.sim.controller_io import IoSnapshot
 from services.sim.motion import ArmController, MotionFault, ServoMove, SpeedMove
 from services.sim.registers import RegisterStore
 from services.sim.robot_state import RobotState
@@ -36,6 +37,7 @@ class _StateIngredients:
     tcp: np.ndarray
     protective_stop: bool
     program_running: bool
+    io: IoSnapshot
 
     def state(self, dh: kin.DH) -> RobotState:
         actual_pose = kin.matrix_to_pose(kin.forward(dh, self.q_actual, self.tcp))
@@ -52,6 +54,7 @@ class _StateIngredients:
             tcp_offset=tuple(self.tcp.tolist()),
             protective_stop=self.protective_stop,
             program_running=self.program_running,
+            io=self.io,
         )
 
 
@@ -61,12 +64,14 @@ class SimController:
         dh: kin.DH,
         q0: np.ndarray,
         joint_limit_rad: float = 2 * math.pi,
-        watchdog_timeout_s: float = 0.2,
         watchdog_decel_rad_s2: float = 10.0,
+        stop_on_client_disconnect: bool = False,
     ) -> None:
         self.dh = dh
-        self.watchdog_timeout_s, self.watchdog_decel_rad_s2 = watchdog_timeout_s, watchdog_decel_rad_s2
+        self.watchdog_decel_rad_s2 = watchdog_decel_rad_s2
+        self.stop_on_client_disconnect = stop_on_client_disconnect  # sim-only safety beyond UR's (off: as a UR)
         self.watchdog_stops = 0
+        self._ignored_violations: set[str] = set()
         #: called with the reason when the watchdog stops the arm (the sim publishes it as an event)
         self.on_watchdog: Callable[[str], None] = lambda why: None
         self._tripped_script: ControlScript | None = None  # the program the watchdog stops once the arm is at rest
@@ -180,7 +185,7 @@ class SimController:
         else:
             start = self.arm.q.copy()
             try:
-                q_next = self.arm.step(period_s)
+                q_next = self.arm.step(period_s * self._motion_time_scale())
             except MotionFault as exc:
                 if self.script is not None:
                     self.script._fault(str(exc))
@@ -191,11 +196,12 @@ class SimController:
         self._ingredients = self._take_ingredients(self.arm.q)
 
     def _watch_inputs(self) -> bool:
-        """The RTDE watchdog (UR's rtde_set_watchdog with action "stop"): a client silent for longer than the
-        timeout while the arm is under servo or speed control, or the commanding client gone while the arm moves,
-        stops the arm (servo: at once; speed and moves: at the watchdog's deceleration) and then the program,
-        which the next client uploads again, so stale registers never move the arm. True while it holds the
-        program (which must not run: its registers would command the arm again)."""
+        """The program's RTDE watchdogs (URScript rtde_set_watchdog, armed by ur_rtde's setWatchdog): an armed
+        input not updated within its period trips it; action "stop" stops the arm (a servo motion at once, others
+        at the watchdog's deceleration) and then the program, which the next client uploads again, so stale
+        registers never move the arm. Beyond UR, the sim-only `stop_on_client_disconnect` option trips the same
+        way when the client holding the program's command register disconnects while the arm moves. True while
+        it holds the program (which must not run: its registers would command the arm again)."""
         script, regs, motion = self.script, self.registers, self.arm.motion
         assert script is not None
         if self._tripped_script is not None:
@@ -206,15 +212,16 @@ class SimController:
                 return False  # a program uploaded meanwhile (the next client): it runs, it is not stopped
             script.running = False
             return True
-        if motion is None or not script.running:
+        if not script.running:
             return False
-        silent_s = time.monotonic() - regs.last_input_s
-        if isinstance(motion, ServoMove | SpeedMove) and silent_s > self.watchdog_timeout_s:
-            kind, limit = type(motion).__name__, self.watchdog_timeout_s
-            why = f"no RTDE input for {silent_s:.2f} s during {kind} (timeout {limit:g} s)"
-        elif f"input_int_register_{script.program.int_offset}" in regs.released_inputs:
-            why = "the commanding RTDE client disconnected while the arm moved"
-        else:
+        why = self._watchdog_violation(script, time.monotonic())
+        commander_gone = f"input_int_register_{script.program.int_offset}" in regs.released_inputs
+        if why is None and self.stop_on_client_disconnect and motion is not None and commander_gone:
+            why = (
+                "the commanding RTDE client disconnected while the arm moved (sim-only option "
+                "stop_on_client_disconnect; a UR keeps the program running)"
+            )
+        if why is None:
             return False
         self._tripped_script = script
         self.watchdog_stops += 1
@@ -223,6 +230,26 @@ class SimController:
         log.warning("rtde watchdog: %s: arm stopped", why)
         self.on_watchdog(why)
         return True
+
+    def _watchdog_violation(self, script: ControlScript, now_s: float) -> str | None:
+        """The first armed watchdog with action "stop" whose input is overdue ("ignore" ones are only logged)."""
+        for watchdog in script.watchdogs.values():
+            why = watchdog.violation(self.registers.input_updated_s.get(watchdog.variable), now_s)
+            if why is None:
+                continue
+            if watchdog.action == "stop":
+                return why
+            if watchdog.variable not in self._ignored_violations:
+                self._ignored_violations.add(watchdog.variable)
+                log.info("rtde watchdog (action 'ignore'): %s", why)
+        return None
+
+    def _motion_time_scale(self) -> float:
+        """The speed slider scales a controller's motions in time (moves and speeds; a servo follows its
+        client's targets as they come)."""
+        if isinstance(self.arm.motion, ServoMove):
+            return 1.0
+        return self.registers.io.speed_fraction
 
     def _take_ingredients(self, target: np.ndarray) -> _StateIngredients:
         qdd = (self.arm.qd - self._prev_qd) / max(self._since_snapshot_s, 1e-6)
@@ -238,7 +265,12 @@ class SimController:
             tcp=self.arm.tcp.copy(),
             protective_stop=self.protective_stop,
             program_running=self.script is not None and self.script.running,
+            io=self._io_snapshot(),
         )
+
+    def _io_snapshot(self) -> IoSnapshot:
+        with self.registers.lock:
+            return self.registers.io.snapshot()
 
     @property
     def steady(self) -> bool:

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Callable
 
 from protocols.rtde_wire import REGISTER_COUNT
+from services.sim.controller_io import ControllerIo
 
 
 class RegisterStore:
@@ -29,10 +29,14 @@ class RegisterStore:
         self.outputs_changed = threading.Condition()
         #: called when a client's data package wrote input registers (a command): the sim wakes its idle loop
         self.on_input: Callable[[], None] = lambda: None
-        #: the watchdog's clock: when a client last wrote inputs (time.monotonic), and the input registers whose
-        #: client went away (until a client claims them again): the watchdog looks for the program's command one
-        self.last_input_s = time.monotonic()
+        #: for each RTDE input field, when a data package last carried it (time.monotonic): what an armed
+        #: rtde_set_watchdog looks at
+        self.input_updated_s: dict[str, float] = {}
+        #: input fields whose client went away (until a client claims them again): the sim-only
+        #: stop-on-disconnect option looks for the program's command register among them
         self.released_inputs: set[str] = set()
+        #: digital/analog outputs, speed slider and input bits as clients set them (RTDEIOInterface)
+        self.io = ControllerIo()
 
     def note_outputs(self) -> None:
         with self.outputs_changed:

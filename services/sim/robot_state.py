@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from services.sim.controller_io import IoSnapshot
+
 ZERO6 = (0.0,) * 6
 
 # UR constants (RTDE guide)
@@ -35,7 +37,7 @@ class RobotState:
     tcp_offset: tuple[float, ...] = ZERO6
     protective_stop: bool = False
     program_running: bool = False
-    speed_scaling: float = 1.0
+    io: IoSnapshot = field(default_factory=IoSnapshot)  # outputs, speed slider and input bits as RTDE clients set them
     extra: dict[str, object] = field(default_factory=dict)
 
     @property
@@ -58,7 +60,6 @@ class RobotState:
 _CONSTANT_OUTPUTS: dict[str, object] = {
     "robot_mode": ROBOT_MODE_RUNNING,
     "joint_mode": (JOINT_MODE_RUNNING,) * 6,
-    "target_speed_fraction": 1.0,
     "joint_temperatures": (30.0,) * 6,
     "actual_main_voltage": 48.0,
     "actual_robot_voltage": 48.0,
@@ -83,7 +84,14 @@ _STATE_OUTPUTS: dict[str, Callable[[RobotState], object]] = {
     "runtime_state": lambda s: s.runtime_state,
     "robot_status_bits": lambda s: s.robot_status_bits,
     "safety_status_bits": lambda s: s.safety_status_bits,
-    "speed_scaling": lambda s: s.speed_scaling,
+    "speed_scaling": lambda s: s.io.speed_fraction,  # the slider; the sim has no safety scaling below it
+    "target_speed_fraction": lambda s: s.io.speed_fraction,
+    "actual_digital_output_bits": lambda s: s.io.digital_output_bits,
+    "standard_analog_output0": lambda s: s.io.standard_analog_output[0],
+    "standard_analog_output1": lambda s: s.io.standard_analog_output[1],
+    "analog_io_types": lambda s: s.io.analog_io_types,
+    "input_bit_registers0_to_31": lambda s: s.io.input_bits & 0xFFFFFFFF,
+    "input_bit_registers32_to_63": lambda s: s.io.input_bits >> 32,
 }
 
 

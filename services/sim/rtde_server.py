@@ -84,6 +84,7 @@ LOG_EVERY_ERRORS = 1000
 class ServerStats:
     rtde_connections: int = 0
     protocol_errors: int = 0
+    refused_inputs: int = 0
     programs_received: int = 0
     max_stream_gap_s: float = 0.0
     lock: threading.Lock = field(default_factory=threading.Lock)
@@ -219,6 +220,15 @@ class RtdeServer:
         with contextlib.suppress(TimeoutError):  # past the bound the program starts all the same
             wait_until(self.inputs_applied, INPUTS_BEFORE_PROGRAM_WAIT_S, "RTDE inputs applied", period_s=0.0005)
 
+    def note_refused_input(self, conn_id: int, why: str) -> None:
+        """An input field with a value a controller cannot take (NaN, out of range): the field is ignored, the
+        connection stays; logged like a protocol error (the first few, then one in LOG_EVERY_ERRORS)."""
+        with self.stats.lock:
+            self.stats.refused_inputs += 1
+            count = self.stats.refused_inputs
+        if count <= LOG_FIRST_ERRORS or count % LOG_EVERY_ERRORS == 0:
+            log.warning("RTDE connection %d: %s (%d refused input values so far)", conn_id, why, count)
+
     def claim_inputs(self, conn_id: int, names: list[str]) -> bool:
         with self._owner_lock:
             if any(self._input_owner.get(n, conn_id) != conn_id for n in names):
@@ -233,7 +243,7 @@ class RtdeServer:
             held = [n for n, owner in self._input_owner.items() if owner == conn_id]
             for n in held:
                 del self._input_owner[n]
-            self.registers.released_inputs.update(held)  # the command register among them: the watchdog stops the arm
+            self.registers.released_inputs.update(held)  # what the sim-only stop-on-disconnect option looks at
 
     # --- dashboard ------------------------------------------------------------------------------------
     def _serve_dashboard(self, conn: socket.socket, conn_id: int) -> None:
@@ -398,7 +408,12 @@ class _RtdeSession:
                         doubles.append(reg[2])
             for i in ints:
                 regs.command_doubles[i] = frozenset(doubles)
-            regs.last_input_s = time.monotonic()
+            now = time.monotonic()
+            for name in values:
+                regs.input_updated_s[name] = now  # feeds a watchdog armed on it
+            refused = regs.io.apply(values)
+        for why in refused:
+            self.server.note_refused_input(self.conn_id, why)
         regs.on_input()
 
     # --- streaming ----------------------------------------------------------------------------------

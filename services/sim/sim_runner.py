@@ -96,8 +96,8 @@ class SimRunner:
             self.dh,
             np.array(r.home_joint_positions_rad),
             r.joint_limit_rad,
-            watchdog_timeout_s=cfg.rtde.watchdog_timeout_s,
             watchdog_decel_rad_s2=cfg.rtde.watchdog_decel_rad_s2,
+            stop_on_client_disconnect=cfg.rtde.stop_on_client_disconnect,
         )
         self.controller.on_watchdog = lambda why: on_event("rtde_watchdog", f"{why}: arm stopped")
         self.identity = controller_identity(cfg)

@@ -97,7 +97,7 @@ def test_speedj_moves_and_speed_stop_stops(clients):
     receive, control = clients
     before = receive.getActualQ()[5]
 
-    def turned() -> bool:  # a speed-control loop sends its command each cycle (the watchdog stops a silent one)
+    def turned() -> bool:  # a speed-control loop, as ur_rtde's example: its command each cycle
         control.speedJ([0, 0, 0, 0, 0, 0.3], 1.0, 0.008)
         return receive.getActualQ()[5] > before + 0.05
 
