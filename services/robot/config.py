@@ -68,6 +68,17 @@ class RobotConfig(ServiceConfig):
     arm_call_timeout_s: float = Field(
         default=1.0, gt=0, le=30, description="deadline of one ur_rtde call: 2-16 ms each (RTDE facts 7.12)"
     )
+    # UR's RTDE watchdog (URScript rtde_set_watchdog, ur_rtde setWatchdog), armed with each control script: the
+    # controller stops the arm and the program when this service or its ur_rtde worker falls silent for a period.
+    arm_watchdog_min_frequency_hz: float = Field(
+        default=5.0,
+        ge=0,
+        le=125,
+        description="0: not armed; 5 Hz: the arm stops 0.2 s after the robot hangs or dies (UR's example: 10 Hz)",
+    )
+    arm_watchdog_kick_hz: float = Field(
+        default=50.0, gt=0, le=500, description="how often an idle robot feeds it: 10 kicks per 5 Hz period"
+    )
     arm_connect_timeout_s: float = Field(
         default=8.0, gt=0, le=120, description="connect + script upload: ur_rtde waits up to 5 s for the script"
     )
@@ -83,6 +94,16 @@ class RobotConfig(ServiceConfig):
         if value != -1 and value <= 0:
             raise ValueError("must be -1 (the client's default) or a rate above 0 Hz")
         return value
+
+    @model_validator(mode="after")
+    def _kicks_faster_than_the_watchdog(self) -> RobotConfig:
+        armed_hz, kick_hz = self.arm_watchdog_min_frequency_hz, self.arm_watchdog_kick_hz
+        if armed_hz > 0 and kick_hz < 3 * armed_hz:
+            raise ValueError(
+                f"arm_watchdog_kick_hz ({kick_hz:g}) must be at least 3x arm_watchdog_min_frequency_hz "
+                f"({armed_hz:g}): one late kick would stop the arm"
+            )
+        return self
 
     @model_validator(mode="after")
     def _heights_in_order(self) -> RobotConfig:

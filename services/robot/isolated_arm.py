@@ -36,12 +36,22 @@ class IsolatedArm:
         *,
         call_timeout_s: float = 1.0,
         connect_timeout_s: float = 8.0,
+        watchdog_min_frequency_hz: float = 0.0,
+        watchdog_kick_hz: float = 50.0,
     ) -> None:
+        """`watchdog_min_frequency_hz` > 0 arms the controller's RTDE watchdog (UR's rtde_set_watchdog, through
+        ur_rtde's setWatchdog): the arm stops when this process or the worker falls silent for 1 / that. Every
+        call feeds it, and while no call is under way a thread of this process asks the worker for a kick at
+        `watchdog_kick_hz`: a live worker never feeds it for a robot that hangs."""
         self.host = host
         self.tcp_offset = tcp_offset
         self.frequency_hz = frequency_hz
         self.call_timeout_s = call_timeout_s
         self.connect_timeout_s = connect_timeout_s
+        self.watchdog_min_frequency_hz = watchdog_min_frequency_hz
+        self.watchdog_kick_hz = watchdog_kick_hz
+        self._last_call_s = 0.0
+        self._feeder_stop = threading.Event()
         self._lock = threading.Lock()  # one call in the pipe at a time (the arm state loop and the push worker)
         self._proc: subprocess.Popen[bytes] | None = None
         self._requests = -1
@@ -116,6 +126,7 @@ class IsolatedArm:
             return self._exchange(name, args, self.call_timeout_s if timeout_s is None else timeout_s)
 
     def _exchange(self, name: str, args: tuple[Any, ...], timeout_s: float) -> Any:
+        self._last_call_s = time.monotonic()
         try:
             os.write(self._requests, json.dumps({"call": name, "args": list(args)}).encode() + b"\n")
             reply = self._reply_line(time.monotonic() + timeout_s)
@@ -156,16 +167,38 @@ class IsolatedArm:
         self._proc = start_python(
             "services.robot.ur_rtde_worker", "--host", self.host,
             "--tcp-offset", json.dumps(self.tcp_offset), "--frequency-hz", str(self.frequency_hz),
+            "--watchdog-hz", str(self.watchdog_min_frequency_hz),
             "--requests-fd", str(requests_read), "--replies-fd", str(replies_write),
             stdout=None, stderr=None, pass_fds=(requests_read, replies_write),
         )  # fmt: skip
         os.close(requests_read)
         os.close(replies_write)
         self._pending = b""
+        if self.watchdog_min_frequency_hz > 0:
+            self._feeder_stop = threading.Event()
+            threading.Thread(
+                target=self._feed_watchdog, args=(self._feeder_stop,), name="arm-watchdog-feeder", daemon=True
+            ).start()
+
+    def _feed_watchdog(self, stop: threading.Event) -> None:
+        """While this worker lives: a kick whenever no call went to it for a kick period (a call in progress holds
+        the pipe; it kicks itself). A failed kick is left to the next call to report."""
+        period_s = 1.0 / self.watchdog_kick_hz
+        while not stop.wait(period_s):
+            if time.monotonic() - self._last_call_s < period_s or not self._lock.acquire(timeout=period_s):
+                continue
+            try:
+                if not stop.is_set() and self._alive():
+                    self._exchange("kick_watchdog", (), self.call_timeout_s)
+            except ConnectionError as exc:
+                log.debug("watchdog kick: %s", exc)
+            finally:
+                self._lock.release()
 
     def _drop_worker(self, *, kill: bool) -> int | None:
         """Close the pipes and end the worker (SIGKILL when it is stuck); its exit code."""
         proc, self._proc = self._proc, None
+        self._feeder_stop.set()
         for fd in (self._requests, self._replies):
             if fd >= 0:
                 with contextlib.suppress(OSError):

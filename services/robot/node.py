@@ -43,6 +43,8 @@ def connect(node: ServiceNode, config: RobotConfig) -> IsolatedArm | None:
         config.rtde_frequency_hz,
         call_timeout_s=config.arm_call_timeout_s,
         connect_timeout_s=config.arm_connect_timeout_s,
+        watchdog_min_frequency_hz=config.arm_watchdog_min_frequency_hz,
+        watchdog_kick_hz=config.arm_watchdog_kick_hz,
     )
     while True:
         try:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from lab_config.cell import CellConfig
 from protocols.messages import PushRequest, PushResult, now_ns
-from services.robot.arm_connection import ArmConnection
+from services.robot.arm_connection import ArmConnection, ArmReading
 from services.robot.camera_view import rest_choices
 from services.robot.config import RobotConfig
 from services.robot.push_path import (
@@ -174,8 +174,7 @@ class PushExecutor:
         deadline = time.monotonic() + self.cfg.motion_timeout_s
         while True:
             reading, done = self.arm.watch()
-            if reading.protective_stop:
-                raise PushRefused("protective stop during the push")
+            _check_running(reading, "the push")
             if (
                 contact_ns is None
                 and progress_along(base_to_table(reading.tcp_pose, self.cell), wp.start, wp.direction_rad)
@@ -208,8 +207,7 @@ class PushExecutor:
             reading, done = self.arm.watch()
             if done:
                 return
-            if reading.protective_stop:
-                raise PushRefused(f"protective stop during {what}")
+            _check_running(reading, what)
             if time.monotonic() > deadline:
                 self.arm.stop(2.0)
                 raise PushRefused(f"{what} did not finish in time")
@@ -241,3 +239,13 @@ class PushExecutor:
                 self._move((here[0], here[1], self.cfg.transit_height_m), self.cfg.transit_speed_m_s, "lift to safety")
         except (ConnectionError, PushRefused) as exc:
             log.error("could not make the arm safe: %s", exc)
+
+
+def _check_running(reading: ArmReading, what: str) -> None:
+    """A motion under way ends without its done signal when the controller stops: say why at once."""
+    if reading.protective_stop:
+        raise PushRefused(f"protective stop during {what}")
+    if not reading.program_running:
+        raise PushRefused(
+            f"the controller stopped the control script during {what} (its RTDE watchdog, or a runtime error)"
+        )

@@ -24,11 +24,22 @@ WATCH_WAIT_S = 0.02
 WATCH_LOOK_S = 0.001
 
 
+#: kicks closer together than this are not sent (every request from the robot kicks; a burst needs one)
+MIN_KICK_GAP_S = 0.005
+
+
 class UrRtdeArm:
-    def __init__(self, host: str, tcp_offset: list[float], frequency_hz: float = -1.0) -> None:
+    def __init__(
+        self, host: str, tcp_offset: list[float], frequency_hz: float = -1.0, watchdog_min_frequency_hz: float = 0.0
+    ) -> None:
+        """`watchdog_min_frequency_hz` > 0: the controller's RTDE watchdog is armed (ur_rtde setWatchdog, URScript
+        rtde_set_watchdog(..., "stop")) with every control script this client starts, and `kick_watchdog` must then
+        be called at least that often, or the controller stops the arm and the program."""
         self.host = host
         self.tcp_offset = tcp_offset
         self.frequency_hz = frequency_hz
+        self.watchdog_min_frequency_hz = watchdog_min_frequency_hz
+        self._last_kick_s = 0.0
         self.control: rtde_control.RTDEControlInterface | None = None
         self.receive: rtde_receive.RTDEReceiveInterface | None = None
         self._receive_lock = threading.Lock()
@@ -44,8 +55,30 @@ class UrRtdeArm:
             self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
         except RuntimeError as exc:
             raise ConnectionError(f"cannot reach the UR controller at {self.host}: {exc}") from None
+        self._set_up_program()
+
+    def _set_up_program(self) -> None:
+        """What each start of the control script needs again: the TCP offset and the watchdog (a UR removes a
+        program's watchdogs when it stops)."""
+        assert self.control is not None
         if not self.control.setTcp(self.tcp_offset):
             raise ConnectionError(f"the controller at {self.host} refused the TCP offset {self.tcp_offset}")
+        if self.watchdog_min_frequency_hz > 0:
+            if not self.control.setWatchdog(self.watchdog_min_frequency_hz):
+                raise ConnectionError(f"the controller at {self.host} did not arm the RTDE watchdog")
+            self.kick_watchdog(force=True)
+
+    def kick_watchdog(self, force: bool = False) -> None:
+        """Feed the controller's RTDE watchdog (ur_rtde kickWatchdog: one input package, no handshake)."""
+        now = time.monotonic()
+        control = self.control
+        if self.watchdog_min_frequency_hz <= 0 or control is None:
+            return
+        if not force and now - self._last_kick_s < MIN_KICK_GAP_S:
+            return
+        if control.isConnected():
+            control.kickWatchdog()
+            self._last_kick_s = now
 
     def close(self) -> None:
         control, receive, self.control, self.receive = self.control, self.receive, None, None
@@ -69,7 +102,7 @@ class UrRtdeArm:
             log.warning("RTDE control connection lost: reconnecting")
             if not self.control.reconnect():
                 raise ConnectionError(f"control interface cannot reconnect to {self.host}")
-            self.control.setTcp(self.tcp_offset)
+            self._set_up_program()
         if not self.control.isProgramRunning():
             log.warning("control script not running (a runtime error stops it): re-uploading it")
             self.control.reuploadScript()
@@ -78,8 +111,7 @@ class UrRtdeArm:
                 if time.monotonic() > deadline:
                     raise ConnectionError(f"the control script at {self.host} did not start again")
                 time.sleep(0.01)
-            if not self.control.setTcp(self.tcp_offset):
-                raise ConnectionError(f"the controller at {self.host} refused the TCP offset {self.tcp_offset}")
+            self._set_up_program()
 
     def read(self) -> ArmReading:
         """The latest state; ConnectionError when the stream is gone or has stopped moving (its values would be

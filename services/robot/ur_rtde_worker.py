@@ -1,7 +1,11 @@
 """The process that holds the ur_rtde client: `python -m services.robot.ur_rtde_worker ...`, started and killed
 by `IsolatedArm`. It answers one JSON request line at a time on its request pipe with one JSON reply line on its
 reply pipe (stdout stays ur_rtde's own chatter, which the robot's log keeps). It exits when the request pipe closes
-(the robot went away) or on SIGTERM."""
+(the robot went away) or on SIGTERM.
+
+With the controller's RTDE watchdog armed (`--watchdog-hz`), every request kicks it, and nothing else does: the
+worker has no clock of its own, so a robot service that hangs (or dies) leaves the watchdog unfed and the arm
+stops within its period, and so does a worker that hangs. The robot sends `kick_watchdog` requests while idle."""
 
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ from services.robot.ur_rtde_arm import UrRtdeArm
 #: the ArmConnection methods the robot may call through the pipe
 CALLS = frozenset(
     {"connect", "close", "ensure_connected", "read", "move_l", "motion_done", "watch", "ik_has_solution", "stop",
-     "unlock_protective_stop"}
+     "unlock_protective_stop", "kick_watchdog"}
 )  # fmt: skip
 
 
@@ -29,6 +33,9 @@ def answer(arm: UrRtdeArm, line: bytes) -> dict[str, Any]:
         call = request["call"]
         if call not in CALLS:
             return {"error": f"no such arm call {call!r}"}
+        if call not in ("connect", "close", "kick_watchdog"):
+            with contextlib.suppress(RuntimeError):  # a lost link: the call itself says so
+                arm.kick_watchdog()  # the robot is alive: it asked for something
         value = getattr(arm, call)(*request.get("args", []))
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
             value = dataclasses.asdict(value)
@@ -52,10 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--host", required=True)
     parser.add_argument("--tcp-offset", required=True, help="JSON list of 6 numbers")
     parser.add_argument("--frequency-hz", type=float, default=-1.0)
+    parser.add_argument("--watchdog-hz", type=float, default=0.0, help="arm the RTDE watchdog at this rate (0: off)")
     parser.add_argument("--requests-fd", type=int, required=True)
     parser.add_argument("--replies-fd", type=int, required=True)
     args = parser.parse_args(argv)
-    arm = UrRtdeArm(args.host, [float(v) for v in json.loads(args.tcp_offset)], args.frequency_hz)
+    arm = UrRtdeArm(args.host, [float(v) for v in json.loads(args.tcp_offset)], args.frequency_hz, args.watchdog_hz)
     with contextlib.suppress(BrokenPipeError):  # the robot stopped reading: it is gone
         serve(arm, args.requests_fd, args.replies_fd)
     return 0

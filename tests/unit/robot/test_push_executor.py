@@ -27,6 +27,8 @@ class KinematicArm:
         self.unreachable = set(unreachable)
         self.stop_after_moves = stop_after_moves
         self.protective_stop = False
+        self.program_running = True
+        self.stop_program_at_move = None  # the controller stops the program during this (1-based) move
         self.unlocked = 0
         self._async_from = None
         self._async_to = None
@@ -45,9 +47,12 @@ class KinematicArm:
         if self._async_to is not None:  # halfway then arrive: lets the executor see the contact moment
             f = min(1.0, self._polls / 4)
             self.pose = [a + f * (b - a) for a, b in zip(self._async_from, self._async_to, strict=True)]
+        if self.stop_program_at_move == len(self.moves) and self._async_to is not None:
+            self.program_running = False  # e.g. its RTDE watchdog tripped: the motion never signals done
         return ArmReading(
-            (0.0,) * 6, (0.0,) * 6, tuple(self.pose), 7, 3 if self.protective_stop else 1, self.protective_stop, True
-        )
+            (0.0,) * 6, (0.0,) * 6, tuple(self.pose), 7, 3 if self.protective_stop else 1, self.protective_stop,
+            self.program_running,
+        )  # fmt: skip
 
     def move_l(self, pose, speed, accel, asynchronous=False):
         if self.protective_stop:
@@ -63,6 +68,8 @@ class KinematicArm:
         return True
 
     def motion_done(self):
+        if not self.program_running:
+            return False  # the progress register keeps saying "running"
         if self._async_to is None:
             return True
         self._polls += 1
@@ -203,3 +210,13 @@ def test_a_contact_the_watch_missed_is_a_missing_contact_snapshot_not_a_lost_bef
     result = PushExecutor(arm, CELL, CFG, snapshot=lambda moment: 7).execute(request)
     assert result.ok and result.contact_ns is None
     assert result.snapshot_seqs == (7, -1)
+
+
+@pytest.mark.parametrize("move", [1, 3])
+def test_a_program_stopped_by_the_controller_mid_motion_fails_the_push_at_once(move):
+    """A stopped program never signals the motion done: the push fails on the reading, not after the motion
+    timeout (60 s)."""
+    arm = KinematicArm()
+    arm.stop_program_at_move = move  # 1: the transit, 3: the push itself
+    result = PushExecutor(arm, CELL, CFG).execute(_request().model_copy(update={"view_clear": False}))
+    assert not result.ok and "the controller stopped the control script during" in result.reason, result.reason
