@@ -61,9 +61,11 @@ LONG_UNITS = (
 #: unit on the other, and the suite does not end on two workers that both wait (`--no-loadscope-reorder` keeps it)
 WAITING_FILES = (
     "integration/test_sim_rtde_watchdog.py",
+    "integration/test_robot_watchdog.py",
     "integration/test_recorder.py",
     "integration/test_sim_rtde_fuzz.py",
     "integration/test_sim_ur_rtde.py",
+    "integration/test_ur_rtde_conformance.py",
     "integration/test_isolated_arm.py",
     "integration/test_sim_ur5e.py",
     "integration/test_sim_bus.py",

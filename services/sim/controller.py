@@ -40,8 +40,9 @@ class _StateIngredients:
     io: IoSnapshot
 
     def state(self, dh: kin.DH) -> RobotState:
-        actual_pose = kin.matrix_to_pose(kin.forward(dh, self.q_actual, self.tcp))
-        target_pose = kin.matrix_to_pose(kin.forward(dh, self.target, self.tcp))
+        actual = kin.forward(dh, self.q_actual, self.tcp)
+        target = kin.forward(dh, self.target, self.tcp)
+        actual_pose, target_pose = kin.matrix_to_pose(actual), kin.matrix_to_pose(target)
         return RobotState(
             timestamp_s=self.time_s,
             actual_q=tuple(self.q_actual.tolist()),
@@ -51,11 +52,28 @@ class _StateIngredients:
             target_qdd=tuple(self.qdd_target.tolist()),
             actual_tcp_pose=tuple(actual_pose.tolist()),
             target_tcp_pose=tuple(target_pose.tolist()),
+            actual_tcp_speed=_tcp_speed(dh, actual, self.q_actual, self.qd_actual, self.tcp),
+            target_tcp_speed=_tcp_speed(dh, target, self.target, self.qd_target, self.tcp),
             tcp_offset=tuple(self.tcp.tolist()),
             protective_stop=self.protective_stop,
             program_running=self.program_running,
             io=self.io,
         )
+
+
+#: the joint-space step of the TCP speed's difference quotient (s): 1e-4 s at 3 rad/s is 0.3 mrad
+_SPEED_STEP_S = 1e-4
+
+
+def _tcp_speed(dh: kin.DH, at: np.ndarray, q: np.ndarray, qd: np.ndarray, tcp: np.ndarray) -> tuple[float, ...]:
+    """The TCP's speed in the base frame as a UR reports it: linear m/s, then angular rad/s (the Jacobian times
+    the joint speeds, by a difference quotient: one forward kinematics more)."""
+    if not np.any(qd):
+        return (0.0,) * 6
+    ahead = kin.forward(dh, q + qd * _SPEED_STEP_S, tcp)
+    linear = (ahead[:3, 3] - at[:3, 3]) / _SPEED_STEP_S
+    angular = kin.matrix_to_rotvec(ahead[:3, :3] @ at[:3, :3].T) / _SPEED_STEP_S
+    return tuple(float(v) for v in (*linear, *angular))
 
 
 class SimController:

@@ -196,6 +196,7 @@ class RtdeServer:
                     data = conn.recv(65536)
                     if not data:
                         return
+                    _ack_at_once(conn)
                     for kind, payload in reader.feed(data):
                         session.handle(kind, payload)
         finally:
@@ -471,6 +472,15 @@ class _RtdeSession:
                     next_t = time.monotonic()  # an early package: the next period counts from it
         except OSError:
             return
+
+
+def _ack_at_once(conn: socket.socket) -> None:
+    """Acknowledge what was read now, not after Linux's delayed-ACK timer (40 ms): a client that sends small
+    packages without TCP_NODELAY (ur_rtde's IO interface, which has no stream back to carry the ACKs) otherwise
+    has its next package held by Nagle until then: measured, its second setStandardDigitalOut read back 40 ms
+    (5 control cycles) later. The option lasts until the next receive, so it is set after each."""
+    with contextlib.suppress(OSError):
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_QUICKACK, 1)
 
 
 def _unread_bytes(conn: socket.socket) -> int:
