@@ -15,6 +15,13 @@ class ServiceConfig(ConfigBlock):
     enabled: bool = True
     module: str | None = Field(default=None, description="python module to run with -m; defaults to services.<name>")
     heartbeat_period_s: float = Field(default=0.5, gt=0, le=10, description="heartbeat publish period")
+    process_nice: int = Field(
+        default=0,
+        ge=-20,
+        le=19,
+        description="scheduling niceness of the service (its threads and child processes inherit it); below 0 "
+        "needs root or CAP_SYS_NICE, else a warning and no change",
+    )
 
     def problems_with_cell(self, cell: CellConfig) -> list[tuple[str, str]]:
         """(field, problem) where this block does not fit the lab's `[cell]`; none by default."""

@@ -77,7 +77,14 @@ class RobotConfig(ServiceConfig):
         description="0: not armed; 5 Hz: the arm stops 0.2 s after the robot hangs or dies (UR's example: 10 Hz)",
     )
     arm_watchdog_kick_hz: float = Field(
-        default=50.0, gt=0, le=500, description="how often an idle robot feeds it: 10 kicks per 5 Hz period"
+        default=25.0, gt=0, le=500, description="how often an idle robot feeds it: 5 kicks per 5 Hz period"
+    )
+    process_nice: int = Field(
+        default=-10,
+        ge=-20,
+        le=19,
+        description="above other work (the ur_rtde worker and the watchdog's feeder inherit it): a starved kick "
+        "stops the arm, as ur_rtde's rt_priority advises for a control loop; needs root or CAP_SYS_NICE",
     )
     arm_connect_timeout_s: float = Field(
         default=8.0, gt=0, le=120, description="connect + script upload: ur_rtde waits up to 5 s for the script"

@@ -37,7 +37,7 @@ class IsolatedArm:
         call_timeout_s: float = 1.0,
         connect_timeout_s: float = 8.0,
         watchdog_min_frequency_hz: float = 0.0,
-        watchdog_kick_hz: float = 50.0,
+        watchdog_kick_hz: float = 25.0,
     ) -> None:
         """`watchdog_min_frequency_hz` > 0 arms the controller's RTDE watchdog (UR's rtde_set_watchdog, through
         ur_rtde's setWatchdog): the arm stops when this process or the worker falls silent for 1 / that. Every

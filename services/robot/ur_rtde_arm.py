@@ -24,8 +24,9 @@ WATCH_WAIT_S = 0.02
 WATCH_LOOK_S = 0.001
 
 
-#: kicks closer together than this are not sent (every request from the robot kicks; a burst needs one)
-MIN_KICK_GAP_S = 0.005
+#: kicks closer together than this are not sent (every request from the robot kicks; a push's watch loop asks
+#: at the stream's rate, and 50 Hz is 10 kicks per period of a 5 Hz watchdog)
+MIN_KICK_GAP_S = 0.02
 
 
 class UrRtdeArm:

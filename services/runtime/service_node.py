@@ -22,6 +22,7 @@ from protocols.wiring import NodeWiring
 from services.runtime.lab_access import client_endpoints
 from services.runtime.lab_session import LabSession, current_session
 from services.runtime.stop_signals import stop_on_signals
+from services.runtime.thread_priority import set_thread_nice
 
 log = logging.getLogger("pushlab.service")
 
@@ -134,6 +135,7 @@ def service_main(
     if args.service not in lab.services:
         print(f"error: {args.config}: no [services.{args.service}] block", file=sys.stderr)
         return 2
+    set_thread_nice(lab.services[args.service].process_nice, f"the {args.service} service")  # before any thread
     node = ServiceNode(args.service, lab, lab.services[args.service], current_session(lab), wiring)
 
     def on_signal(signum: int) -> None:

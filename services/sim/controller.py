@@ -89,6 +89,9 @@ class SimController:
         self.watchdog_decel_rad_s2 = watchdog_decel_rad_s2
         self.stop_on_client_disconnect = stop_on_client_disconnect  # sim-only safety beyond UR's (off: as a UR)
         self.watchdog_stops = 0
+        #: whether RTDE input has arrived that the server has not applied yet (the server sets it): a UR applies
+        #: a package as it arrives, so a watchdog does not trip while one waits in this process's queue
+        self.inputs_in_flight: Callable[[], bool] = lambda: False
         self._ignored_violations: set[str] = set()
         #: called with the reason when the watchdog stops the arm (the sim publishes it as an event)
         self.on_watchdog: Callable[[str], None] = lambda why: None
@@ -255,6 +258,8 @@ class SimController:
             why = watchdog.violation(self.registers.input_updated_s.get(watchdog.variable), now_s)
             if why is None:
                 continue
+            if self.inputs_in_flight():
+                return None  # a package arrived and waits for this process's RTDE thread: not the client's silence
             if watchdog.action == "stop":
                 return why
             if watchdog.variable not in self._ignored_violations:

@@ -212,6 +212,19 @@ class RtdeServer:
                     return False
         return True
 
+    def inputs_in_flight(self) -> bool:
+        """Whether some RTDE connection has input the controller has not applied yet: bytes unread in its socket,
+        or a package being handled now. Never blocks (the physics thread asks it, holding the controller)."""
+        for session in list(self._sessions.values()):
+            if not session.input_lock.acquire(blocking=False):
+                return True
+            try:
+                if _unread_bytes(session.conn):
+                    return True
+            finally:
+                session.input_lock.release()
+        return False
+
     def _wait_for_inputs_applied(self) -> None:
         """A client clears the command register (RTDE, 30004) before it uploads a program (30003), and a new
         program reads that register first: the program starts after what the client sent before it, as on a

@@ -114,6 +114,8 @@ class SimRunner:
         self.controller.on_unlock = self._grant_release_grace
         ports = (cfg.rtde.rtde_port, cfg.rtde.dashboard_port, cfg.rtde.script_port)
         self.server = RtdeServer(cfg.rtde.host, ports, self.identity, self.controller) if serve_rtde else None
+        if self.server is not None:
+            self.controller.inputs_in_flight = self.server.inputs_in_flight
         self.stats = SimStats()
         self._stop = threading.Event()
         self._lock = threading.Lock()

@@ -18,7 +18,7 @@ WIRING = NodeWiring(
             "per contact",
             "evaluation only: first pusher contact, arm parts near, box on obstacle",
         ),
-        Stream(topics.EVENT, "on change", "`protective_stop`, `object_reset`"),
+        Stream(topics.EVENT, "on change", "`protective_stop`, `object_reset`, `rtde_watchdog`"),
     ),
     serves=(
         Query(topics.RESET_OBJECT, "the person who puts the box back; counted"),

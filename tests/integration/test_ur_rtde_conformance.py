@@ -9,6 +9,7 @@ The sim's README ("UR behaviour") lists the same sequences and the refused calls
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -250,6 +251,19 @@ def test_robot_state_getters(receive):
     assert receive.getSpeedScaling() == 1.0 and receive.getTargetSpeedFraction() == 1.0
     assert receive.getActualDigitalInputBits() == 0
     _report("robot_state_getters", "modes RUNNING/NORMAL, clock moving, at rest: zero speeds, slider 100 %")
+
+
+def test_record_data(receive, tmp_path):
+    """Example "record data": the receive interface writes the stream to a CSV file at the stream's rate."""
+    path = tmp_path / "robot_data.csv"
+    assert receive.startFileRecording(str(path), ["timestamp", "actual_q", "actual_TCP_pose"])
+    time.sleep(0.5)  # half a second of stream recorded (the duration under test)
+    assert receive.stopFileRecording()
+    rows = path.read_text().splitlines()
+    stamps = [float(r.split(",")[0]) for r in rows[1:]]
+    assert rows[0].startswith("timestamp") and len(rows) > 30, f"{len(rows)} rows in 0.5 s at 125 Hz"
+    assert all(b > a for a, b in itertools.pairwise(stamps)), "timestamps rising"
+    _report("record_data", f"{len(rows) - 1} rows in 0.5 s, timestamps rising")
 
 
 # --- every call pushlab makes ------------------------------------------------------------------------------
