@@ -71,13 +71,14 @@ class RobotConfig(ServiceConfig):
     # UR's RTDE watchdog (URScript rtde_set_watchdog, ur_rtde setWatchdog), armed with each control script: the
     # controller stops the arm and the program when this service or its ur_rtde worker falls silent for a period.
     arm_watchdog_min_frequency_hz: float = Field(
-        default=5.0,
+        default=2.0,
         ge=0,
         le=125,
-        description="0: not armed; 5 Hz: the arm stops 0.2 s after the robot hangs or dies (UR's example: 10 Hz)",
+        description="0: not armed; 2 Hz: the arm stops 0.5 s after the robot hangs or dies. UR's example takes 10 Hz "
+        "on a dedicated PC; on a 2-core host running three test labs the robot's kicks fell silent for up to 0.46 s",
     )
     arm_watchdog_kick_hz: float = Field(
-        default=25.0, gt=0, le=500, description="how often an idle robot feeds it: 5 kicks per 5 Hz period"
+        default=25.0, gt=0, le=500, description="how often an idle robot feeds it: 12 kicks per 2 Hz period"
     )
     process_nice: int = Field(
         default=-10,
