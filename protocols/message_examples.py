@@ -172,8 +172,14 @@ EXAMPLES: dict[type[Message], Message] = {
         datasets=("protocol1", "protocol2"),
         validation_loss_se2=0.0123,
     ),
-    PredictRequest: PredictRequest(model_id="N2-1a2b3c4du-s0", pushes=((0.0, -0.081, 1.5708, 0.1, 0.02),)),
-    PredictReply: PredictReply(model_id="N2-1a2b3c4du-s0", transforms=((0.001, 0.018, 0.02),)),
+    PredictRequest: PredictRequest(
+        model_id="ensemble-1a2b3c4du-s0", pushes=((0.0, -0.081, 1.5708, 0.1, 0.02),), with_covariance=True
+    ),
+    PredictReply: PredictReply(
+        model_id="ensemble-1a2b3c4du-s0",
+        transforms=((0.001, 0.018, 0.02),),
+        covariances=((4e-6, 0.0, 0.0, 0.0, 4e-6, 1e-6, 0.0, 1e-6, 1e-4),),
+    ),
     LogEvent: LogEvent(
         service="explorer",
         level="warning",

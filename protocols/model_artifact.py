@@ -12,8 +12,11 @@ Two kinds of predictor:
   yaw); N1, N2 and the searched networks are one head;
 - "limit_surface": the analytic quasi-static model of `protocols/limit_surface.py` with its fitted parameters
   (no weights: weights.npz holds no arrays);
-- "hybrid": the analytic model plus heads that predict what it gets wrong (its residual), learned from data.
-`ModelArtifact.predict` runs either with numpy. Version 2 added the kind (version 1 knew only heads).
+- "hybrid": the analytic model plus heads that predict what it gets wrong (its residual), learned from data;
+- "sparse_gp": Gaussian processes over inducing points (no heads; `protocols/model_uncertainty.py`).
+`ModelArtifact.predict` runs each with numpy. Version 2 added the kind (version 1 knew only heads); version 3
+the uncertainty (`protocols/model_uncertainty.py`: a covariance per push, from a constant, an ensemble's members,
+a covariance head or the GP) and heads' `member` and `role`. Version 2 artifacts still load (no uncertainty).
 """
 
 from __future__ import annotations
@@ -30,9 +33,20 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from protocols.json_files import read_json_object, validation_problem
 from protocols.limit_surface import predict_transforms
+from protocols.model_uncertainty import (
+    CHOLESKY_OUTPUTS,
+    UncertaintyError,
+    UncertaintySpec,
+    check_arrays,
+    check_covariance,
+    cholesky_covariance,
+    ensemble_covariance,
+    gp_predict,
+)
 
 FORMAT = "pushlab.model_artifact"
-VERSION = 2
+VERSION = 3
+READABLE_VERSIONS = (2, 3)
 MANIFEST_FILE = "model.json"
 WEIGHTS_FILE = "weights.npz"
 #: thesis 3.3.1: X = (x_A, y_A, alpha, beta, d), Y = (x_T, y_T, gamma_T): the transform P -> P' in P's frame
@@ -91,6 +105,8 @@ class Layer(_Spec):
 class Head(_Spec):
     outputs: tuple[str, ...] = Field(min_length=1, description="which outputs this head predicts, in order")
     layers: tuple[Layer, ...] = Field(min_length=1)
+    member: int = Field(default=0, ge=0, le=100, description="an ensemble's member (0: the model's own heads)")
+    role: Literal["mean", "covariance"] = Field(default="mean", description="covariance: CHOLESKY_OUTPUTS")
 
 
 class LimitSurfaceSpec(_Spec):
@@ -114,7 +130,7 @@ class Manifest(_Spec):
     version: int = VERSION
     model_id: str = Field(min_length=1)
     architecture: str = Field(min_length=1, description="B0, N1, N2, searched, analytic, ...")
-    kind: Literal["mlp", "limit_surface", "hybrid"] = "mlp"
+    kind: Literal["mlp", "limit_surface", "hybrid", "sparse_gp"] = "mlp"
     created_ns: int = Field(ge=0)
     inputs: tuple[str, ...] = THESIS_INPUTS
     outputs: tuple[str, ...] = THESIS_OUTPUTS
@@ -124,27 +140,65 @@ class Manifest(_Spec):
     data: DataRef
     metrics: dict[str, float] = Field(default_factory=dict)
     training: dict[str, Any] = Field(default_factory=dict)
+    uncertainty: UncertaintySpec | None = Field(default=None, description="version 3: how sure the model is")
 
     @model_validator(mode="after")
     def _consistent(self) -> Manifest:
         if self.kind in ("limit_surface", "hybrid") and (self.inputs, self.outputs) != (THESIS_INPUTS, THESIS_OUTPUTS):
             raise ValueError(f"a {self.kind} model maps the thesis inputs to the thesis outputs")
+        self._check_uncertainty()
         if self.kind == "limit_surface":
             if self.limit_surface is None or self.heads:
                 raise ValueError("a limit_surface model has its parameters and no heads")
             return self
         if self.kind == "hybrid" and self.limit_surface is None:
             raise ValueError("a hybrid model has limit_surface parameters, heads and a normalisation")
-        if not self.heads or self.normalisation is None or (self.kind == "mlp" and self.limit_surface is not None):
+        if self.kind == "sparse_gp":
+            if self.heads or self.limit_surface is not None or self.normalisation is None:
+                raise ValueError("a sparse_gp model has its GP and a normalisation, no heads or limit_surface")
+        elif not self.heads or self.normalisation is None or (self.kind == "mlp" and self.limit_surface is not None):
             raise ValueError(f"an {self.kind} model has heads and a normalisation (and no limit_surface parameters)")
-        covered = [o for h in self.heads for o in h.outputs]
-        if sorted(covered) != sorted(self.outputs) or len(set(covered)) != len(covered):
-            raise ValueError(f"the heads must predict each output once: {covered} vs {list(self.outputs)}")
         n_in, n_out = len(self.inputs), len(self.outputs)
         n = self.normalisation
+        assert n is not None
         if (len(n.inputs_a), len(n.inputs_b), len(n.outputs_a), len(n.outputs_b)) != (n_in, n_in, n_out, n_out):
             raise ValueError("the normalisation must have one value per input and per output")
+        if self.kind == "sparse_gp":
+            return self
+        members = 1 + (self.uncertainty.members_count if self.uncertainty else 0)
+        for member in range(members):
+            covered = [o for h in self.heads if h.role == "mean" and h.member == member for o in h.outputs]
+            if sorted(covered) != sorted(self.outputs) or len(set(covered)) != len(covered):
+                raise ValueError(
+                    f"the heads of member {member} must predict each output once: {covered} vs {list(self.outputs)}"
+                )
+        stray = [h.member for h in self.heads if h.member >= members]
+        if stray:
+            raise ValueError(f"heads of ensemble member(s) {sorted(set(stray))} but members_count is {members - 1}")
+        covariance = [h for h in self.heads if h.role == "covariance"]
+        wanted = 1 if self.uncertainty is not None and self.uncertainty.kind == "heteroscedastic" else 0
+        if len(covariance) != wanted or any(h.outputs != CHOLESKY_OUTPUTS for h in covariance):
+            raise ValueError(f"a heteroscedastic model has one covariance head {CHOLESKY_OUTPUTS}; others none")
         return self
+
+    def _check_uncertainty(self) -> None:
+        u = self.uncertainty
+        if self.kind == "sparse_gp" and (u is None or u.kind != "sparse_gp"):
+            raise ValueError("a sparse_gp model needs its uncertainty block of kind sparse_gp")
+        if u is None:
+            return
+        if self.outputs != THESIS_OUTPUTS:
+            raise ValueError("a model with uncertainty predicts the thesis outputs (a 3 x 3 covariance)")
+        if u.kind in ("constant", "ensemble") and u.noise_covariance is None:
+            raise ValueError(f"a {u.kind} uncertainty has a noise_covariance")
+        if (u.kind == "ensemble") != (u.members_count > 0):
+            raise ValueError("an ensemble has members (members_count > 0) and nothing else does")
+        if u.kind == "sparse_gp":
+            if self.kind != "sparse_gp" or u.gp is None:
+                raise ValueError("a sparse_gp uncertainty belongs to a sparse_gp model with its GP spec")
+            covered = sorted(g.output for g in u.gp.outputs)
+            if covered != sorted(self.outputs):
+                raise ValueError(f"the GP must model each output once: {covered} vs {list(self.outputs)}")
 
 
 _ACTIVATIONS: dict[str, Callable[[Vec], Vec]] = {
@@ -162,6 +216,11 @@ class ModelArtifact:
     def __init__(self, manifest: Manifest, weights: dict[str, Vec], source: Path | None = None) -> None:
         self.manifest, self.weights, self.source = manifest, weights, source
         where = source or manifest.model_id
+        if manifest.uncertainty is not None:
+            try:
+                check_arrays(manifest.uncertainty, weights, len(manifest.inputs), where)
+            except UncertaintyError as exc:
+                raise ArtifactFormatError(str(exc)) from None
         for head in manifest.heads:
             width = len(manifest.inputs)
             for layer in head.layers:
@@ -177,14 +236,75 @@ class ModelArtifact:
             if width != len(head.outputs):
                 raise ArtifactFormatError(f"{where}: a head ends with {width} values for outputs {head.outputs}")
 
+    @property
+    def has_uncertainty(self) -> bool:
+        return self.manifest.uncertainty is not None
+
+    @property
+    def members_count(self) -> int:
+        """The point model's heads plus an ensemble's other members."""
+        u = self.manifest.uncertainty
+        return 1 + (u.members_count if u else 0)
+
     def predict(self, inputs: Vec) -> Vec:
+        """The mean transform of each push: (n, inputs) -> (n, outputs), physical units."""
         m = self.manifest
         analytic = self.analytic_part(inputs)
         if m.kind == "limit_surface":
             assert analytic is not None
             return analytic
-        out = self._heads_predict(inputs)
+        if m.kind == "sparse_gp":
+            return self._gp(inputs)[0]
+        out = np.mean([self._heads_predict(inputs, k) for k in range(self.members_count)], axis=0)
         return out if analytic is None else analytic + out
+
+    def predict_distribution(self, inputs: Vec) -> tuple[Vec, Vec]:
+        """(n, 3) means and (n, 3, 3) covariances in physical units; UncertaintyError for a model without any."""
+        mean, cov = self._distribution(inputs)
+        u = self.manifest.uncertainty
+        assert u is not None
+        return mean, cov if u.covariance_scale == 1.0 else cov * u.covariance_scale
+
+    def _distribution(self, inputs: Vec) -> tuple[Vec, Vec]:
+        m, u = self.manifest, self.manifest.uncertainty
+        if u is None:
+            raise UncertaintyError(
+                f"model {m.model_id} ({m.architecture}) has no uncertainty: train a probabilistic model "
+                "(ensemble, hetero, GP) or attach a constant covariance"
+            )
+        if u.kind == "sparse_gp":
+            mean, var = self._gp(inputs)
+            corr = np.eye(3) if u.output_correlation is None else np.array(u.output_correlation)
+            std = np.sqrt(var)
+            return mean, std[:, :, None] * corr[None] * std[:, None, :]
+        if u.kind == "ensemble":
+            analytic = self.analytic_part(inputs)
+            members = np.array([self._heads_predict(inputs, k) for k in range(self.members_count)])
+            mean = members.mean(axis=0) + (0.0 if analytic is None else analytic)
+            return mean, ensemble_covariance(members) + self.noise_covariance()
+        mean = self.predict(inputs)
+        if u.kind == "constant":
+            return mean, np.broadcast_to(self.noise_covariance(), (len(mean), 3, 3)).copy()
+        return mean, self.covariance_from_head(inputs)
+
+    def noise_covariance(self) -> Vec:
+        u = self.manifest.uncertainty
+        return np.zeros((3, 3)) if u is None or u.noise_covariance is None else np.array(u.noise_covariance)
+
+    def covariance_from_head(self, inputs: Vec) -> Vec:
+        m = self.manifest
+        assert m.normalisation is not None
+        (head,) = [h for h in m.heads if h.role == "covariance"]
+        x = m.normalisation.normalise_inputs(np.atleast_2d(np.asarray(inputs, dtype=float)))
+        return cholesky_covariance(self._head_forward(head, x), m.normalisation.output_scaling()[1])
+
+    def _gp(self, inputs: Vec) -> tuple[Vec, Vec]:
+        m, u = self.manifest, self.manifest.uncertainty
+        assert m.normalisation is not None and u is not None and u.gp is not None
+        x = m.normalisation.normalise_inputs(np.atleast_2d(np.asarray(inputs, dtype=float)))
+        mean, var = gp_predict(u.gp, self.weights, x, m.outputs)
+        span = m.normalisation.output_scaling()[1]
+        return m.normalisation.denormalise_outputs(mean), var * span**2
 
     def analytic_part(self, inputs: Vec) -> Vec | None:
         ls = self.manifest.limit_surface
@@ -192,30 +312,39 @@ class ModelArtifact:
             return None
         return predict_transforms(inputs, ls.length_m, ls.width_m, ls.c_m, ls.pusher_friction, ls.steps_count)
 
-    def _heads_predict(self, inputs: Vec) -> Vec:
+    def _head_forward(self, head: Head, x: Vec) -> Vec:
+        h = x
+        for layer in head.layers:
+            h = _ACTIVATIONS[layer.activation](h @ self.weights[layer.weight] + self.weights[layer.bias])
+        return h
+
+    def _heads_predict(self, inputs: Vec, member: int = 0) -> Vec:
         m = self.manifest
         assert m.normalisation is not None
         x = m.normalisation.normalise_inputs(np.atleast_2d(np.asarray(inputs, dtype=float)))
         out = np.empty((x.shape[0], len(m.outputs)))
         for head in m.heads:
-            h = x
-            for layer in head.layers:
-                h = _ACTIVATIONS[layer.activation](h @ self.weights[layer.weight] + self.weights[layer.bias])
+            if head.role != "mean" or head.member != member:
+                continue
+            h = self._head_forward(head, x)
             for j, name in enumerate(head.outputs):
                 out[:, m.outputs.index(name)] = h[:, j]
         return m.normalisation.denormalise_outputs(out)
 
-    def folded_heads(self) -> list[tuple[list[str], list[tuple[Vec, Vec, Activation]]]]:
-        """The heads with the normalisation folded into their first and (linear) last layers: (output indices,
-        [(W, b, activation)]) that map physical inputs to physical outputs with nothing else to do. Exact: input
-        scaling is affine before the first matmul; output scaling is affine after a linear last layer."""
+    def folded_heads(self, member: int = 0) -> list[tuple[list[str], list[tuple[Vec, Vec, Activation]]]]:
+        """The mean heads of one member (0: the model's own) with the normalisation folded into their first and
+        (linear) last layers: (output indices, [(W, b, activation)]) that map physical inputs to physical outputs
+        with nothing else to do. Exact: input scaling is affine before the first matmul; output scaling is affine
+        after a linear last layer."""
         m = self.manifest
-        if m.normalisation is None:
+        if m.normalisation is None or m.kind == "sparse_gp":
             raise ValueError(f"{m.model_id}: a {m.kind} model has no layers to fold")
         offset, span = m.normalisation.input_scaling()
         out_offset, out_span = m.normalisation.output_scaling()
         folded = []
         for head in m.heads:
+            if head.role != "mean" or head.member != member:
+                continue
             layers = [
                 (self.weights[ly.weight].copy(), self.weights[ly.bias].copy(), ly.activation) for ly in head.layers
             ]
@@ -230,10 +359,32 @@ class ModelArtifact:
         return folded
 
 
+def check_distribution(artifact: ModelArtifact) -> ModelArtifact:
+    """ArtifactFormatError unless a model with uncertainty gives finite means and positive definite covariances
+    over its training range (the normalisation's corners and centre): a NaN or non-positive variance, or a
+    covariance that is not one, is refused before it is written and when it is loaded."""
+    m = artifact.manifest
+    if m.uncertainty is None:
+        return artifact
+    where = artifact.source or m.model_id
+    n = m.normalisation
+    probe = np.zeros((1, len(m.inputs))) if n is None else np.array([n.inputs_a, n.inputs_b])
+    if n is not None:
+        probe = np.vstack([probe, probe.mean(axis=0)])
+    try:
+        mean, cov = artifact.predict_distribution(probe)
+        if not np.isfinite(mean).all():
+            raise UncertaintyError("the mean holds NaN or infinite values")
+        check_covariance(cov, "predicted covariance")
+    except UncertaintyError as exc:
+        raise ArtifactFormatError(f"{where}: {exc}") from None
+    return artifact
+
+
 def write_artifact(folder: Path, manifest: Manifest, weights: dict[str, Vec]) -> Path:
     """Write the model (checked first) into `folder`; the manifest is written last, so a folder with a manifest
     holds a complete model."""
-    ModelArtifact(manifest, weights)
+    check_distribution(ModelArtifact(manifest, weights))
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile(dir=folder, suffix=".npz", delete=False) as f:
         np.savez(f, **weights)  # type: ignore[arg-type]
@@ -249,9 +400,10 @@ def load_artifact(folder: Path) -> ModelArtifact:
     raw = read_json_object(path, ArtifactFormatError, "not a model artifact (or not written completely)")
     if raw.get("format") != FORMAT:
         raise ArtifactFormatError(f"{path}: not a pushlab model artifact (format {raw.get('format')!r})")
-    if raw.get("version") != VERSION:
+    if raw.get("version") not in READABLE_VERSIONS:
         raise ArtifactFormatError(
-            f"{path}: model artifact format version {raw.get('version')!r}; this pushlab reads {VERSION}"
+            f"{path}: model artifact format version {raw.get('version')!r}; this pushlab reads "
+            f"{', '.join(map(str, READABLE_VERSIONS))}"
         )
     try:
         manifest = Manifest.model_validate(raw)
@@ -262,4 +414,4 @@ def load_artifact(folder: Path) -> ModelArtifact:
             weights = {k: np.asarray(npz[k], dtype=float) for k in npz.files}
     except (OSError, ValueError) as exc:
         raise ArtifactFormatError(f"{folder / WEIGHTS_FILE}: cannot read the weights: {exc}") from None
-    return ModelArtifact(manifest, weights, folder)
+    return check_distribution(ModelArtifact(manifest, weights, folder))

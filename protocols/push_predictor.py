@@ -6,7 +6,8 @@ no torch.
 For an "mlp" artifact the normalisation is folded into the first and last layers (`ModelArtifact.folded_heads`),
 so a prediction is the bare forward pass of the weights; heads that share no outputs run one after another. A
 "limit_surface" artifact integrates the analytic model (`protocols/limit_surface.py`); a "hybrid" adds its
-heads' residual to that.
+heads' residual to that. An ensemble's mean is the mean of its members' folded passes. `predict_distribution`
+gives each push's mean and covariance for a model with uncertainty (`protocols/model_uncertainty.py`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from protocols.model_artifact import ModelArtifact, load_artifact
+from protocols.model_uncertainty import UncertaintyError
 
 Vec = NDArray[np.float64]
 Row = tuple[float, float, float, float, float]
@@ -44,35 +46,65 @@ class PushPredictor:
         self._cache: OrderedDict[Row, tuple[float, float, float]] = OrderedDict()
         self.cache_hits = self.cache_misses = 0
         m = artifact.manifest
-        self._heads: list[tuple[list[int], list[tuple[np.ndarray, np.ndarray, str]]]] = []
+        # one list of folded heads per ensemble member (one member for every other model)
+        self._members: list[list[tuple[list[int], list[tuple[np.ndarray, np.ndarray, str]]]]] = []
         if m.kind in ("mlp", "hybrid"):  # float32 weights: batched matmuls twice as fast; errors 1e-7 relative
-            for outputs, layers in artifact.folded_heads():
-                f32: list[tuple[np.ndarray, np.ndarray, str]] = [
-                    (w.astype(np.float32), b.astype(np.float32), str(act)) for w, b, act in layers
-                ]
-                self._heads.append(([m.outputs.index(o) for o in outputs], f32))
+            for member in range(artifact.members_count):
+                heads = []
+                for outputs, layers in artifact.folded_heads(member):
+                    f32: list[tuple[np.ndarray, np.ndarray, str]] = [
+                        (w.astype(np.float32), b.astype(np.float32), str(act)) for w, b, act in layers
+                    ]
+                    heads.append(([m.outputs.index(o) for o in outputs], f32))
+                self._members.append(heads)
 
     @classmethod
     def load(cls, folder: Path, cache_size: int = 100_000) -> PushPredictor:
         return cls(load_artifact(folder), cache_size)
 
-    def predict(self, inputs: Vec) -> Vec:
+    @property
+    def has_uncertainty(self) -> bool:
+        return self.artifact.has_uncertainty
+
+    @staticmethod
+    def _checked(inputs: Vec) -> Vec:
         x = np.atleast_2d(np.asarray(inputs, dtype=float))
         if x.ndim != 2 or x.shape[1] != 5:
             raise ValueError(f"inputs must be (n, 5) rows of x_A, y_A, alpha, beta, d; got {x.shape}")
         if not np.isfinite(x).all():
             raise ValueError("inputs hold NaN or infinite values")
-        if not self._heads:
+        return x
+
+    def predict(self, inputs: Vec) -> Vec:
+        """(n, 5) thesis inputs -> (n, 3) mean transforms."""
+        x = self._checked(inputs)
+        if not self._members:
             return self.artifact.predict(x)
         x32 = x.astype(np.float32)
-        if len(self._heads) == 1:  # N1, N2, searched networks: one forward pass, outputs in order
-            out = self._forward(x32, self._heads[0][1]).astype(np.float64)
-        else:
-            out = np.empty((len(x), 3))
-            for idx, layers in self._heads:
-                out[:, idx] = self._forward(x32, layers)
+        out = self._member_pass(x32, self._members[0])
+        for heads in self._members[1:]:
+            out += self._member_pass(x32, heads)
+        out /= len(self._members)
         analytic = self.artifact.analytic_part(x)  # a hybrid: the analytic model plus its learned residual
         return out if analytic is None else analytic + out
+
+    def predict_distribution(self, inputs: Vec) -> tuple[Vec, Vec]:
+        """(n, 5) thesis inputs -> (n, 3) means and (n, 3, 3) covariances (m, m, rad); UncertaintyError, naming
+        the model, for one that has no uncertainty."""
+        x = self._checked(inputs)
+        if not self.has_uncertainty:
+            raise UncertaintyError(f"model {self.model_id} has no uncertainty (a point model): it gives no covariance")
+        return self.artifact.predict_distribution(x)
+
+    def _member_pass(
+        self, x32: np.ndarray, heads: list[tuple[list[int], list[tuple[np.ndarray, np.ndarray, str]]]]
+    ) -> Vec:
+        if len(heads) == 1:  # N1, N2, searched networks: one forward pass, outputs in order
+            return self._forward(x32, heads[0][1]).astype(np.float64)
+        out = np.empty((len(x32), 3))
+        for idx, layers in heads:
+            out[:, idx] = self._forward(x32, layers)
+        return out
 
     @staticmethod
     def _forward(x: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray, str]]) -> np.ndarray:

@@ -26,8 +26,18 @@ class PredictRequest(Message):
 
     model_id: str = Field(default="", max_length=200, description="'' = the newest announced model")
     pushes: tuple[tuple[float, float, float, float, float], ...] = Field(min_length=1, max_length=MAX_PREDICT_PUSHES)
+    with_covariance: bool = Field(
+        default=False, description="also each push's 3 x 3 covariance; refused for a model without uncertainty"
+    )
+
+
+#: a 3 x 3 covariance of (x_T, y_T, gamma_T), row by row (m^2, m^2, m rad, ..., rad^2)
+Covariance = tuple[float, float, float, float, float, float, float, float, float]
 
 
 class PredictReply(Message):
     model_id: str = Field(min_length=1)
-    transforms: tuple[tuple[float, float, float], ...] = Field(description="x_T (m), y_T (m), gamma_T (rad)")
+    transforms: tuple[tuple[float, float, float], ...] = Field(description="x_T (m), y_T (m), gamma_T (rad): means")
+    covariances: tuple[Covariance, ...] = Field(
+        default=(), description="one per push when asked for (with_covariance), else none"
+    )

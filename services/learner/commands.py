@@ -37,7 +37,11 @@ def common_arguments(p: argparse.ArgumentParser) -> None:
 
 def _train_arguments(p: argparse.ArgumentParser) -> None:
     common_arguments(p)
-    p.add_argument("--models", default="analytic,hybrid,B0,N1,N2", help="comma-separated: analytic, hybrid, B0, N1, N2")
+    p.add_argument(
+        "--models",
+        default="analytic,hybrid,B0,N1,N2",
+        help="comma-separated: analytic, hybrid, B0, N1, N2, and with uncertainty ensemble, hetero, GP",
+    )
     p.add_argument("--out", default=None, help="models folder (default: the learner's models_dir)")
     p.add_argument("--seed", type=whole_number(0, 2**31), default=0)
 
@@ -45,17 +49,18 @@ def _train_arguments(p: argparse.ArgumentParser) -> None:
 def _train(args: argparse.Namespace, console: Console) -> int:
     import torch
 
+    from services.learner.calibration import calibration_of
     from services.learner.evaluation import evaluate, no_motion_errors
     from services.learner.features import FeatureError
-    from services.learner.model_runs import MODEL_NAMES, save_model, train_model
+    from services.learner.model_runs import ALL_MODEL_NAMES, progress_steps, save_model, train_model
     from services.learner.training_data import load_training_data
 
     torch.set_num_threads(1)
     cfg = learner_config(args.config)
     names = [n.strip() for n in args.models.split(",") if n.strip()]
-    unknown = [n for n in names if n not in MODEL_NAMES]
+    unknown = [n for n in names if n not in ALL_MODEL_NAMES]
     if unknown or not names:
-        print_error(console, f"unknown model(s) {unknown}; known: {', '.join(MODEL_NAMES)}", "train")
+        print_error(console, f"unknown model(s) {unknown}; known: {', '.join(ALL_MODEL_NAMES)}", "train")
         return 2
     try:
         data = load_training_data([Path(d) for d in args.datasets], cfg, args.filtered)
@@ -71,24 +76,36 @@ def _train(args: argparse.Namespace, console: Console) -> int:
     )
     out = Path(args.out or cfg.models_dir)
     table = Table(title="test-set errors", title_justify="left")
-    for col in ("model", "translation cm", "rotation rad", "SE(2) m", "seconds", "artifact"):
+    for col in ("model", "translation cm", "rotation rad", "SE(2) m", "NLL", "% in 68/95 joint", "seconds", "artifact"):
         table.add_column(col, justify="left" if col in ("model", "artifact") else "right")
     none = no_motion_errors(s.test, cfg.rotation_weight_m_per_rad)
-    table.add_row("no motion", f"{none.translation_cm:.3f}", f"{none.rotation_rad:.4f}", f"{none.se2_m:.4f}", "", "")
-    epochs = cfg.protocol.epochs_count
+    table.add_row("no motion", f"{none.translation_cm:.3f}", f"{none.rotation_rad:.4f}", f"{none.se2_m:.4f}", "", "",
+                  "", "")  # fmt: skip
     with progress_bar(console) as progress:
         for name in names:
-            task = progress.add_task(f"training {name}", total=epochs if name in ("N1", "N2") else 1)
+            task = progress.add_task(f"training {name}", total=progress_steps(name, cfg))
 
             def on_epoch(epoch: int, train_m: float, val_m: float, task: TaskID = task) -> None:
                 progress.update(task, completed=epoch + 1)
 
             trained = train_model(name, data, cfg, args.seed, on_epoch=on_epoch)
             progress.update(task, completed=progress.tasks[task].total)
-            err = evaluate(PushPredictor(trained.artifact), s.test, cfg.rotation_weight_m_per_rad)
-            folder = save_model(trained, out, {f"test_{k}": v for k, v in err.as_dict().items()})
+            predictor = PushPredictor(trained.artifact)
+            err = evaluate(predictor, s.test, cfg.rotation_weight_m_per_rad)
+            metrics = {f"test_{k}": v for k, v in err.as_dict().items()}
+            nll = inside = ""
+            if predictor.has_uncertainty:
+                cal = calibration_of(*predictor.predict_distribution(s.test.x), s.test.y, cfg.rotation_weight_m_per_rad)
+                joint = cal.coverage["joint"]
+                metrics |= {
+                    "test_nll": cal.nll,
+                    "test_inside_68_joint": joint[0.68],
+                    "test_inside_95_joint": joint[0.95],
+                }
+                nll, inside = f"{cal.nll:.2f}", f"{joint[0.68] * 100:.0f} / {joint[0.95] * 100:.0f}"
+            folder = save_model(trained, out, metrics)
             table.add_row(
-                name, f"{err.translation_cm:.3f}", f"{err.rotation_rad:.4f}", f"{err.se2_m:.4f}",
+                name, f"{err.translation_cm:.3f}", f"{err.rotation_rad:.4f}", f"{err.se2_m:.4f}", nll, inside,
                 f"{trained.seconds:.1f}", str(folder),
             )  # fmt: skip
     console.print(table)
@@ -140,7 +157,7 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
 
 
 COMMANDS = (
-    Command("train", "train push models (analytic, hybrid, B0, N1, N2) on datasets into model artifacts", _train,
+    Command("train", "train push models (analytic, hybrid, B0, N1, N2; ensemble, hetero, GP) into artifacts", _train,
             _train_arguments),
     Command("search", "hyper-parameter search of thesis 3.3.4 (Optuna, worker processes)", _search, _search_arguments),
     Command("predict", "the planner's predictor vs a bare forward pass of the same weights", _bench, _bench_arguments,

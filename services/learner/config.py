@@ -55,6 +55,22 @@ class SearchConfig(BaseModel):
     )
 
 
+class UncertaintyConfig(BaseModel):
+    """The models with uncertainty (services/learner/probabilistic.py)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    ensemble_members_count: int = Field(
+        default=5, ge=2, le=100, description="deep-ensemble members (Lakshminarayanan et al. 2017: 5)"
+    )
+    gp_inducing_count: int = Field(
+        default=256, ge=4, le=4096, description="inducing points per output of the sparse GP (Titsias 2009)"
+    )
+    gp_iterations_count: int = Field(
+        default=150, ge=1, le=100_000, description="Adam steps on the GP's collapsed bound (converged by ~100 here)"
+    )
+
+
 class LearnerConfig(ServiceConfig):
     models_dir: str = Field(default=DEFAULT_MODELS_DIR, min_length=1, description="model artifacts, one folder each")
     rotation_weight_m_per_rad: float = Field(
@@ -71,6 +87,7 @@ class LearnerConfig(ServiceConfig):
     scan_period_s: float = Field(default=2.0, gt=0, le=3600, description="how often the node looks for new models")
     protocol: TrainingProtocol = TrainingProtocol()
     search: SearchConfig = SearchConfig()
+    uncertainty: UncertaintyConfig = UncertaintyConfig()
 
 
 CONFIG_MODEL = LearnerConfig

@@ -1,5 +1,5 @@
-"""Train a model by its name (analytic, B0, N1, N2, or a searched spec) on training data; write it as an
-artifact. The one place the commands and the report pick a trainer."""
+"""Train a model by its name (analytic, hybrid, B0, N1, N2, ensemble, hetero, GP, or a searched spec) on training
+data; write it as an artifact. The one place the commands and the report pick a trainer."""
 
 from __future__ import annotations
 
@@ -10,11 +10,24 @@ from protocols import model_artifact as ma
 from services.learner.analytic_fit import fit_analytic, fit_hybrid
 from services.learner.config import LearnerConfig
 from services.learner.networks import N1, N2, NetSpec
+from services.learner.probabilistic import fit_sparse_gp, train_ensemble, train_heteroscedastic
 from services.learner.training import TrainedModel, fit_b0, train_net
 from services.learner.training_data import TrainingData
 
 MODEL_NAMES = ("analytic", "hybrid", "B0", "N1", "N2")
+#: models with uncertainty (services/learner/probabilistic.py): a mean and a covariance per push
+PROBABILISTIC_NAMES = ("ensemble", "hetero", "GP")
+ALL_MODEL_NAMES = MODEL_NAMES + PROBABILISTIC_NAMES
 NETS = {"N1": N1, "N2": N2}
+
+
+def progress_steps(name: str, cfg: LearnerConfig) -> int:
+    """How many on_epoch calls training `name` makes (a progress bar's total); 1 for a one-shot fit."""
+    if name in ("N1", "N2", "hetero"):
+        return cfg.protocol.epochs_count
+    if name == "ensemble":
+        return cfg.protocol.epochs_count * cfg.uncertainty.ensemble_members_count
+    return 3 if name == "GP" else 1
 
 
 def train_model(
@@ -33,9 +46,18 @@ def train_model(
         return fit_hybrid(data.split.train, data.footprint, cfg.rotation_weight_m_per_rad, data.ref, seed, model_id)
     if name == "B0":
         return fit_b0(data.split, cfg, seed, data.ref, model_id)
+    if name == "ensemble":
+        members = cfg.uncertainty.ensemble_members_count
+        return train_ensemble(data.split, cfg, seed, data.ref, model_id, members=members, on_epoch=on_epoch)
+    if name == "hetero":
+        return train_heteroscedastic(data.split, cfg, seed, data.ref, model_id, on_epoch=on_epoch)
+    if name == "GP":
+        u = cfg.uncertainty
+        return fit_sparse_gp(data.split, cfg, seed, data.ref, model_id, u.gp_inducing_count, u.gp_iterations_count,
+                             on_epoch=on_epoch)  # fmt: skip
     net = spec if spec is not None else NETS.get(name)
     if net is None:
-        raise ValueError(f"unknown model {name!r} (known: {', '.join(MODEL_NAMES)}, or a searched spec)")
+        raise ValueError(f"unknown model {name!r} (known: {', '.join(ALL_MODEL_NAMES)}, or a searched spec)")
     return train_net(net, data.split, cfg, seed, data.ref, model_id, on_epoch)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from protocols import topics
 from protocols.messages import ModelAnnouncement, PredictReply, PredictRequest
+from protocols.messages.model import Covariance
 from protocols.model_shelf import ModelShelf, ShelvedModel
 from services.learner.config import LearnerConfig
 from services.runtime.service_node import ServiceNode
@@ -30,10 +31,19 @@ def announcement(model: ShelvedModel) -> ModelAnnouncement:
 
 
 def predict(shelf: ModelShelf, request: PredictRequest) -> PredictReply:
+    """Means, and covariances when asked for (UncertaintyError, naming the model, for one that has none)."""
     model = shelf.get(request.model_id)
-    transforms = model.predictor.predict(np.array(request.pushes, dtype=float))
+    pushes = np.array(request.pushes, dtype=float)
+    covariances: tuple[Covariance, ...] = ()
+    if request.with_covariance:
+        transforms, cov = model.predictor.predict_distribution(pushes)
+        covariances = tuple(tuple(float(v) for v in c.reshape(9)) for c in cov)  # type: ignore[misc]
+    else:
+        transforms = model.predictor.predict(pushes)
     return PredictReply(
-        model_id=model.manifest.model_id, transforms=tuple((float(a), float(b), float(c)) for a, b, c in transforms)
+        model_id=model.manifest.model_id,
+        transforms=tuple((float(a), float(b), float(c)) for a, b, c in transforms),
+        covariances=covariances,
     )
 
 

@@ -63,6 +63,18 @@ def _manifest(model_id: str, architecture: str, norm: ma.Normalisation, heads: t
     )
 
 
+def start_training(
+    split: Split, cfg: LearnerConfig, seed: int
+) -> tuple[torch.Generator, torch.device, ma.Normalisation]:
+    """Seeded torch, the minibatch generator, the device, and the normalisation fitted on the training set."""
+    # subnormal floats (weights and activations decaying under l2, tanh near 0) ran a 1024-1024-64-512 net 10x
+    # slower on this CPU (85 ms a step instead of 8); flushing them to zero changes nothing a loss can see
+    torch.set_flush_denormal(True)
+    torch.manual_seed(seed)
+    generator = torch.Generator().manual_seed(seed)
+    return generator, pick_device(cfg.device), fit_normalisation(split.train, cfg.normalisation)
+
+
 def train_net(
     spec: NetSpec,
     split: Split,
@@ -77,13 +89,7 @@ def train_net(
     epoch ending with the SE(2) loss on the validation set. Losses are reported in metres (SE(2) distance; for
     an MSE-trained net the training loss is its MSE's square root scale, the validation loss still SE(2))."""
     t0 = time.perf_counter()
-    # subnormal floats (weights and activations decaying under l2, tanh near 0) ran a 1024-1024-64-512 net 10x
-    # slower on this CPU (85 ms a step instead of 8); flushing them to zero changes nothing a loss can see
-    torch.set_flush_denormal(True)
-    torch.manual_seed(seed)
-    generator = torch.Generator().manual_seed(seed)
-    device = pick_device(cfg.device)
-    norm = fit_normalisation(split.train, cfg.normalisation)
+    generator, device, norm = start_training(split, cfg, seed)
     x_tr = torch.tensor(norm.normalise_inputs(split.train.x), dtype=torch.float32, device=device)
     y_tr = torch.tensor(split.train.y, dtype=torch.float32, device=device)
     x_va = torch.tensor(norm.normalise_inputs(split.validation.x), dtype=torch.float32, device=device)
@@ -93,7 +99,6 @@ def train_net(
     optimizer = make_optimizer(spec, net.parameters())
     w = cfg.rotation_weight_m_per_rad
     p = protocol or cfg.protocol
-    batch = min(p.batch_size_count, len(x_tr))
     # the loss is the distance between poses in physical units, divided by the training set's mean movement: l2
     # weights then mean what they meant in the thesis, whose losses saw min-max normalised outputs (of order 1)
     loss_scale_m = max(float(se2_loss(torch.zeros_like(y_tr), y_tr, w)), 1e-6)
@@ -107,21 +112,10 @@ def train_net(
     train_losses: list[float] = []
     validation_losses: list[float] = []
     for epoch in range(p.epochs_count):
-        net.train()
-        total = torch.zeros((), device=device)
-        draws = torch.randint(0, len(x_tr), (p.train_steps_count, batch), generator=generator).to(device)
-        for idx in draws:
-            optimizer.zero_grad(set_to_none=True)
-            loss = loss_of(net(x_tr[idx]), y_tr[idx])
-            if spec.l2 > 0:
-                loss = loss + spec.l2 * net.l2_penalty()
-            loss.backward()
-            optimizer.step()
-            total += loss.detach()
-        net.eval()
+        mean_loss = train_epoch(net, optimizer, loss_of, x_tr, y_tr, p, generator)
         with torch.inference_mode():  # the whole validation set once: what minibatches of it would estimate
             val = float(se2_loss(net(x_va) * out_span + out_offset, y_va, w))
-        train_losses.append(float(total) / p.train_steps_count * loss_scale_m)
+        train_losses.append(mean_loss * loss_scale_m)
         validation_losses.append(val)
         on_epoch(epoch, train_losses[-1], validation_losses[-1])
     with torch.inference_mode():
@@ -141,12 +135,44 @@ def train_net(
     return TrainedModel(ma.ModelArtifact(manifest, weights), train_losses, validation_losses, seconds, final_train)
 
 
+def train_epoch(
+    net: PushNet, optimizer: torch.optim.Optimizer, loss_of: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    x: torch.Tensor, y: torch.Tensor, p: TrainingProtocol, generator: torch.Generator, clip_norm: float = 0.0,
+) -> float:  # fmt: skip
+    """One epoch of the thesis protocol: `train_steps_count` minibatches drawn with replacement, the network's
+    l2 penalty added, gradients clipped to `clip_norm` when it is > 0; the mean training loss. Leaves the network
+    in eval mode (dropout off) for the validation that follows."""
+    net.train()
+    total = torch.zeros((), device=x.device)
+    batch = min(p.batch_size_count, len(x))
+    draws = torch.randint(0, len(x), (p.train_steps_count, batch), generator=generator).to(x.device)
+    for idx in draws:
+        optimizer.zero_grad(set_to_none=True)
+        loss = loss_of(net(x[idx]), y[idx])
+        if net.spec.l2 > 0:
+            loss = loss + net.spec.l2 * net.l2_penalty()
+        loss.backward()
+        if clip_norm > 0:
+            nn.utils.clip_grad_norm_(net.parameters(), clip_norm)
+        optimizer.step()
+        total += loss.detach()
+    net.eval()
+    return float(total) / p.train_steps_count
+
+
 def _tensor_scaling(norm: ma.Normalisation, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
     offset, span = norm.output_scaling()
     return (
         torch.tensor(offset, dtype=torch.float32, device=device),
         torch.tensor(span, dtype=torch.float32, device=device),
     )
+
+
+def normalised_training_set(split: Split, cfg: LearnerConfig) -> tuple[ma.Normalisation, np.ndarray, np.ndarray]:
+    """The normalisation fitted on the training set, and the training inputs and outputs normalised by it."""
+    norm = fit_normalisation(split.train, cfg.normalisation)
+    offset, span = norm.output_scaling()
+    return norm, norm.normalise_inputs(split.train.x), (split.train.y - offset) / span
 
 
 def fit_b0(
@@ -157,10 +183,7 @@ def fit_b0(
     batch size of 200 does not apply to L-BFGS, which takes the whole set), all on normalised features."""
     t0 = time.perf_counter()
     torch.manual_seed(seed)
-    norm = fit_normalisation(split.train, cfg.normalisation)
-    x = norm.normalise_inputs(split.train.x)
-    offset, span = norm.output_scaling()
-    y = (split.train.y - offset) / span
+    norm, x, y = normalised_training_set(split, cfg)
     design = np.column_stack([x, np.ones(len(x))])
     coef, *_ = np.linalg.lstsq(design, y[:, :2], rcond=None)
     weights: dict[str, np.ndarray] = {"x.w": coef[:5, 0:1].copy(), "x.b": coef[5, 0:1].copy()}

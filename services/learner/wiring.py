@@ -10,7 +10,13 @@ WIRING = NodeWiring(
         Stream(topics.MODEL, "per new model", "each artifact folder that appears under `models_dir`"),
         Stream(topics.EVENT, "when it happens", "`model_announced`, `model_unreadable`"),
     ),
-    serves=(Query(topics.PREDICT, "transforms P -> P' of up to 4,096 pushes with a named (or the newest) model"),),
+    serves=(
+        Query(
+            topics.PREDICT,
+            "transforms P -> P' of up to 4,096 pushes with a named (or the newest) model; with `with_covariance`, "
+            "each push's 3 x 3 covariance too (refused, naming the model, for a point model)",
+        ),
+    ),
     external=(
         External("reads", "`models_dir`", "model artifacts", "`protocols/model_artifact.py`, from `pushlab train`"),
     ),

@@ -146,8 +146,8 @@ def test_artifact_problems_are_clear(tmp_path):
         ma.Manifest.model_validate({**manifest.model_dump(), "heads": manifest.model_dump()["heads"][:2]})
     folder = ma.write_artifact(tmp_path / "m", manifest, weights)
     raw = json.loads((folder / "model.json").read_text())
-    (folder / "model.json").write_text(json.dumps({**raw, "version": 3}))
-    with pytest.raises(ma.ArtifactFormatError, match="format version 3; this pushlab reads 2"):
+    (folder / "model.json").write_text(json.dumps({**raw, "version": 99}))
+    with pytest.raises(ma.ArtifactFormatError, match="format version 99; this pushlab reads 2, 3"):
         ma.load_artifact(folder)
     (folder / "model.json").unlink()
     with pytest.raises(ma.ArtifactFormatError, match="not a model artifact"):

@@ -66,7 +66,7 @@ def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
     last = run.stdout.strip().splitlines()[-1]
     assert last.startswith("goal (") and ": NOT met: the best model (chosen on validation) within 0.001x" in last
     for name in ("model_errors", "learning_curve", "validation_curves", "feature_map", "approach_rotation",
-                 "approach_effects"):  # fmt: skip
+                 "approach_effects", "reliability", "repeat_spread"):  # fmt: skip
         data = (tmp_path / f"{name}.png").read_bytes()
         assert data.startswith(PNG) and len(data) > 20_000, name
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -74,6 +74,15 @@ def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
     assert {m["filtered"] for m in summary["models"]} == {True, False}
     assert summary["noise_floor"]["recorded"]["se2_m"] > 0
     assert summary["goal"] == last and summary["best_on_validation"] in {m["model"] for m in summary["models"]}
+    # the models with uncertainty: each calibrated on the test set, each with a spread for the repeated pushes
+    probabilistic = {m["model"]: m for m in summary["uncertainty"]["models"]}
+    assert set(probabilistic) == {summary["best_on_validation"] + "+const", "ensemble", "hetero", "GP"}
+    for m in probabilistic.values():
+        coverage = m["test"]["coverage"]
+        assert set(coverage) == {"x_t_m", "y_t_m", "yaw_t_rad", "joint"} and 0 < coverage["joint"]["0.95"] <= 1
+        assert m["test"]["pushes_count"] == 80 and len(m["repeat_predicted_std"]) == 2
+    for key in ("the best probabilistic model's", "68 % and 95 % coverage", "NLL of hetero or ensemble"):
+        assert key in last
 
 
 def test_bench_predict_ends_with_its_goal_line_and_exits_1_when_not_met() -> None:

@@ -17,6 +17,7 @@ from protocols.messages import LogEvent, ModelAnnouncement, PredictRequest
 from protocols.push_predictor import PushPredictor
 from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.model_runs import save_model, train_model
+from services.learner.probabilistic import with_constant_covariance
 from services.learner.training_data import load_training_data
 from services.runtime.service_processes import service_process, throwaway_lab
 from tests.helpers import wait_for
@@ -57,3 +58,17 @@ def test_models_are_announced_and_answer_predictions(tmp_path: Path) -> None:
                 bus.query(topics.PREDICT, PredictRequest(model_id="nope", pushes=((0.0,) * 5,)), timeout_s=10)
             with pytest.raises(ValueError, match="finite"):
                 PredictRequest(pushes=((float("nan"),) * 5,))  # NaN cannot even be sent
+            # a model with uncertainty answers with a covariance per push; a point model refuses to, naming itself
+            sure = with_constant_covariance(trained, data.split.validation)
+            sure_folder = save_model(sure, models, {})
+            wait_for(lambda: [a for a in announced if a.model_id == sure.artifact.manifest.model_id], 20,
+                     "the constant-covariance model's announcement")  # fmt: skip
+            rows = tuple(tuple(map(float, r)) for r in pushes)
+            reply = bus.query(topics.PREDICT, PredictRequest(model_id=sure.artifact.manifest.model_id, pushes=rows,
+                                                             with_covariance=True), timeout_s=10)  # fmt: skip
+            mean, cov = PushPredictor.load(sure_folder).predict_distribution(pushes)
+            assert np.array(reply.transforms) == pytest.approx(mean, abs=1e-12)
+            assert np.array(reply.covariances).reshape(-1, 3, 3) == pytest.approx(cov, rel=1e-12)
+            with pytest.raises(BusError, match=f"model {ann.model_id} has no uncertainty"):
+                bus.query(topics.PREDICT, PredictRequest(model_id=ann.model_id, pushes=rows, with_covariance=True),
+                          timeout_s=10)  # fmt: skip

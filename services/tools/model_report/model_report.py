@@ -22,9 +22,9 @@ from rich.table import Table
 
 from lab_config import LabConfig
 from protocols.push_predictor import PushPredictor
-from services.learner.config import LearnerConfig, TrainingProtocol
+from services.learner.config import LearnerConfig, TrainingProtocol, UncertaintyConfig
 from services.learner.features import FeatureError, PushData
-from services.learner.model_runs import MODEL_NAMES, train_model
+from services.learner.model_runs import MODEL_NAMES, PROBABILISTIC_NAMES, train_model
 from services.learner.networks import NetSpec
 from services.learner.training_data import TrainingData, load_training_data
 from services.runtime.goal_line import Goal as GoalLine
@@ -41,8 +41,17 @@ from services.tools.model_report.model_study import (
     run_tasks,
 )
 from services.tools.model_report.noise_floor import NoiseFloor, measure_noise_floor
+from services.tools.model_report.uncertainty_part import (
+    ProbabilisticModel,
+    judge_uncertainty,
+    reliability_figure,
+    repeat_spread_figure,
+    study_uncertainty,
+    summary_of,
+)
 
 QUICK_PROTOCOL = TrainingProtocol(epochs_count=4, train_steps_count=100)
+QUICK_UNCERTAINTY = UncertaintyConfig(ensemble_members_count=2, gp_inducing_count=32, gp_iterations_count=20)
 FLOOR_PUSHES = 10
 CURVE_RUNS_MAX = 5
 COLOURS = {
@@ -81,7 +90,7 @@ def write_model_report(
 
     torch.set_num_threads(1)
     if quick:
-        cfg = cfg.model_copy(update={"protocol": QUICK_PROTOCOL})
+        cfg = cfg.model_copy(update={"protocol": QUICK_PROTOCOL, "uncertainty": QUICK_UNCERTAINTY})
     try:
         data = {f: load_training_data(datasets, cfg, filtered=f) for f in (False, True)}
         searched = _searched_spec(study, cfg, data)
@@ -95,6 +104,7 @@ def write_model_report(
     sizes = curve_sizes(len(data[False].split.train))
     floor_pushes = 2 if quick else FLOOR_PUSHES
     total = 2 * n_models * runs + len(sizes) * len(names) * curve_runs + (floor_pushes * 2 * floor_repeats)
+    total += 1 + len(PROBABILISTIC_NAMES)
     console.print(
         f"{len(data[False].split.train)} training / {len(data[False].split.test)} test pushes (unfiltered; filtered "
         f"drops {data[True].dropped_count}); {runs} run(s) per model, protocol {cfg.protocol.epochs_count} x "
@@ -117,17 +127,23 @@ def write_model_report(
         if floor_repeats >= 2:
             w = cfg.rotation_weight_m_per_rad
             floor = measure_noise_floor(lab, floor_pushes, floor_repeats, rotation_weight=w, progress=advance)
-    best = best_on_validation([r for r in comparison if not r.filtered])
-    map_model = train_model(best.name, data[False], cfg, 0, spec=searched if best.name == "searched" else None)
+        best = best_on_validation([r for r in comparison if not r.filtered])
+        map_model = train_model(best.name, data[False], cfg, 0, spec=searched if best.name == "searched" else None)
+        probabilistic = study_uncertainty(data[False], cfg, best.name, map_model, advance, floor)
     figures = [
         _errors_figure(comparison, floor, out / "model_errors.png"),
         _curve_figure(curve, floor, out / "learning_curve.png"),
         _validation_figure(comparison, out / "validation_curves.png"),
         *_feature_maps(data[False], PushPredictor(map_model.artifact), best.name, out),
+        reliability_figure(probabilistic, out / "reliability.png"),
     ]
-    judge_goals(comparison, curve, floor.recorded.se2_m if floor else None, goal)
+    if floor is not None:
+        figures.append(repeat_spread_figure(probabilistic, floor, out / "repeat_spread.png"))
+    judge_goals(comparison, curve, floor.recorded_any_start.se2_m if floor else None, goal)
+    judge_uncertainty(probabilistic, best.mean("se2_m"), goal)
     line = goal.line(goal.text())
-    _summary(comparison, curve, floor, best, line, figures, cfg, out, console)
+    _print_uncertainty(probabilistic, console)
+    _summary(comparison, curve, floor, best, line, figures, cfg, out, console, summary_of(probabilistic, floor))
     console.print(line, soft_wrap=True)
     return goal.exit_code
 
@@ -313,9 +329,21 @@ def _feature_maps(data: TrainingData, model: PushPredictor, model_name: str, out
     return paths
 
 
+def _print_uncertainty(models: list[ProbabilisticModel], console: Console) -> None:
+    table = Table(title="models with uncertainty, held-out test set (one training run each)", title_justify="left")
+    for col in ("model", "validation SE(2) mm", "test SE(2) mm", "NLL", "% in 68 / 95: x", "y", "gamma", "joint", "s"):
+        table.add_column(col, justify="left" if col == "model" else "right")
+    for m in models:
+        cover = [f"{m.test.coverage[k][0.68] * 100:.0f} / {m.test.coverage[k][0.95] * 100:.0f}"
+                 for k in ("x_t_m", "y_t_m", "yaw_t_rad", "joint")]  # fmt: skip
+        table.add_row(m.name, f"{m.validation_se2_m * 1000:.2f}", f"{m.test.se2_m * 1000:.2f}", f"{m.test.nll:.3f}",
+                      *cover, f"{m.seconds:.0f}")  # fmt: skip
+    console.print(table)
+
+
 def _summary(
     comparison: list[ModelRuns], curve: list[CurvePoint], floor: NoiseFloor | None, best: ModelRuns, goal_line: str,
-    figures: list[Path], cfg: LearnerConfig, out: Path, console: Console,
+    figures: list[Path], cfg: LearnerConfig, out: Path, console: Console, uncertainty: dict[str, object],
 ) -> None:  # fmt: skip
     table = Table(
         title="errors: mean (std) over the runs; the test set is the same pushes for both columns",
@@ -352,6 +380,7 @@ def _summary(
         "learning_curve": [{"model": p.name, "train_pushes": p.train_pushes, "se2_m": p.se2_m,
                             "validation_se2_m": p.validation_se2_m} for p in curve],
         "noise_floor": asdict(floor) if floor else None,
+        "uncertainty": uncertainty,
         "goal": goal_line,
         "figures": [p.name for p in figures],
     }  # fmt: skip

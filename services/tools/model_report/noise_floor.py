@@ -34,6 +34,11 @@ class NoiseFloor:
     process: Errors  # of each repeat's transform against its push's mean outcome
     recorded: Errors
     recorded_any_start: Errors
+    # per push: its thesis inputs, and the standard deviation of its recorded transforms (m, m, rad) over the
+    # repeats from the same start and from any start (what a probabilistic model's predicted spread should match)
+    push_inputs: tuple[tuple[float, ...], ...] = ()
+    recorded_std: tuple[tuple[float, ...], ...] = ()
+    anywhere_std: tuple[tuple[float, ...], ...] = ()
 
 
 def spread(transforms: list[np.ndarray], rotation_weight: float) -> Errors:
@@ -49,6 +54,18 @@ def spread(transforms: list[np.ndarray], rotation_weight: float) -> Errors:
     )
 
 
+def stds(transforms: list[np.ndarray]) -> tuple[tuple[float, ...], ...]:
+    """Each push's standard deviation of x, y and (circular, wrapped) yaw over its repeats."""
+    out = []
+    for t in transforms:
+        yaw_mean = float(np.angle(np.exp(1j * t[:, 2]).mean()))
+        dyaw = np.angle(np.exp(1j * (t[:, 2] - yaw_mean)))
+        out.append(
+            (float(t[:, 0].std(ddof=1)), float(t[:, 1].std(ddof=1)), float(np.sqrt((dyaw**2).sum() / (len(t) - 1))))
+        )
+    return tuple(out)
+
+
 def measure_noise_floor(
     lab: LabConfig, pushes: int, repeats: int, seed: int = 0, rotation_weight: float = 0.5,
     progress: Callable[[], None] = lambda: None,
@@ -60,7 +77,7 @@ def measure_noise_floor(
         raise ValueError(f"the noise floor needs at least 1 push repeated twice (got {pushes} x {repeats})")
     rng = np.random.default_rng(seed)
     start = lab.cell.box.start_pose
-    true_t, seen_t, anywhere_t = [], [], []
+    true_t, seen_t, anywhere_t, inputs = [], [], [], []
     with in_process_cell(lab, watch_collisions=False) as c:
 
         def cycle(push: PushSpec, at: SE2Pose) -> tuple[SE2Pose, SE2Pose, SE2Pose, SE2Pose]:
@@ -76,6 +93,8 @@ def measure_noise_floor(
 
         for _ in range(pushes):
             push = sample_protocol_push(rng, lab.cell.box.footprint, ExplorerConfig().protocol)
+            inputs.append((push.approach_x_m, push.approach_y_m, push.approach_normal_rad, push.push_angle_rad,
+                           push.distance_m))  # fmt: skip
             truth, seen, anywhere = [], [], []
             for k in range(2 * repeats):
                 for _attempt in range(MAX_START_DRAWS):
@@ -98,7 +117,8 @@ def measure_noise_floor(
             seen_t.append(np.array(seen))
             anywhere_t.append(np.array(anywhere))
     w = rotation_weight
-    return NoiseFloor(pushes, repeats, spread(true_t, w), spread(seen_t, w), spread(anywhere_t, w))
+    return NoiseFloor(pushes, repeats, spread(true_t, w), spread(seen_t, w), spread(anywhere_t, w), tuple(inputs),
+                      stds(seen_t), stds(anywhere_t))  # fmt: skip
 
 
 def _random_start(rng: np.random.Generator, radius_m: float) -> SE2Pose:

@@ -1,0 +1,333 @@
+"""Push models that say how sure they are (`protocols/model_uncertainty.py`): a constant covariance on a point
+model, a deep ensemble of the thesis network, a heteroscedastic network trained by the Gaussian negative
+log-likelihood, and a sparse Gaussian process (gpytorch). Each comes out as a model artifact in memory whose
+`predict_distribution` gives a mean and a covariance per push. No I/O: arrays in, artifacts out.
+
+Covariances fitted on the validation set (the constant model's, the ensemble's noise term) use validation
+residuals only; the test set is never seen here."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+from protocols import model_artifact as ma
+from protocols.model_uncertainty import CHOLESKY_OUTPUTS, LOG_DIAGONAL_BOUNDS, GpOutput, GpSpec, UncertaintySpec, rbf
+from protocols.se2 import wrap_angle
+from services.learner.calibration import LEVELS, chi2_3_cdf
+from services.learner.config import LearnerConfig
+from services.learner.features import PushData, Split
+from services.learner.networks import N1, LayerSpec, NetSpec, PushNet, linear_arrays, make_optimizer
+from services.learner.training import (
+    TrainedModel,
+    _tensor_scaling,
+    normalised_training_set,
+    start_training,
+    train_epoch,
+    train_net,
+)
+
+#: members of the deep ensemble (Lakshminarayanan et al. 2017 used 5; the config's uncertainty block sets it)
+ENSEMBLE_MEMBERS_COUNT = 5
+#: the heteroscedastic network: two hidden layers of 128 relu units, mean (3) and log-Cholesky (6) outputs
+HETERO = NetSpec("hetero", (LayerSpec(128, "relu"), LayerSpec(128, "relu")))
+#: inducing points per output of the sparse GP (Titsias 2009); all training pushes when fewer
+GP_INDUCING_COUNT = 256
+GP_ITERATIONS_COUNT = 150
+#: the smallest eigenvalue a fitted noise covariance keeps, relative to its largest (positive definite)
+EIGEN_FLOOR_RATIO = 1e-6
+
+Epoch = Callable[[int, float, float], None]
+
+
+def residuals(pred: np.ndarray, data: PushData) -> np.ndarray:
+    """Outcome minus prediction, yaw wrapped: (n, 3)."""
+    r = data.y - pred
+    r[:, 2] = wrap_angle(r[:, 2])
+    return r
+
+
+def positive_definite(cov: np.ndarray) -> np.ndarray:
+    """The nearest symmetric matrix with eigenvalues >= EIGEN_FLOOR_RATIO x the largest."""
+    sym = 0.5 * (cov + cov.T)
+    values, vectors = np.linalg.eigh(sym)
+    floor = max(float(values.max()), 1e-18) * EIGEN_FLOOR_RATIO
+    return (vectors * np.maximum(values, floor)) @ vectors.T
+
+
+def _as_tuple(cov: np.ndarray) -> tuple[tuple[float, ...], ...]:
+    sym = 0.5 * (cov + cov.T)
+    return tuple(tuple(float(v) for v in row) for row in sym)
+
+
+def recalibrated(trained: TrainedModel, validation: PushData) -> TrainedModel:
+    """The model with one covariance scale that brings its 68 % and 95 % regions (each output and joint) closest
+    to nominal on the validation set (Kuleshov et al. 2018 recalibrate on held-out data; here one scale, so the
+    shape the model predicts is kept). The worst validation gap before and after goes into the calibration."""
+    art = trained.artifact
+    u = art.manifest.uncertainty
+    assert u is not None
+    mean, cov = art.predict_distribution(validation.x)
+    r = residuals(mean, validation)
+    maha2 = (np.linalg.solve(np.linalg.cholesky(cov), r[..., None])[..., 0] ** 2).sum(1)
+    z2 = r**2 / np.diagonal(cov, axis1=1, axis2=2)
+
+    def worst_gap(scale: float) -> float:
+        gaps = [abs(float((chi2_3_cdf(maha2 / scale) <= lv).mean()) - lv) for lv in LEVELS]
+        for j in range(3):
+            reach = np.array([math.erf(v) for v in np.sqrt(z2[:, j] / scale / 2.0)])
+            gaps += [abs(float((reach <= lv).mean()) - lv) for lv in LEVELS]
+        return max(gaps)
+
+    grid = np.exp(np.linspace(math.log(0.05), math.log(50.0), 93))
+    gaps = [worst_gap(float(v)) for v in grid]
+    scale = float(grid[int(np.argmin(gaps))]) * u.covariance_scale
+    fitted = {**u.calibration, "validation_worst_gap_before": worst_gap(1.0), "validation_worst_gap": min(gaps)}
+    new_u = u.model_copy(update={"covariance_scale": scale, "calibration": fitted})
+    m = art.manifest.model_copy(update={"uncertainty": new_u})
+    return TrainedModel(ma.ModelArtifact(m, art.weights), trained.train_losses, trained.validation_losses,
+                        trained.seconds, trained.final_train_m)  # fmt: skip
+
+
+def with_constant_covariance(trained: TrainedModel, validation: PushData) -> TrainedModel:
+    """The point model plus the covariance of its residuals on the validation set, the same for every push."""
+    art = trained.artifact
+    r = residuals(art.predict(validation.x), validation)
+    cov = positive_definite(r.T @ r / len(r))
+    u = UncertaintySpec(kind="constant", noise_covariance=_as_tuple(cov))
+    m = art.manifest.model_copy(
+        update={
+            "uncertainty": u,
+            "model_id": art.manifest.model_id + "-const",
+            "architecture": art.manifest.architecture + "+const",
+        }
+    )
+    constant = TrainedModel(ma.ModelArtifact(m, art.weights), trained.train_losses, trained.validation_losses,
+                            trained.seconds, trained.final_train_m)  # fmt: skip
+    return recalibrated(constant, validation)
+
+
+def train_ensemble(
+    split: Split, cfg: LearnerConfig, seed: int, data_ref: ma.DataRef, model_id: str,
+    spec: NetSpec = N1, members: int = ENSEMBLE_MEMBERS_COUNT, on_epoch: Epoch = lambda e, t, v: None,
+) -> TrainedModel:  # fmt: skip
+    """`members` thesis networks from different seeds (initialisation and minibatches); the mean of their
+    predictions, their spread, and a noise covariance: the validation residuals' covariance less the members'
+    mean spread there (what the members cannot tell apart is noise to all of them)."""
+    t0 = time.perf_counter()
+    heads: list[ma.Head] = []
+    weights: dict[str, np.ndarray] = {}
+    first: TrainedModel | None = None
+    for k in range(members):
+
+        def member_epoch(e: int, t: float, v: float, k: int = k) -> None:
+            on_epoch(k * cfg.protocol.epochs_count + e, t, v)
+
+        trained = train_net(spec, split, cfg, seed * 1000 + k, data_ref, f"{model_id}-m{k}", on_epoch=member_epoch)
+        first = first or trained
+        for head in trained.artifact.manifest.heads:
+            layers = []
+            for layer in head.layers:
+                w, b = f"m{k}.{layer.weight}", f"m{k}.{layer.bias}"
+                weights[w], weights[b] = trained.artifact.weights[layer.weight], trained.artifact.weights[layer.bias]
+                layers.append(layer.model_copy(update={"weight": w, "bias": b}))
+            heads.append(head.model_copy(update={"layers": tuple(layers), "member": k}))
+    assert first is not None
+    base = first.artifact.manifest
+    placeholder = UncertaintySpec(kind="ensemble", noise_covariance=_as_tuple(np.eye(3)), members_count=members - 1)
+    draft = ma.ModelArtifact(base.model_copy(update={"heads": tuple(heads), "uncertainty": placeholder}), weights)
+    members_pred = np.array([draft._heads_predict(split.validation.x, k) for k in range(members)])
+    r = residuals(members_pred.mean(axis=0), split.validation)
+    spread = np.einsum("kni,knj->ij", members_pred - members_pred.mean(0), members_pred - members_pred.mean(0))
+    spread /= max(members - 1, 1) * len(r)
+    noise = positive_definite(r.T @ r / len(r) - spread)
+    u = UncertaintySpec(kind="ensemble", noise_covariance=_as_tuple(noise), members_count=members - 1)
+    seconds = time.perf_counter() - t0
+    manifest = base.model_copy(update={
+        "model_id": model_id, "architecture": f"ensemble{members}x{spec.name}", "heads": tuple(heads),
+        "uncertainty": u, "created_ns": time.time_ns(),
+        "training": {**base.training, "seed": seed, "members": members, "seconds": round(seconds, 3)},
+    })  # fmt: skip
+    ensemble = TrainedModel(ma.ModelArtifact(manifest, weights), first.train_losses, first.validation_losses,
+                            seconds, first.final_train_m)  # fmt: skip
+    return recalibrated(ensemble, split.validation)
+
+
+def gaussian_nll(out: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean negative log-likelihood of normalised targets under N(mean, L L^T), `out` = (mean 3, log-diagonal 3,
+    off-diagonal 3) in normalised output units (the constant log(2 pi) left out)."""
+    lo, hi = LOG_DIAGONAL_BOUNDS
+    log_diag = out[:, 3:6].clamp(lo, hi)
+    n = out.shape[0]
+    chol = torch.zeros(n, 3, 3, dtype=out.dtype, device=out.device)
+    idx = torch.arange(3, device=out.device)
+    chol[:, idx, idx] = torch.exp(log_diag)
+    chol[:, 1, 0], chol[:, 2, 0], chol[:, 2, 1] = out[:, 6], out[:, 7], out[:, 8]
+    diff = (target - out[:, :3]).unsqueeze(-1)
+    z = torch.linalg.solve_triangular(chol, diff, upper=False).squeeze(-1)
+    return (0.5 * (z**2).sum(1) + log_diag.sum(1)).mean()
+
+
+def train_heteroscedastic(
+    split: Split, cfg: LearnerConfig, seed: int, data_ref: ma.DataRef, model_id: str,
+    spec: NetSpec = HETERO, on_epoch: Epoch = lambda e, t, v: None,
+) -> TrainedModel:  # fmt: skip
+    """A network with 9 outputs (mean, log-Cholesky factor) trained by the Gaussian NLL on the thesis protocol;
+    the epoch with the lowest validation NLL is kept. Losses reported: NLL per push (normalised units)."""
+    t0 = time.perf_counter()
+    generator, device, norm = start_training(split, cfg, seed)
+    out_offset, out_span = _tensor_scaling(norm, device)
+
+    def tensors(d: PushData) -> tuple[torch.Tensor, torch.Tensor]:
+        x = torch.tensor(norm.normalise_inputs(d.x), dtype=torch.float32, device=device)
+        return x, (torch.tensor(d.y, dtype=torch.float32, device=device) - out_offset) / out_span
+
+    (x_tr, y_tr), (x_va, y_va) = tensors(split.train), tensors(split.validation)
+    net = PushNet(spec, n_out=9).to(device)
+    last = net.linears()[-1]
+    with torch.no_grad():  # start from a spread of 5 % of each output's range, uncorrelated
+        last.weight[3:].mul_(0.1)
+        last.bias[3:6].fill_(float(np.log(0.05)))
+        last.bias[6:].zero_()
+    optimizer = make_optimizer(spec, net.parameters())
+    p = cfg.protocol
+    train_losses, validation_losses = [], []
+    best: tuple[float, dict[str, torch.Tensor]] | None = None
+    for epoch in range(p.epochs_count):
+        train_losses.append(train_epoch(net, optimizer, gaussian_nll, x_tr, y_tr, p, generator, clip_norm=10.0))
+        with torch.inference_mode():
+            val = float(gaussian_nll(net(x_va), y_va))
+        validation_losses.append(val)
+        if best is None or val < best[0]:
+            best = (val, {k: v.detach().clone() for k, v in net.state_dict().items()})
+        on_epoch(epoch, train_losses[-1], val)
+    assert best is not None
+    net.load_state_dict(best[1])
+    net = net.cpu()
+    weights: dict[str, np.ndarray] = {}
+    body: list[ma.Layer] = []
+    linears = net.linears()
+    for i, (lin, layer) in enumerate(zip(linears[:-1], spec.hidden, strict=True)):
+        weights[f"l{i}.w"], weights[f"l{i}.b"] = linear_arrays(lin)
+        body.append(ma.Layer(weight=f"l{i}.w", bias=f"l{i}.b", activation=layer.activation))
+    w_last, b_last = linear_arrays(linears[-1])
+    weights["mean.w"], weights["mean.b"] = w_last[:, :3].copy(), b_last[:3].copy()
+    weights["cov.w"], weights["cov.b"] = w_last[:, 3:].copy(), b_last[3:].copy()
+    heads = (
+        ma.Head(outputs=ma.THESIS_OUTPUTS, layers=(*body, ma.Layer(weight="mean.w", bias="mean.b"))),
+        ma.Head(outputs=CHOLESKY_OUTPUTS, layers=(*body, ma.Layer(weight="cov.w", bias="cov.b")), role="covariance"),
+    )
+    seconds = time.perf_counter() - t0
+    manifest = ma.Manifest(
+        model_id=model_id, architecture=spec.name, created_ns=time.time_ns(), normalisation=norm, heads=heads,
+        data=data_ref, uncertainty=UncertaintySpec(kind="heteroscedastic", covariance_head="covariance",
+                                                    calibration={"validation_nll": best[0]}),
+        training={"spec": spec.as_dict(), "protocol": p.model_dump(), "seed": seed, "seconds": round(seconds, 3),
+                  "loss": "gaussian_nll", "train_losses": train_losses, "validation_losses": validation_losses},
+    )  # fmt: skip
+    return recalibrated(TrainedModel(ma.ModelArtifact(manifest, weights), train_losses, validation_losses, seconds),
+                        split.validation)  # fmt: skip
+
+
+def fit_sparse_gp(
+    split: Split, cfg: LearnerConfig, seed: int, data_ref: ma.DataRef, model_id: str,
+    inducing_count: int = GP_INDUCING_COUNT, iterations: int = GP_ITERATIONS_COUNT,
+    on_epoch: Epoch = lambda e, t, v: None,
+) -> TrainedModel:  # fmt: skip
+    """One sparse GP per output (gpytorch: an ExactGP on an InducingPointKernel, i.e. Titsias' collapsed bound,
+    RBF with a lengthscale per input), hyper-parameters and inducing points by Adam on that bound; the predictive
+    arrays (Titsias 2009 eq. 6) are then computed in float64 for the artifact. The outputs' residuals are
+    correlated (a push that turns the box more moves it less sideways): their correlation on the validation set
+    joins the GPs' variances into one covariance per push."""
+    import gpytorch
+
+    t0 = time.perf_counter()
+    torch.manual_seed(seed)
+    norm, x, y = normalised_training_set(split, cfg)
+    rng = np.random.default_rng(seed)
+    m = min(inducing_count, len(x))
+    z0 = x[rng.choice(len(x), m, replace=False)]
+    xt = torch.tensor(x, dtype=torch.float64)
+    weights: dict[str, np.ndarray] = {}
+    outputs: list[GpOutput] = []
+    losses: list[float] = []
+
+    class Sgpr(gpytorch.models.ExactGP):
+        def __init__(self, targets: torch.Tensor, likelihood: gpytorch.likelihoods.GaussianLikelihood) -> None:
+            super().__init__(xt, targets, likelihood)
+            self.mean_module = gpytorch.means.ConstantMean()
+            base = gpytorch.kernels.ScaleKernel(gpytorch.kernels.RBFKernel(ard_num_dims=x.shape[1]))
+            self.covar_module = gpytorch.kernels.InducingPointKernel(
+                base, inducing_points=torch.tensor(z0, dtype=torch.float64), likelihood=likelihood
+            )
+
+        def forward(self, v: torch.Tensor) -> gpytorch.distributions.MultivariateNormal:
+            return gpytorch.distributions.MultivariateNormal(self.mean_module(v), self.covar_module(v))
+
+    for j, name in enumerate(ma.THESIS_OUTPUTS):
+        mu, sd = float(y[:, j].mean()), float(max(y[:, j].std(), 1e-9))
+        target = torch.tensor((y[:, j] - mu) / sd, dtype=torch.float64)
+        likelihood = gpytorch.likelihoods.GaussianLikelihood().double()
+        model = Sgpr(target, likelihood).double()
+        model.train()
+        likelihood.train()
+        optimizer = torch.optim.Adam(model.parameters(), lr=0.05)
+        mll = gpytorch.mlls.ExactMarginalLogLikelihood(likelihood, model)
+        for it in range(iterations):
+            optimizer.zero_grad()
+            loss = -mll(model(xt), target)
+            loss.backward()
+            optimizer.step()
+            if it == iterations - 1:
+                losses.append(float(loss.detach()))
+        on_epoch(j, losses[-1], 0.0)
+        base = model.covar_module.base_kernel
+        ls = base.base_kernel.lengthscale.detach().numpy().reshape(-1)
+        outputscale = float(base.outputscale) * sd**2
+        noise = float(likelihood.noise) * sd**2
+        c = mu + sd * float(model.mean_module.constant)
+        z = model.covar_module.inducing_points.detach().numpy().copy()
+        alpha, gap = titsias_arrays(x, y[:, j] - c, z, ls, outputscale, noise)
+        weights[f"gp.{j}.z"], weights[f"gp.{j}.alpha"], weights[f"gp.{j}.gap"] = z, alpha, gap
+        outputs.append(GpOutput(output=name, inducing=f"gp.{j}.z", mean_constant=c, outputscale=outputscale,
+                                noise_variance=noise, lengthscales=tuple(float(v) for v in ls),
+                                alpha=f"gp.{j}.alpha", inverse_gap=f"gp.{j}.gap"))  # fmt: skip
+    seconds = time.perf_counter() - t0
+    manifest = ma.Manifest(
+        model_id=model_id, architecture="GP", kind="sparse_gp", created_ns=time.time_ns(), normalisation=norm,
+        data=data_ref, uncertainty=UncertaintySpec(kind="sparse_gp", gp=GpSpec(outputs=tuple(outputs))),
+        training={"inducing_count": m, "iterations": iterations, "seed": seed, "seconds": round(seconds, 3),
+                  "kernel": "RBF, ARD", "bound": "Titsias 2009 (gpytorch InducingPointKernel)",
+                  "final_negative_mll": losses},
+    )  # fmt: skip
+    independent = ma.ModelArtifact(manifest, weights)
+    mean, cov = independent.predict_distribution(split.validation.x)
+    z = residuals(mean, split.validation) / np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
+    corr = positive_definite(np.corrcoef(z.T))
+    corr = corr / np.sqrt(np.outer(np.diag(corr), np.diag(corr)))
+    assert manifest.uncertainty is not None
+    u = manifest.uncertainty.model_copy(update={"output_correlation": _as_tuple(corr)})
+    correlated = ma.ModelArtifact(manifest.model_copy(update={"uncertainty": u}), weights)
+    return recalibrated(TrainedModel(correlated, losses, [], seconds), split.validation)
+
+
+def titsias_arrays(
+    x: np.ndarray, y: np.ndarray, z: np.ndarray, lengthscales: np.ndarray, outputscale: float, noise: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The sparse GP's predictive arrays (Titsias 2009): Sigma = (Kmm + Kmn Knm / s2)^-1, alpha = Sigma Kmn y / s2
+    (mean = K*m alpha) and Kmm^-1 - Sigma (variance = k** - K*m (Kmm^-1 - Sigma) Km* + s2)."""
+    m = len(z)
+    kmm = rbf(z, z, lengthscales, outputscale) + 1e-8 * outputscale * np.eye(m)
+    kmn = rbf(z, x, lengthscales, outputscale)
+    a = kmm + kmn @ kmn.T / noise
+    la = np.linalg.cholesky(0.5 * (a + a.T))
+    sigma = np.linalg.solve(la.T, np.linalg.solve(la, np.eye(m)))
+    lm = np.linalg.cholesky(kmm)
+    kmm_inv = np.linalg.solve(lm.T, np.linalg.solve(lm, np.eye(m)))
+    alpha = sigma @ (kmn @ y) / noise
+    gap = kmm_inv - sigma
+    return alpha, 0.5 * (gap + gap.T)

@@ -1,0 +1,187 @@
+"""Models that say how sure they are: the sparse GP's numpy predictive against the exact GP and against gpytorch,
+the heteroscedastic network following noise that grows with the input, artifacts with uncertainty round-tripping
+(predictor = artifact, version 2 still loads), calibration figures of known cases, and bad uncertainty refused
+with a message naming it."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from protocols import model_artifact as ma
+from protocols.model_uncertainty import UncertaintyError, UncertaintySpec, rbf
+from protocols.push_predictor import PushPredictor
+from services.learner import probabilistic as pr
+from services.learner.calibration import calibration_of, chi2_3_cdf
+from services.learner.config import LearnerConfig, TrainingProtocol
+from services.learner.features import PushData, Split
+
+SHORT = TrainingProtocol(epochs_count=3, train_steps_count=150)
+REF = ma.DataRef(datasets=("synthetic",), sha256="0" * 64, rows=1)
+
+
+def _synthetic(n: int, seed: int) -> PushData:
+    """Thesis-shaped inputs; outputs a smooth function of them plus noise whose size grows with d (input 4)."""
+    rng = np.random.default_rng(seed)
+    x = np.column_stack([rng.uniform(-0.1, 0.1, n), rng.uniform(-0.08, 0.08, n), rng.uniform(-3, 3, n),
+                         rng.uniform(-0.5, 0.5, n), rng.uniform(0.005, 0.03, n)])  # fmt: skip
+    d = x[:, 4]
+    mean = np.column_stack([d * np.cos(x[:, 3]), d * np.sin(x[:, 3]), 2.0 * d * x[:, 3]])
+    noise_std = (d / 0.03)[:, None] * np.array([0.002, 0.002, 0.01])
+    return PushData(x, mean + rng.normal(size=(n, 3)) * noise_std, tuple(str(i) for i in range(n)))
+
+
+def _split(n: int = 600) -> Split:
+    return Split(_synthetic(n, 0), _synthetic(n // 3, 1), _synthetic(n // 3, 2))
+
+
+def test_the_sparse_gp_with_every_point_inducing_is_the_exact_gp() -> None:
+    rng = np.random.default_rng(0)
+    x, y, xs = rng.uniform(0, 1, (40, 2)), rng.normal(size=40), rng.uniform(0, 1, (7, 2))
+    ls, sf2, s2 = np.array([0.3, 0.5]), 1.3, 0.05
+    alpha, gap = pr.titsias_arrays(x, y, x, ls, sf2, s2)
+    k = rbf(xs, x, ls, sf2)
+    mean = k @ alpha
+    var = sf2 - np.einsum("nm,mk,nk->n", k, gap, k)
+    kxx = rbf(x, x, ls, sf2) + s2 * np.eye(40)
+    exact_mean = k @ np.linalg.solve(kxx, y)
+    exact_var = sf2 - np.einsum("nm,mn->n", k, np.linalg.solve(kxx, k.T))
+    # equal but for the jitter (1e-8 of the signal variance) that keeps Kmm invertible when Z = X
+    assert mean == pytest.approx(exact_mean, abs=2e-5)
+    assert var == pytest.approx(exact_var, abs=2e-5)
+
+
+def test_the_gp_artifact_predicts_what_gpytorch_predicts() -> None:
+    import gpytorch
+
+    torch.set_num_threads(1)
+    s = _split(300)
+    trained = pr.fit_sparse_gp(s, LearnerConfig(), 0, REF, "gp-test", inducing_count=40, iterations=40)
+    mean, cov = trained.artifact.predict_distribution(s.test.x)
+    assert np.isfinite(mean).all() and (np.diagonal(cov, axis1=1, axis2=2) > 0).all()
+    # gpytorch's own posterior mean for x_T with the fitted hyper-parameters: an exact GP on the Nystrom kernel
+    # has the same mean as the Titsias predictive
+    g = trained.artifact.manifest.uncertainty.gp.outputs[0]  # type: ignore[union-attr]
+    norm = trained.artifact.manifest.normalisation
+    assert norm is not None
+    offset, span = norm.output_scaling()
+    xt = torch.tensor(norm.normalise_inputs(s.train.x))
+    yt = torch.tensor((s.train.y[:, 0] - offset[0]) / span[0])
+    lik = gpytorch.likelihoods.GaussianLikelihood().double()
+    lik.noise = g.noise_variance
+
+    class Model(gpytorch.models.ExactGP):  # type: ignore[misc]
+        def __init__(self) -> None:
+            super().__init__(xt, yt, lik)
+            self.mean_module = gpytorch.means.ConstantMean()
+            self.mean_module.constant = g.mean_constant
+            base = gpytorch.kernels.ScaleKernel(gpytorch.kernels.RBFKernel(ard_num_dims=5))
+            base.outputscale = g.outputscale
+            base.base_kernel.lengthscale = torch.tensor(g.lengthscales)
+            z = torch.tensor(trained.artifact.weights[g.inducing])
+            self.covar_module = gpytorch.kernels.InducingPointKernel(base, inducing_points=z, likelihood=lik)
+
+        def forward(self, v):  # type: ignore[no-untyped-def]
+            return gpytorch.distributions.MultivariateNormal(self.mean_module(v), self.covar_module(v))
+
+    model = Model().double()
+    model.eval()
+    with torch.no_grad():
+        theirs = model(torch.tensor(norm.normalise_inputs(s.test.x))).mean.numpy() * span[0] + offset[0]
+    assert mean[:, 0] == pytest.approx(theirs, abs=2e-4 * span[0])  # both add jitter
+
+
+def test_the_heteroscedastic_network_follows_noise_that_grows_with_the_push() -> None:
+    torch.set_num_threads(1)
+    s = _split(1500)
+    cfg = LearnerConfig(protocol=TrainingProtocol(epochs_count=6, train_steps_count=300))
+    trained = pr.train_heteroscedastic(s, cfg, 0, REF, "het-test")
+    short, long = s.test.x[s.test.x[:, 4] < 0.012], s.test.x[s.test.x[:, 4] > 0.024]
+    std_short = np.sqrt(trained.artifact.predict_distribution(short)[1][:, 0, 0]).mean()
+    std_long = np.sqrt(trained.artifact.predict_distribution(long)[1][:, 0, 0]).mean()
+    assert std_long > 1.8 * std_short, (std_short, std_long)  # the truth: 2.8x (d 0.009 vs 0.027 on average)
+
+
+def test_ensemble_and_constant_models_round_trip_and_the_predictor_agrees(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    s = _split(400)
+    cfg = LearnerConfig(protocol=SHORT)
+    ens = pr.train_ensemble(s, cfg, 0, REF, "ens-test", members=3)
+    from services.learner.networks import N1
+    from services.learner.training import train_net
+
+    const = pr.with_constant_covariance(train_net(N1, s, cfg, 0, REF, "n1-test"), s.validation)
+    for trained in (ens, const):
+        folder = ma.write_artifact(tmp_path / trained.artifact.manifest.model_id, trained.artifact.manifest,
+                                   trained.artifact.weights)  # fmt: skip
+        loaded = PushPredictor.load(folder)
+        assert loaded.artifact.manifest.version == 3 and loaded.has_uncertainty
+        mean, cov = loaded.predict_distribution(s.test.x)
+        ref_mean, ref_cov = trained.artifact.predict_distribution(s.test.x)
+        assert mean == pytest.approx(ref_mean) and cov == pytest.approx(ref_cov)
+        assert loaded.predict(s.test.x) == pytest.approx(ref_mean, abs=1e-6)  # float32 passes
+    member_spread = ens.artifact.predict_distribution(s.test.x)[1] - ens.artifact.noise_covariance()
+    assert (np.linalg.eigvalsh(member_spread) > -1e-15).all()  # members disagree: a positive semi-definite part
+
+
+def test_a_version_2_artifact_loads_without_uncertainty(tmp_path: Path) -> None:
+    manifest = ma.Manifest(
+        model_id="lin", architecture="B0", created_ns=1,
+        normalisation=ma.Normalisation(inputs_a=(0,) * 5, inputs_b=(1,) * 5, outputs_a=(0,) * 3, outputs_b=(1,) * 3),
+        heads=(ma.Head(outputs=ma.THESIS_OUTPUTS, layers=(ma.Layer(weight="w", bias="b"),)),), data=REF,
+    )  # fmt: skip
+    folder = ma.write_artifact(tmp_path / "lin", manifest, {"w": np.ones((5, 3)), "b": np.zeros(3)})
+    raw = json.loads((folder / "model.json").read_text())
+    raw.pop("uncertainty")
+    (folder / "model.json").write_text(json.dumps({**raw, "version": 2}))
+    predictor = PushPredictor.load(folder)
+    assert np.allclose(predictor.predict(np.ones((1, 5))), 5.0)
+    with pytest.raises(UncertaintyError, match="model lin has no uncertainty"):
+        predictor.predict_distribution(np.ones((1, 5)))
+
+
+def _constant(cov: list[list[float]]) -> dict[str, object]:
+    return {"kind": "constant", "noise_covariance": cov}
+
+
+def test_bad_uncertainty_is_refused_naming_what_is_wrong(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="not positive definite"):
+        UncertaintySpec.model_validate(_constant([[1, 2, 0], [2, 1, 0], [0, 0, 1]]))
+    with pytest.raises(ValueError, match="variance is not positive"):
+        UncertaintySpec.model_validate(_constant([[0, 0, 0], [0, 1, 0], [0, 0, 1]]))
+    with pytest.raises(ValueError, match="finite number"):
+        UncertaintySpec.model_validate(_constant([[math.nan, 0, 0], [0, 1, 0], [0, 0, 1]]))
+    gp = {"output": "x_t_m", "inducing": "z", "mean_constant": 0, "outputscale": 1, "lengthscales": [1] * 5,
+          "alpha": "a", "inverse_gap": "g"}  # fmt: skip
+    for bad in (0.0, -1e-3):
+        with pytest.raises(ValueError, match="a variance must be positive"):
+            UncertaintySpec.model_validate({"kind": "sparse_gp", "gp": {"outputs": [{**gp, "noise_variance": bad}]}})
+    # a covariance head whose weights hold NaN: refused when written and when loaded
+    s = _split(200)
+    trained = pr.train_heteroscedastic(s, LearnerConfig(protocol=TrainingProtocol(epochs_count=1, train_steps_count=5)),
+                                       0, REF, "het-bad")  # fmt: skip
+    art = trained.artifact
+    folder = ma.write_artifact(tmp_path / "het", art.manifest, art.weights)
+    bad = {**art.weights, "cov.b": np.full_like(art.weights["cov.b"], np.nan)}
+    with pytest.raises(ma.ArtifactFormatError, match="het-bad: predicted covariance: the covariance holds NaN"):
+        ma.write_artifact(tmp_path / "het2", art.manifest, bad)
+    np.savez(folder / "weights.npz", **bad)
+    with pytest.raises(ma.ArtifactFormatError, match="covariance holds NaN"):
+        ma.load_artifact(folder)
+
+
+def test_calibration_of_draws_from_the_predicted_gaussian_is_nominal() -> None:
+    assert chi2_3_cdf(np.array([7.8147, 3.5059])) == pytest.approx([0.95, 0.68], abs=1e-4)
+    rng = np.random.default_rng(1)
+    n = 20_000
+    a = rng.normal(size=(n, 3, 3)) * 0.01
+    cov = a @ np.swapaxes(a, 1, 2) + 1e-6 * np.eye(3)
+    mean = rng.normal(size=(n, 3)) * 0.01
+    truth = mean + np.einsum("nij,nj->ni", np.linalg.cholesky(cov), rng.normal(size=(n, 3)))
+    cal = calibration_of(mean, cov, truth, 0.5)
+    assert cal.worst_gap_points() < 1.5, cal.coverage
+    overconfident = calibration_of(mean, cov / 4, truth, 0.5)
+    assert overconfident.coverage["joint"][0.68] < 0.3 and overconfident.nll > cal.nll
