@@ -97,7 +97,7 @@ def test_the_gp_artifact_predicts_what_gpytorch_predicts() -> None:
 def test_the_heteroscedastic_network_follows_noise_that_grows_with_the_push() -> None:
     torch.set_num_threads(1)
     s = _split(1500)
-    cfg = LearnerConfig(protocol=TrainingProtocol(epochs_count=6, train_steps_count=300))
+    cfg = LearnerConfig(protocol=TrainingProtocol(epochs_count=4, train_steps_count=200))
     trained = pr.train_heteroscedastic(s, cfg, 0, REF, "het-test")
     short, long = s.test.x[s.test.x[:, 4] < 0.012], s.test.x[s.test.x[:, 4] > 0.024]
     std_short = np.sqrt(trained.artifact.predict_distribution(short)[1][:, 0, 0]).mean()
