@@ -74,9 +74,11 @@ def test_unarmed_a_speed_runs_through_the_clients_silence_until_speed_stop(sim):
     receive = rtde_receive.RTDEReceiveInterface(ADDRESS)
     control = rtde_control.RTDEControlInterface(ADDRESS)
     try:
-        z0 = receive.getActualTCPPose()[2]
+        z0, t0 = receive.getActualTCPPose()[2], receive.getTimestamp()
         assert control.speedL([0, 0, 0.01, 0, 0, 0], 0.25, 0.0)
-        time.sleep(0.5)  # the silence under test (no command, no kick), not a wait for something
+        # the silence under test (no command, no kick): half a second of the controller's own clock, so a host too
+        # slow to keep the sim in real time still gives the watchdog (0.2 s before this issue) its chance to trip
+        wait_for(lambda: receive.getTimestamp() - t0 >= 0.5, 10, "half a second of the controller's clock")
         moving = np.max(np.abs(receive.getActualQd())) > 1e-3
         control.speedStop()
         assert moving, "the speed command stopped during the client's silence"

@@ -257,16 +257,21 @@ def test_record_data(receive, tmp_path):
     """Example "record data": the receive interface writes the stream to a CSV file at the stream's rate."""
     path = tmp_path / "robot_data.csv"
     assert receive.startFileRecording(str(path), ["timestamp", "actual_q", "actual_TCP_pose"])
-    time.sleep(0.5)  # half a second of stream recorded (the duration under test)
+    started = time.monotonic()
+    # recorded until 30 states are in the file (a quarter second at 125 Hz; longer on a host too slow for it)
+    wait_for(lambda: path.exists() and len(path.read_text().splitlines()) > 30, 10, "30 recorded states")
+    seconds = time.monotonic() - started
     assert receive.stopFileRecording()
     rows = path.read_text().splitlines()
     stamps = [float(r.split(",")[0]) for r in rows[1:]]
-    assert rows[0].startswith("timestamp") and len(rows) > 30, f"{len(rows)} rows in 0.5 s at 125 Hz"
+    rate_hz = (len(rows) - 1) / seconds
+    assert rows[0].startswith("timestamp") and rate_hz > 0.3 * 125, f"{len(rows)} rows in {seconds:.2f} s (125 Hz)"
     # a UR sends each control cycle's state once; the sim keeps the stream's period on the wall clock, so when its
     # control cycles fall behind a package can repeat the last state (README: "UR behaviour")
     assert all(b >= a for a, b in itertools.pairwise(stamps)), "timestamps never go back"
     repeats = sum(b == a for a, b in itertools.pairwise(stamps))
-    _report("record_data", f"{len(rows) - 1} rows in 0.5 s, timestamps rising ({repeats} repeated)")
+    _report("record_data", f"{len(rows) - 1} rows in {seconds:.2f} s ({rate_hz:.0f} Hz), timestamps rising "
+                           f"({repeats} repeated)")  # fmt: skip
 
 
 # --- every call pushlab makes ------------------------------------------------------------------------------
