@@ -16,7 +16,15 @@ import numpy as np
 import torch
 
 from protocols import model_artifact as ma
-from protocols.model_uncertainty import CHOLESKY_OUTPUTS, LOG_DIAGONAL_BOUNDS, GpOutput, GpSpec, UncertaintySpec, rbf
+from protocols.model_uncertainty import (
+    CHOLESKY_OUTPUTS,
+    LOG_DIAGONAL_BOUNDS,
+    GpOutput,
+    GpSpec,
+    UncertaintySpec,
+    ensemble_covariance,
+    rbf,
+)
 from protocols.se2 import wrap_angle
 from services.learner.calibration import LEVELS, chi2_3_cdf
 from services.learner.config import LearnerConfig
@@ -142,8 +150,7 @@ def train_ensemble(
     draft = ma.ModelArtifact(base.model_copy(update={"heads": tuple(heads), "uncertainty": placeholder}), weights)
     members_pred = np.array([draft._heads_predict(split.validation.x, k) for k in range(members)])
     r = residuals(members_pred.mean(axis=0), split.validation)
-    spread = np.einsum("kni,knj->ij", members_pred - members_pred.mean(0), members_pred - members_pred.mean(0))
-    spread /= max(members - 1, 1) * len(r)
+    spread = ensemble_covariance(members_pred).mean(axis=0)  # the members' mean disagreement on validation
     noise = positive_definite(r.T @ r / len(r) - spread)
     u = UncertaintySpec(kind="ensemble", noise_covariance=_as_tuple(noise), members_count=members - 1)
     seconds = time.perf_counter() - t0
