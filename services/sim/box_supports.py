@@ -75,15 +75,21 @@ class BoxSupports:
         return draw
 
     def update_friction_field(self, force: bool = True) -> None:
-        """Each support point's friction from the table's field where it stands, times this push's factor. The
-        periodic update (`force` False) is skipped while the box has not moved: the same feet, the same values."""
+        """Each support point's friction from the table's field where it stands, times this push's factor and the
+        table's wear. The periodic update (`force` False) follows the box as it slides (the wear counts that path)
+        and is skipped while the box has not moved: the same feet, the same values. A forced update (the box put
+        somewhere) slides nothing."""
         d = self.data
         where = d.qpos[self.box_qpos]
-        if not force and self._field_at is not None and np.array_equal(where, self._field_at):
-            return
+        if not force and self._field_at is not None:
+            if np.array_equal(where, self._field_at):
+                return
+            if self.sim.noise.friction_wear_enabled:
+                self.noise.wear.slide(float(np.linalg.norm(where[:2] - self._field_at[:2])))
         self._field_at = where.copy()
         points = d.geom_xpos[self.foot_geoms, :2]
-        factors = self.noise.field.factor(points) * self._table_factor
+        wear = self.noise.wear.factor() if self.sim.noise.friction_wear_enabled else 1.0
+        factors = self.noise.field.factor(points) * self._table_factor * wear
         self.model.geom_friction[self.foot_geoms, 0] = self.sim.contact.table_friction_ratio * factors
 
     def track_pushes(self, time_s: float) -> None:

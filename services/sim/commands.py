@@ -10,11 +10,17 @@ from rich.table import Table
 
 from services.runtime.commands import Command, number, whole_number
 from services.runtime.goal_line import Limit, goal_argument, goal_of
+from services.sim.table_materials import TABLE_MATERIALS
 
 SIM_LIMITS = (Limit("ratio", "ur_rtde / in-process median cycle <= {limit}x", 1.5),)
 FIDELITY_LIMITS = (
     Limit("yaw_spread_ratio", "rotation within {limit} of its mean (or 0.1 deg) over the yaw sweep", 0.02),
     Limit("reference_ratio", "mean rotation and translation within {limit} of the reference", 0.10),
+    Limit(
+        "paper_ratio",
+        "Yu 2016 repeat spread (translation, rotation: % of the mean) within 1/{limit}-{limit}x of Table IV's row",
+        1.5,
+    ),
 )
 
 
@@ -52,11 +58,12 @@ def _sim_arguments(p: argparse.ArgumentParser) -> None:
 def _fidelity(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
-    from services.sim.fidelity_bench import run_fidelity_bench
+    from services.sim.fidelity_bench import PaperProtocol, run_fidelity_bench
 
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     goal = goal_of(args, FIDELITY_LIMITS)
-    return run_fidelity_bench(args.yaw_step_deg, args.repeats, models, Path(args.plot), console, goal)
+    protocol = PaperProtocol(args.paper_repeats, args.material, args.wear)
+    return run_fidelity_bench(args.yaw_step_deg, args.repeats, models, Path(args.plot), console, goal, protocol)
 
 
 def _fidelity_arguments(p: argparse.ArgumentParser) -> None:
@@ -64,6 +71,11 @@ def _fidelity_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=whole_number(2), default=20, help="repeats of one push with the process noise on")
     p.add_argument("--models", default="corners,uniform", help="support models to sweep (comma separated)")
     p.add_argument("--plot", default="runs/bench/fidelity_yaw_sweep.png", help="where the figure goes")
+    p.add_argument(
+        "--paper-repeats", type=whole_number(2), default=40, help="repeats of Yu 2016's protocol (the paper: 2,000)"
+    )
+    p.add_argument("--material", choices=sorted(TABLE_MATERIALS), default="abs", help="the table's Yu 2016 surface")
+    p.add_argument("--wear", action="store_true", help="the table's friction wears as the box slides (Yu 2016 V-2)")
     goal_argument(p, FIDELITY_LIMITS)
 
 

@@ -9,6 +9,7 @@ from pydantic import Field, field_validator
 
 from lab_config.blocks import ConfigBlock, check_host
 from lab_config.service_block import ServiceConfig
+from services.sim.table_materials import TABLE_MATERIALS, MaterialName
 
 
 class _Block(ConfigBlock):
@@ -38,35 +39,70 @@ class ContactConfig(_Block):
 
 class ProcessNoiseConfig(_Block):
     """Push-to-push randomness of a real cell (`process_noise.py`), drawn from `seed`; each part can be switched
-    off. The mechanisms follow Yu et al. 2016 (friction differs per material and over the surface), Ma et al. 2018
-    (non-homogeneous, anisotropic friction explains much of the spread of repeated pushes) and Bauza & Rodriguez
-    2017 (the spread depends on contact point and push angle). The figures of those papers could not be read from
-    this workplace (only their abstracts): the sizes below are this project's assumptions, except the tip jitter,
-    and should be replaced by measured figures."""
+    off. The mechanisms follow Yu et al. 2016 (friction differs per material, over the surface and wears over a
+    session), Ma et al. 2018 (non-homogeneous friction explains much of the spread of repeated pushes) and Bauza &
+    Rodriguez 2017 (the spread depends on contact point and push angle). The sizes are read from or sized to Yu 2016
+    (`pushing-noise-facts.md`): `pushlab bench fidelity` runs that paper's repeat protocol on the cell and prints
+    its spread beside Table IV's row for `table_material`."""
 
     seed: int = 11
+    table_material: MaterialName = Field(
+        default="abs", description="Yu 2016's surface the table stands for: its friction figures and Table IV row"
+    )
     friction_field_enabled: bool = True
-    friction_field_std_ratio: float = Field(
-        default=0.1, ge=0, le=0.5, description="table friction over the surface: relative std (assumption)"
+    friction_field_std_ratio: float | None = Field(
+        default=None,
+        ge=0,
+        le=0.5,
+        description="table friction over the surface, relative std; unset: the material's (Yu 2016 V-1, Fig. 3: "
+        "abs 0.017 / 0.15 = 11 %)",
     )
     friction_field_correlation_m: float = Field(
-        default=0.05, gt=0, description="length over which the table friction changes (assumption)"
+        default=0.05, gt=0, description="length over which the table friction changes (assumption: Yu gives none)"
     )
     push_friction_enabled: bool = True
     push_friction_std_ratio: float = Field(
         default=0.05,
         ge=0,
         le=0.5,
-        description="table and pusher friction, redrawn each push: relative std (assumption)",
+        description="table friction redrawn each push, the whole surface alike: relative std (assumption)",
+    )
+    pusher_friction_enabled: bool = True
+    pusher_friction_std_ratio: float = Field(
+        default=0.5,
+        ge=0,
+        le=1.0,
+        description="pusher-box friction redrawn each push: relative std, sized with the support pressure so that "
+        "Yu 2016's repeat protocol spreads as its Table IV (Yu measured the mean only, 0.25, section IV-A)",
     )
     support_pressure_enabled: bool = True
     support_pressure_std_ratio: float = Field(
-        default=0.1, ge=0, le=0.5, description="load per support point, redrawn each push: std / mean load (assumption)"
+        default=0.45,
+        ge=0,
+        le=0.6,
+        description="load per support point redrawn each push, std / mean load: a cardboard box on its edges rocks "
+        "onto one diagonal; sized with the pusher friction to Yu 2016 Table IV (no measured figure exists)",
     )
     tip_jitter_enabled: bool = True
     tip_jitter_std_m: float = Field(
         default=0.0001, ge=0, le=0.005, description="pusher tip position per push: UR5 datasheet repeatability 0.1 mm"
     )
+    friction_wear_enabled: bool = Field(
+        default=False, description="table friction wears as the box slides over it (Yu 2016 V-2, Fig. 4)"
+    )
+    friction_wear_scale_m: float = Field(
+        default=110.0,
+        gt=0,
+        description="box sliding over which the material's wear is 63 % done. Yu 2016 V-2: 100 scans of a 20 x 40 "
+        "cm map at 5 mm lines, most wear in the first (assumed: 20 scans, 32 m under each point); box A's 373 cm2 "
+        "over the 20 cm safety zone: 0.3 m per point per metre of box sliding",
+    )
+
+    def surface_std_ratio(self) -> float:
+        """The friction field's relative std: the configured one or the material's."""
+        if self.friction_field_std_ratio is not None:
+            return self.friction_field_std_ratio
+        return TABLE_MATERIALS[self.table_material].surface_std_ratio
 
 
 class CameraSensorConfig(_Block):

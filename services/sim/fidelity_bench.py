@@ -19,9 +19,11 @@ from services.runtime.goal_line import Goal
 from services.sim.box_pushes import PushOutcome, SidePush, run_side_push
 from services.sim.cell_errors import no_errors
 from services.sim.config import ContactConfig, ProcessNoiseConfig, SimConfig
+from services.sim.paper_repeats import PaperSpread, run_paper_repeats
 from services.sim.physics import CellPhysics
 from services.sim.quasi_static_reference import ReferencePush, corner_supports, simulate_push, uniform_supports
 from services.sim.scripted_push import InProcessArm
+from services.sim.table_materials import PAPER_PUSH_SPEED_M_S
 
 BOX_AT_M = (0.0, -0.05)
 SWEEP_PUSHES = {"centre": SidePush(0.0), "+5 cm": SidePush(0.05), "0.4 rad": SidePush(0.0, 0.4)}
@@ -29,7 +31,11 @@ REPEAT_PUSHES = {"centre": SidePush(0.0), "corner": SidePush(0.10)}  # corner: 1
 #: a push that should not turn may turn this much (the limits themselves: FIDELITY_LIMITS, services.sim.commands)
 YAW_SPREAD_MIN_RAD = math.radians(0.1)
 NOISE_OFF = ProcessNoiseConfig(
-    friction_field_enabled=False, push_friction_enabled=False, support_pressure_enabled=False, tip_jitter_enabled=False
+    friction_field_enabled=False,
+    push_friction_enabled=False,
+    pusher_friction_enabled=False,
+    support_pressure_enabled=False,
+    tip_jitter_enabled=False,
 )
 REFERENCE_MODEL = {"corners": "four corners", "uniform": "uniform"}
 
@@ -101,9 +107,12 @@ class _Cell:
         self.rate = rate
 
     def push(self, push: SidePush, yaw_rad: float) -> PushOutcome:
-        self.physics.reset_box(SE2Pose.of(*BOX_AT_M, yaw_rad))
+        return self.push_from(push, SE2Pose.of(*BOX_AT_M, yaw_rad))
+
+    def push_from(self, push: SidePush, start: SE2Pose, **motion: float) -> PushOutcome:
+        self.physics.reset_box(start)
         steps0, t0 = self.physics._steps, time.perf_counter()
-        out = run_side_push(self.arm, push)
+        out = run_side_push(self.arm, push, **motion)
         self.rate.steps += self.physics._steps - steps0
         self.rate.seconds += time.perf_counter() - t0
         return out
@@ -142,6 +151,20 @@ def yaw_sweep(
     return results
 
 
+def paper_spread(material: str, repeats: int, wear: bool, advance: Callable[[], None], rate: StepRate) -> PaperSpread:
+    """Yu 2016's repeat protocol in one cell with the default process noise on the named table material."""
+    noise = ProcessNoiseConfig.model_validate({"table_material": material, "friction_wear_enabled": wear})
+    with tempfile.TemporaryDirectory(prefix="pushlab-fidelity-") as assets:
+        cell = _Cell(CellConfig(), SimConfig(noise=noise), Path(assets), rate)
+
+        def push(side: SidePush, start: SE2Pose) -> PushOutcome:
+            return cell.push_from(side, start, speed_m_s=PAPER_PUSH_SPEED_M_S)
+
+        spread = run_paper_repeats(push, cell.physics.cell, material, repeats, advance)
+        spread.friction_factor_after = cell.physics.supports.noise.wear.factor() if wear else 1.0
+    return spread
+
+
 def repeat_spread(repeats: int, advance: Callable[[], None], rate: StepRate) -> list[RepeatResult]:
     """The same push from the same start `repeats` times in one cell with the default process noise."""
     out = []
@@ -159,14 +182,54 @@ def repeat_spread(repeats: int, advance: Callable[[], None], rate: StepRate) -> 
 # --- the report ---------------------------------------------------------------------------------------------------
 LITERATURE = (
     "Bauza & Rodriguez 2017: repeated pushes the sensors cannot tell apart end differently, with a spread that "
-    "depends on contact point and push angle (figure not read here); sizes: ProcessNoiseConfig comments"
+    "depends on contact point and push angle; sizes: ProcessNoiseConfig comments, the paper protocol below"
 )
 
 
+@dataclass(frozen=True)
+class PaperProtocol:
+    """What the bench's Yu 2016 part runs: how many repeats, on which material, with or without wear."""
+
+    repeats: int
+    material: str = "abs"
+    wear: bool = False
+
+
+def _paper_table(spread: PaperSpread, protocol: PaperProtocol) -> object:
+    from rich.table import Table
+
+    paper = spread.paper
+    table = Table(
+        title=f"Yu 2016 repeat protocol, {protocol.repeats} repeats: contact halfway centre-edge, along the normal, "
+        f"20 mm/s, 15 cm travel; process noise on, table material {protocol.material}"
+        + (f", wear on (friction now {spread.friction_factor_after:.1%} of new)" if protocol.wear else "")
+    )
+    for col in ("", "mean move mm", "mean turn deg", "move std", "turn std"):
+        table.add_column(col, justify="right")
+    table.add_row(
+        f"this cell (box {CellConfig().box.variant})",
+        f"{spread.mean_translation_m() * 1000:.1f}",
+        f"{math.degrees(spread.mean_rotation_rad()):.1f}",
+        f"{spread.translation_std_m() * 1000:.2f} mm = {spread.translation_std_percent():.2f} %",
+        f"{math.degrees(spread.rotation_std_rad()):.2f} deg = {spread.rotation_std_percent():.2f} %",
+    )
+    dx, dy, dth = paper.mean_mm_mm_deg
+    table.add_row(
+        f"Table IV, {protocol.material} (rect1)",
+        f"{math.hypot(dx, dy):.1f}",
+        f"{dth:.1f}",
+        f"{paper.translation_std_mm:.1f} mm = {paper.translation_std_percent:.1f} %",
+        f"{paper.rotation_std_deg:.1f} deg = {paper.rotation_std_percent:.1f} %",
+    )
+    return table
+
+
 def run_fidelity_bench(
-    yaw_step_deg: float, repeats: int, models: list[str], plot: Path, console: object, goal: Goal
-) -> int:
-    """The bench; `goal` holds the limits `yaw_spread_ratio` and `reference_ratio` (`pushlab bench fidelity`)."""
+    yaw_step_deg: float, repeats: int, models: list[str], plot: Path, console: object, goal: Goal,
+    protocol: PaperProtocol,
+) -> int:  # fmt: skip
+    """The bench; `goal` holds the limits `yaw_spread_ratio`, `reference_ratio` and `paper_ratio`
+    (`pushlab bench fidelity`)."""
     from rich.console import Console
     from rich.progress import Progress
     from rich.table import Table
@@ -192,6 +255,10 @@ def run_fidelity_bench(
         sweeps = yaw_sweep(models, yaws, lambda: progress.advance(task), rates)
         task = progress.add_task("repeats, noise on", total=repeats * len(REPEAT_PUSHES))
         spreads = repeat_spread(repeats, lambda: progress.advance(task), noisy)
+        task = progress.add_task("Yu 2016 repeat protocol", total=protocol.repeats)
+        paper = paper_spread(
+            protocol.material, protocol.repeats, protocol.wear, lambda: progress.advance(task), StepRate("paper")
+        )
 
     table = Table(
         title=f"yaw sweep 0-180 deg every {yaw_step_deg:g} deg ({len(yaws)} yaws), noise off; errors vs reference"
@@ -255,6 +322,7 @@ def run_fidelity_bench(
             f"{spread.translation_std_m() * 1000:.3f}",
         )
     console.print(rep)
+    console.print(_paper_table(paper, protocol))
     console.print(f"[dim]literature: {LITERATURE}[/]")
     centre, corner = spreads
     goal.require(
@@ -276,5 +344,15 @@ def run_fidelity_bench(
         plot,
     )
     console.print(f"figure: {figure}")
+    t_ratio, r_ratio = paper.ratios()
+    band = goal.limit("paper_ratio")
+    goal.require(
+        goal.words("paper_ratio"),
+        paper.within(band),
+        f"Yu 2016 protocol on {protocol.material}: translation std {paper.translation_std_percent():.2f} % "
+        f"({t_ratio:.2f}x Table IV's {paper.paper.translation_std_percent:.1f} %), rotation std "
+        f"{paper.rotation_std_percent():.2f} % ({r_ratio:.2f}x its {paper.paper.rotation_std_percent:.1f} %), "
+        f"band {1 / band:.2f}-{band:.2f}x",
+    )
     console.print(goal.line(f"{goal.text()}; repeat spread > 0 and larger at the corner"), soft_wrap=True)
     return goal.exit_code

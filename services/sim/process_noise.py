@@ -1,6 +1,6 @@
 """The push-to-push randomness of a real cell (pure numpy, no MuJoCo): a spatial friction field over the table,
-and per-push draws of friction, support pressure and pusher tip position. Drawn from one seeded generator, so the
-same seed and the same pushes give the same results, bit for bit.
+per-push draws of friction, support pressure and pusher tip position, and the table's wear. Drawn from one seeded
+generator, so the same seed and the same pushes give the same results, bit for bit.
 
 Why: repeated pushes that the sensors cannot tell apart end differently on real hardware (Bauza & Rodriguez 2017),
 largely from material non-homogeneity and anisotropic friction (Ma et al. 2018, on the Yu et al. 2016 data).
@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.sim.config import ProcessNoiseConfig
+from services.sim.table_materials import TABLE_MATERIALS
 
 Vec = NDArray[np.float64]
 #: random Fourier features of the friction field: enough for a smooth, stationary field
@@ -41,6 +42,23 @@ class FrictionField:
         return np.maximum(1.0 + self.std_ratio * g, MIN_FRICTION_SHARE)
 
 
+class FrictionWear:
+    """The table's friction lost as the box slides over it (Yu 2016 V-2): 1 - wear * (1 - exp(-slid / scale)),
+    the whole surface alike; the sliding distance is the box's path over the table, summed."""
+
+    def __init__(self, wear_ratio: float, scale_m: float) -> None:
+        self.wear_ratio, self.scale_m = wear_ratio, scale_m
+        self.slid_m = 0.0
+
+    def slide(self, distance_m: float) -> None:
+        if not math.isfinite(distance_m) or distance_m < 0:
+            raise ValueError(f"sliding distance must be finite and >= 0, got {distance_m}")
+        self.slid_m += distance_m
+
+    def factor(self) -> float:
+        return 1.0 - self.wear_ratio * (1.0 - math.exp(-self.slid_m / self.scale_m))
+
+
 @dataclass(frozen=True)
 class PushDraw:
     """What one push meets: friction factors, a support load change, a tip offset."""
@@ -57,10 +75,11 @@ class ProcessNoise:
     def __init__(self, cfg: ProcessNoiseConfig, n_supports: int) -> None:
         self.cfg = cfg
         self.rng = np.random.default_rng(cfg.seed)
-        field_std = cfg.friction_field_std_ratio if cfg.friction_field_enabled else 0.0
+        field_std = cfg.surface_std_ratio() if cfg.friction_field_enabled else 0.0
         self.field = FrictionField(field_std, cfg.friction_field_correlation_m, self.rng)
         self.n_supports = n_supports
         self.pushes_drawn = 0
+        self.wear = FrictionWear(TABLE_MATERIALS[cfg.table_material].wear_ratio, cfg.friction_wear_scale_m)
 
     def reseed(self, seed: int) -> None:
         """Per-push draws from a new generator from here on (a benchmark run's own seed); the table's friction
@@ -76,10 +95,11 @@ class ProcessNoise:
         tip = rng.normal(0.0, 1.0, 2)
         self.pushes_drawn += 1
         f_std = c.push_friction_std_ratio if c.push_friction_enabled else 0.0
+        p_std = c.pusher_friction_std_ratio if c.pusher_friction_enabled else 0.0
         tip_std = c.tip_jitter_std_m if c.tip_jitter_enabled else 0.0
         return PushDraw(
             table_friction_factor=max(1.0 + f_std * float(table), MIN_FRICTION_SHARE),
-            pusher_friction_factor=max(1.0 + f_std * float(pusher), MIN_FRICTION_SHARE),
+            pusher_friction_factor=max(1.0 + p_std * float(pusher), MIN_FRICTION_SHARE),
             load_noise=loads if c.support_pressure_enabled else np.zeros(self.n_supports),
             tip_offset_m=(tip_std * float(tip[0]), tip_std * float(tip[1])),
         )

@@ -68,13 +68,15 @@ def test_bench_fidelity_prints_the_sweep_the_reference_the_noise_spread_and_a_ve
     plot = str(tmp_path / "f.png")
     # a reference_ratio of 0 asks for no translation error at all: not met
     text = _bench("fidelity", "--yaw-step-deg", "90", "--repeats", "2", "--models", "corners", "--plot", plot,
-                  "--goal", "reference_ratio=0", expect=1)  # fmt: skip
+                  "--paper-repeats", "2", "--material", "plywood", "--goal", "reference_ratio=0", expect=1)  # fmt: skip
     assert (tmp_path / "f.png").stat().st_size > 1000
     assert "yaw sweep" in text and "quasi-static reference" in text and "repeats of one push" in text
+    assert "Yu 2016 repeat protocol, 2 repeats" in text and "Table IV, plywood" in text
     assert "steps per second" in text
     last = _last(text)
     assert "NOT met: corners, centre: mean rotation and translation within 0 of the reference" in last
     assert "corners, centre spread" in last.split("(ok: ", 1)[1]  # the sweep's spread still met
+    assert "Yu 2016 protocol on plywood: translation std" in last and "Table IV's 8.0 %" in last
 
 
 def test_bench_fuzz_judges_every_input_and_keeps_a_running_lab_up():
