@@ -173,7 +173,10 @@ EXAMPLES: dict[type[Message], Message] = {
         validation_loss_se2=0.0123,
     ),
     PredictRequest: PredictRequest(
-        model_id="ensemble-1a2b3c4du-s0", pushes=((0.0, -0.081, 1.5708, 0.1, 0.02),), with_covariance=True
+        model_id="ensemble-1a2b3c4du-s0",
+        pushes=((0.0, -0.081, 1.5708, 0.1, 0.02),),
+        with_covariance=True,
+        box_poses=((0.02, -0.05, 0.3),),
     ),
     PredictReply: PredictReply(
         model_id="ensemble-1a2b3c4du-s0",

@@ -52,6 +52,20 @@ WEIGHTS_FILE = "weights.npz"
 #: thesis 3.3.1: X = (x_A, y_A, alpha, beta, d), Y = (x_T, y_T, gamma_T): the transform P -> P' in P's frame
 THESIS_INPUTS = ("approach_x_m", "approach_y_m", "approach_normal_rad", "push_angle_rad", "distance_m")
 THESIS_OUTPUTS = ("x_t_m", "y_t_m", "yaw_t_rad")
+#: the box's place on the table at the push's start, an optional input after the thesis's (the table's friction and
+#: the cell's set-up errors depend on it): x, y in the table frame and the yaw as its cosine and sine
+POSE_INPUTS = ("start_x_m", "start_y_m", "start_cos_yaw", "start_sin_yaw")
+#: the inputs a model may take: the thesis's, or the thesis's and the box's pose
+INPUT_SETS = (THESIS_INPUTS, THESIS_INPUTS + POSE_INPUTS)
+
+
+def pose_inputs(start_poses: Vec) -> Vec:
+    """(n, 3) table-frame start poses (x m, y m, yaw rad) -> (n, 4) POSE_INPUTS columns."""
+    p = np.atleast_2d(np.asarray(start_poses, dtype=float))
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"start poses must be (n, 3) rows of x, y, yaw; got {p.shape}")
+    return np.column_stack([p[:, 0], p[:, 1], np.cos(p[:, 2]), np.sin(p[:, 2])])
+
 
 Activation = Literal["linear", "relu", "tanh", "sigmoid", "elu"]
 Vec = NDArray[np.float64]
@@ -142,10 +156,19 @@ class Manifest(_Spec):
     training: dict[str, Any] = Field(default_factory=dict)
     uncertainty: UncertaintySpec | None = Field(default=None, description="version 3: how sure the model is")
 
+    @property
+    def takes_pose(self) -> bool:
+        """Whether the model's inputs include the box's pose on the table (POSE_INPUTS)."""
+        return self.inputs == INPUT_SETS[1]
+
     @model_validator(mode="after")
     def _consistent(self) -> Manifest:
-        if self.kind in ("limit_surface", "hybrid") and (self.inputs, self.outputs) != (THESIS_INPUTS, THESIS_OUTPUTS):
-            raise ValueError(f"a {self.kind} model maps the thesis inputs to the thesis outputs")
+        if self.inputs not in INPUT_SETS:
+            raise ValueError(f"inputs must be the thesis's {list(THESIS_INPUTS)}, optionally then {list(POSE_INPUTS)}")
+        if self.kind == "limit_surface" and (self.inputs, self.outputs) != (THESIS_INPUTS, THESIS_OUTPUTS):
+            raise ValueError("a limit_surface model maps the thesis inputs to the thesis outputs (no pose)")
+        if self.kind == "hybrid" and self.outputs != THESIS_OUTPUTS:
+            raise ValueError("a hybrid model maps its inputs to the thesis outputs")
         self._check_uncertainty()
         if self.kind == "limit_surface":
             if self.limit_surface is None or self.heads:
@@ -310,7 +333,8 @@ class ModelArtifact:
         ls = self.manifest.limit_surface
         if ls is None:
             return None
-        return predict_transforms(inputs, ls.length_m, ls.width_m, ls.c_m, ls.pusher_friction, ls.steps_count)
+        thesis = np.asarray(inputs)[:, : len(THESIS_INPUTS)]  # a hybrid's residual may see the pose; physics not
+        return predict_transforms(thesis, ls.length_m, ls.width_m, ls.c_m, ls.pusher_friction, ls.steps_count)
 
     def _head_forward(self, head: Head, x: Vec) -> Vec:
         h = x

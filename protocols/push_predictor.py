@@ -35,7 +35,8 @@ _ACT: dict[str, Callable[[Vec], Vec]] = {
 
 
 class PushPredictor:
-    """`predict(inputs)`: (n, 5) thesis inputs -> (n, 3) transforms; `predict_one(row)`: one push, cached."""
+    """`predict(inputs)`: (n, 5) thesis inputs (9 with the box's pose: `takes_pose`) -> (n, 3) transforms;
+    `predict_one(row)`: one push, cached."""
 
     def __init__(self, artifact: ModelArtifact, cache_size: int = 100_000) -> None:
         if cache_size < 0:
@@ -43,7 +44,7 @@ class PushPredictor:
         self.artifact = artifact
         self.model_id = artifact.manifest.model_id
         self.cache_size = cache_size
-        self._cache: OrderedDict[Row, tuple[float, float, float]] = OrderedDict()
+        self._cache: OrderedDict[tuple[float, ...], tuple[float, float, float]] = OrderedDict()
         self.cache_hits = self.cache_misses = 0
         m = artifact.manifest
         # one list of folded heads per ensemble member (one member for every other model)
@@ -66,11 +67,20 @@ class PushPredictor:
     def has_uncertainty(self) -> bool:
         return self.artifact.has_uncertainty
 
-    @staticmethod
-    def _checked(inputs: Vec) -> Vec:
+    @property
+    def takes_pose(self) -> bool:
+        """Whether each push's inputs end with the box's pose on the table (model_artifact.POSE_INPUTS)."""
+        return self.artifact.manifest.takes_pose
+
+    def _inputs_named(self) -> str:
+        return ", ".join(self.artifact.manifest.inputs)
+
+    def _checked(self, inputs: Vec) -> Vec:
         x = np.atleast_2d(np.asarray(inputs, dtype=float))
-        if x.ndim != 2 or x.shape[1] != 5:
-            raise ValueError(f"inputs must be (n, 5) rows of x_A, y_A, alpha, beta, d; got {x.shape}")
+        width = len(self.artifact.manifest.inputs)
+        if x.ndim != 2 or x.shape[1] != width:
+            raise ValueError(f"inputs of model {self.model_id} must be (n, {width}) rows of {self._inputs_named()}; "
+                             f"got {x.shape}")  # fmt: skip
         if not np.isfinite(x).all():
             raise ValueError("inputs hold NaN or infinite values")
         return x
@@ -115,8 +125,10 @@ class PushPredictor:
 
     def predict_one(self, row: Row | tuple[float, ...]) -> tuple[float, float, float]:
         key = tuple(float(v) for v in row)
-        if len(key) != 5:
-            raise ValueError(f"a push is 5 numbers (x_A, y_A, alpha, beta, d), got {len(key)}")
+        width = len(self.artifact.manifest.inputs)
+        if len(key) != width:
+            raise ValueError(f"a push for model {self.model_id} is {width} numbers ({self._inputs_named()}), "
+                             f"got {len(key)}")  # fmt: skip
         hit = self._cache.get(key)
         if hit is not None:
             self.cache_hits += 1

@@ -3,7 +3,7 @@ bus (the thesis's ROS-node path, for users without the artifact at hand)."""
 
 from __future__ import annotations
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from protocols.messages.base import Message
 
@@ -29,6 +29,18 @@ class PredictRequest(Message):
     with_covariance: bool = Field(
         default=False, description="also each push's 3 x 3 covariance; refused for a model without uncertainty"
     )
+    box_poses: tuple[tuple[float, float, float], ...] = Field(
+        default=(),
+        max_length=MAX_PREDICT_PUSHES,
+        description="the box's table-frame pose (x m, y m, yaw rad) at each push's start: needed by a model that "
+        "takes the pose as input, one per push; ignored by one that does not",
+    )
+
+    @model_validator(mode="after")
+    def _one_pose_per_push(self) -> PredictRequest:
+        if self.box_poses and len(self.box_poses) != len(self.pushes):
+            raise ValueError(f"{len(self.box_poses)} box poses for {len(self.pushes)} pushes: give one per push")
+        return self
 
 
 #: a 3 x 3 covariance of (x_T, y_T, gamma_T), row by row (m^2, m^2, m rad, ..., rad^2)

@@ -33,6 +33,8 @@ def fit_analytic(
     train: PushData, footprint: Footprint, rotation_weight: float, data_ref: ma.DataRef, seed: int = 0,
     model_id: str | None = None,
 ) -> TrainedModel:  # fmt: skip
+    if train.takes_pose:
+        raise ValueError("the analytic model is physics of the push alone: it takes no pose input (hybrid does)")
     t0 = time.perf_counter()
     if len(train) > FIT_ROWS_MAX:
         train = train.subset(np.random.default_rng(seed).choice(len(train), FIT_ROWS_MAX, replace=False))
@@ -72,33 +74,61 @@ def fit_analytic(
 
 #: ridge weights tried for the residual (times the training rows); CV picks one, or none (the analytic model alone)
 RIDGE_RATIOS = (0.01, 0.1, 1.0, 10.0)
+#: with a prior (another object's hybrid), weights towards it up to leaning on it alone
+PRIOR_RIDGE_RATIOS = (0.01, 0.1, 1.0, 10.0, 100.0)
 CV_FOLDS = 5
+
+
+def _prior_arrays(prior: ma.ModelArtifact, n_in: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A hybrid's residual coefficients (n_in + 1, 3) and the input scaling they were fitted in."""
+    m = prior.manifest
+    if m.kind != "hybrid" or m.normalisation is None or len(m.inputs) != n_in:
+        raise ValueError(f"a prior must be a hybrid model of the same {n_in} inputs; {m.model_id} is a {m.kind} of "
+                         f"{len(m.inputs)}")  # fmt: skip
+    lo = np.array(m.normalisation.inputs_a)
+    span = np.array(m.normalisation.inputs_b) - lo
+    return np.vstack([prior.weights["fix.w"], prior.weights["fix.b"][None, :]]), lo, span
 
 
 def fit_hybrid(
     train: PushData, footprint: Footprint, rotation_weight: float, data_ref: ma.DataRef, seed: int = 0,
-    model_id: str | None = None,
+    model_id: str | None = None, prior: ma.ModelArtifact | None = None,
 ) -> TrainedModel:  # fmt: skip
     """The analytic model plus a ridge-regularised linear correction of its residual (what it gets wrong, as a
     function of the push), the ridge weight chosen by cross-validation on the training set alone (so a model of
     30 pushes has seen 30 pushes); when no weight beats the analytic model in cross-validation, the correction is
-    zero. Physics where it is right, data where it is not (cf. Kloss et al. 2017, Ajay et al. 2018)."""
+    zero. Physics where it is right, data where it is not (cf. Kloss et al. 2017, Ajay et al. 2018).
+
+    With `prior` (a hybrid of another object, transfer): the analytic part is fitted on these pushes, the
+    residual's coefficients are shrunk towards the prior's instead of towards zero (in the prior's input
+    scaling; the bias is free), and cross-validation may also choose the prior's correction unchanged."""
     t0 = time.perf_counter()
-    base = fit_analytic(train, footprint, rotation_weight, data_ref, seed)
+    base = fit_analytic(train.thesis_only(), footprint, rotation_weight, data_ref, seed)
     spec = base.artifact.manifest.limit_surface
     assert spec is not None
-    analytic = predict_transforms(train.x, spec.length_m, spec.width_m, spec.c_m, spec.pusher_friction, STEPS)
+    analytic = predict_transforms(
+        train.thesis_only().x, spec.length_m, spec.width_m, spec.c_m, spec.pusher_friction, STEPS
+    )
     residual = train.y - analytic
-    lo, hi = train.x.min(0), train.x.max(0)
-    span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
+    n_in = train.x.shape[1]  # the residual sees the box's pose too where the data has it as input
+    ratios: tuple[float, ...]
+    if prior is None:
+        lo, hi = train.x.min(0), train.x.max(0)
+        span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
+        centre, ratios = np.zeros((n_in + 1, 3)), tuple(RIDGE_RATIOS)
+    else:
+        centre, lo, span = _prior_arrays(prior, n_in)
+        ratios = tuple(PRIOR_RIDGE_RATIOS)
     design = np.column_stack([(train.x - lo) / span, np.ones(len(train))])
     folds = np.random.default_rng(seed).permutation(len(train)) % CV_FOLDS
 
     def ridge(rows: np.ndarray, ratio: float) -> np.ndarray:
+        if math.isinf(ratio):
+            return centre
         a = design[rows]
         reg = ratio * len(a) * np.eye(a.shape[1])
         reg[-1, -1] = 0.0  # the bias is not shrunk
-        return np.linalg.solve(a.T @ a + reg, a.T @ residual[rows])
+        return np.linalg.solve(a.T @ a + reg, a.T @ residual[rows] + reg @ centre)
 
     def cv_error(ratio: float | None) -> float:
         errs = []
@@ -110,10 +140,11 @@ def fit_hybrid(
             errs.append(se2_distance_arrays(analytic[held] + fix, train.y[held], rotation_weight).mean())
         return float(np.mean(errs)) if errs else math.inf
 
-    scores = {ratio: cv_error(ratio) for ratio in (None, *RIDGE_RATIOS)}
+    candidates = (None, *ratios) + ((math.inf,) if prior is not None else ())
+    scores = {ratio: cv_error(ratio) for ratio in candidates}
     chosen = min(scores, key=lambda r: scores[r])
-    coef = np.zeros((6, 3)) if chosen is None else ridge(np.ones(len(train), bool), chosen)
-    weights = {"fix.w": coef[:5].copy(), "fix.b": coef[5].copy()}
+    coef = np.zeros((n_in + 1, 3)) if chosen is None else ridge(np.ones(len(train), bool), chosen)
+    weights = {"fix.w": coef[:n_in].copy(), "fix.b": coef[n_in].copy()}
     seconds = time.perf_counter() - t0
     manifest = ma.Manifest(
         model_id=model_id or f"hybrid-{seed}",
@@ -126,9 +157,10 @@ def fit_hybrid(
             outputs_a=(0.0,) * 3, outputs_b=(1.0,) * 3,
         ),
         heads=(ma.Head(outputs=ma.THESIS_OUTPUTS, layers=(ma.Layer(weight="fix.w", bias="fix.b"),)),),
+        inputs=train.inputs,
         data=data_ref,
         training={"analytic": base.artifact.manifest.training, "residual": "ridge-regularised linear",
                   "ridge_ratio": chosen, "cv_se2_m": {str(k): v for k, v in scores.items()},
-                  "seconds": round(seconds, 3)},
+                  "prior": prior.manifest.model_id if prior is not None else None, "seconds": round(seconds, 3)},
     )  # fmt: skip
     return TrainedModel(ma.ModelArtifact(manifest, weights), seconds=seconds)

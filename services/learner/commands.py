@@ -44,6 +44,9 @@ def _train_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", default=None, help="models folder (default: the learner's models_dir)")
     p.add_argument("--seed", type=whole_number(0, 2**31), default=0)
+    p.add_argument(
+        "--pose", action="store_true", help="the box's pose on the table as input too (every model but analytic)"
+    )
 
 
 def _train(args: argparse.Namespace, console: Console) -> int:
@@ -62,8 +65,12 @@ def _train(args: argparse.Namespace, console: Console) -> int:
     if unknown or not names:
         print_error(console, f"unknown model(s) {unknown}; known: {', '.join(ALL_MODEL_NAMES)}", "train")
         return 2
+    if args.pose and "analytic" in names:
+        print_error(console, "--pose: the analytic model takes no pose input (physics of the push alone)", "train")
+        return 2
     try:
         data = load_training_data([Path(d) for d in args.datasets], cfg, args.filtered)
+        data = data.with_pose() if args.pose else data
     except (FeatureError, ValueError, OSError) as exc:
         print_error(console, str(exc), "train")
         return 2

@@ -1,6 +1,6 @@
 """Features of thesis 3.3.1 from a push dataset: X = (x_A, y_A, alpha, beta, d), Y = (x_T, y_T, gamma_T), the
-transform from P to P' in the object frame at P; the 'failed attempts' filter of thesis 3.3.4; a seeded split.
-Pure: tables in, arrays out."""
+transform from P to P' in the object frame at P, optionally X extended by the box's pose on the table; the 'failed
+attempts' filter of thesis 3.3.4; a seeded split. Pure: tables in, arrays out."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
-from protocols.model_artifact import THESIS_INPUTS
+from protocols.model_artifact import POSE_INPUTS, THESIS_INPUTS, pose_inputs
 from protocols.se2 import relative_arrays, se2_distance_arrays
 
 Vec = NDArray[np.float64]
@@ -22,15 +22,35 @@ class FeatureError(ValueError):
 
 @dataclass(frozen=True)
 class PushData:
-    x: Vec  # (n, 5)
+    x: Vec  # (n, 5) thesis inputs, or (n, 9) with the box's pose (`inputs` names the columns)
     y: Vec  # (n, 3)
     sample_ids: tuple[str, ...]
+    start: Vec | None = None  # (n, 3) the box's table-frame pose at each push's start, where the data has it
+    inputs: tuple[str, ...] = THESIS_INPUTS
 
     def __len__(self) -> int:
         return len(self.x)
 
+    @property
+    def takes_pose(self) -> bool:
+        return self.inputs != THESIS_INPUTS
+
     def subset(self, index: NDArray[np.int64]) -> PushData:
-        return PushData(self.x[index], self.y[index], tuple(self.sample_ids[i] for i in index))
+        start = None if self.start is None else self.start[index]
+        return PushData(self.x[index], self.y[index], tuple(self.sample_ids[i] for i in index), start, self.inputs)
+
+    def with_pose(self) -> PushData:
+        """The same pushes with the box's pose at the start as four more inputs (model_artifact.POSE_INPUTS)."""
+        if self.takes_pose:
+            return self
+        if self.start is None:
+            raise FeatureError("these pushes carry no start pose: the box's pose cannot be an input")
+        x = np.column_stack([self.x, pose_inputs(self.start)])
+        return PushData(x, self.y, self.sample_ids, self.start, THESIS_INPUTS + POSE_INPUTS)
+
+    def thesis_only(self) -> PushData:
+        """The same pushes with the thesis's inputs alone."""
+        return PushData(self.x[:, : len(THESIS_INPUTS)], self.y, self.sample_ids, self.start, THESIS_INPUTS)
 
 
 def push_data(table: pa.Table) -> PushData:
@@ -49,7 +69,7 @@ def push_data(table: pa.Table) -> PushData:
         raise FeatureError(
             f"{int(bad.sum())} row(s) hold NaN or infinite values, e.g. sample {ids[int(np.argmax(bad))]}"
         )
-    return PushData(x, relative_arrays(result, start), ids)
+    return PushData(x, relative_arrays(result, start), ids, start)
 
 
 def moved(data: PushData, min_movement_m: float, rotation_weight_m_per_rad: float) -> NDArray[np.bool_]:
@@ -63,6 +83,10 @@ class Split:
     train: PushData
     validation: PushData
     test: PushData
+
+    def with_pose(self) -> Split:
+        """The same split, every part with the box's pose as input."""
+        return Split(self.train.with_pose(), self.validation.with_pose(), self.test.with_pose())
 
 
 def split(data: PushData, test_ratio: float, validation_ratio: float, seed: int) -> Split:

@@ -38,7 +38,7 @@ def train_model(
     spec: NetSpec | None = None,
     on_epoch: Callable[[int, float, float], None] = lambda e, t, v: None,
 ) -> TrainedModel:
-    suffix = "f" if data.filtered else "u"
+    suffix = ("f" if data.filtered else "u") + ("p" if data.takes_pose else "")
     model_id = f"{name}-{data.ref.sha256[:8]}{suffix}-s{seed}"
     if name == "analytic":
         return fit_analytic(data.split.train, data.footprint, cfg.rotation_weight_m_per_rad, data.ref, seed, model_id)

@@ -11,6 +11,7 @@ import numpy as np
 from protocols import topics
 from protocols.messages import ModelAnnouncement, PredictReply, PredictRequest
 from protocols.messages.model import Covariance
+from protocols.model_artifact import pose_inputs
 from protocols.model_shelf import ModelShelf, ShelvedModel
 from services.learner.config import LearnerConfig
 from services.runtime.service_node import ServiceNode
@@ -31,9 +32,14 @@ def announcement(model: ShelvedModel) -> ModelAnnouncement:
 
 
 def predict(shelf: ModelShelf, request: PredictRequest) -> PredictReply:
-    """Means, and covariances when asked for (UncertaintyError, naming the model, for one that has none)."""
+    """Means, and covariances when asked for (UncertaintyError, naming the model, for one that has none). A model
+    that takes the box's pose gets the request's box_poses as its last inputs (refused, naming it, without them)."""
     model = shelf.get(request.model_id)
     pushes = np.array(request.pushes, dtype=float)
+    if model.predictor.takes_pose:
+        if not request.box_poses:
+            raise ValueError(f"model {model.manifest.model_id} takes the box's pose: give box_poses, one per push")
+        pushes = np.column_stack([pushes, pose_inputs(np.array(request.box_poses, dtype=float))])
     covariances: tuple[Covariance, ...] = ()
     if request.with_covariance:
         transforms, cov = model.predictor.predict_distribution(pushes)

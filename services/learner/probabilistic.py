@@ -194,7 +194,7 @@ def train_heteroscedastic(
         return x, (torch.tensor(d.y, dtype=torch.float32, device=device) - out_offset) / out_span
 
     (x_tr, y_tr), (x_va, y_va) = tensors(split.train), tensors(split.validation)
-    net = PushNet(spec, n_out=9).to(device)
+    net = PushNet(spec, n_in=split.train.x.shape[1], n_out=9).to(device)
     last = net.linears()[-1]
     with torch.no_grad():  # start from a spread of 5 % of each output's range, uncorrelated
         last.weight[3:].mul_(0.1)
@@ -231,8 +231,9 @@ def train_heteroscedastic(
     seconds = time.perf_counter() - t0
     manifest = ma.Manifest(
         model_id=model_id, architecture=spec.name, created_ns=time.time_ns(), normalisation=norm, heads=heads,
-        data=data_ref, uncertainty=UncertaintySpec(kind="heteroscedastic", covariance_head="covariance",
-                                                    calibration={"validation_nll": best[0]}),
+        inputs=split.train.inputs, data=data_ref,
+        uncertainty=UncertaintySpec(kind="heteroscedastic", covariance_head="covariance",
+                                    calibration={"validation_nll": best[0]}),
         training={"spec": spec.as_dict(), "protocol": p.model_dump(), "seed": seed, "seconds": round(seconds, 3),
                   "loss": "gaussian_nll", "train_losses": train_losses, "validation_losses": validation_losses},
     )  # fmt: skip
@@ -306,7 +307,8 @@ def fit_sparse_gp(
     seconds = time.perf_counter() - t0
     manifest = ma.Manifest(
         model_id=model_id, architecture="GP", kind="sparse_gp", created_ns=time.time_ns(), normalisation=norm,
-        data=data_ref, uncertainty=UncertaintySpec(kind="sparse_gp", gp=GpSpec(outputs=tuple(outputs))),
+        inputs=split.train.inputs, data=data_ref,
+        uncertainty=UncertaintySpec(kind="sparse_gp", gp=GpSpec(outputs=tuple(outputs))),
         training={"inducing_count": m, "iterations": iterations, "seed": seed, "seconds": round(seconds, 3),
                   "kernel": "RBF, ARD", "bound": "Titsias 2009 (gpytorch InducingPointKernel)",
                   "final_negative_mll": losses},

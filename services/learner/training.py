@@ -51,11 +51,12 @@ def pick_device(choice: str) -> torch.device:
 
 
 def _manifest(model_id: str, architecture: str, norm: ma.Normalisation, heads: tuple[ma.Head, ...], data: ma.DataRef,
-              training: dict[str, object]) -> ma.Manifest:  # fmt: skip
+              training: dict[str, object], inputs: tuple[str, ...]) -> ma.Manifest:  # fmt: skip
     return ma.Manifest(
         model_id=model_id,
         architecture=architecture,
         created_ns=time.time_ns(),
+        inputs=inputs,
         normalisation=norm,
         heads=heads,
         data=data,
@@ -95,7 +96,7 @@ def train_net(
     x_va = torch.tensor(norm.normalise_inputs(split.validation.x), dtype=torch.float32, device=device)
     y_va = torch.tensor(split.validation.y, dtype=torch.float32, device=device)
     out_offset, out_span = _tensor_scaling(norm, device)
-    net = PushNet(spec).to(device)
+    net = PushNet(spec, n_in=split.train.x.shape[1]).to(device)
     optimizer = make_optimizer(spec, net.parameters())
     w = cfg.rotation_weight_m_per_rad
     p = protocol or cfg.protocol
@@ -131,6 +132,7 @@ def train_net(
         {"spec": spec.as_dict(), "protocol": p.model_dump(), "seed": seed, "seconds": round(seconds, 3),
          "train_losses": train_losses, "validation_losses": validation_losses,
          "device": str(device), "rotation_weight_m_per_rad": w},
+        split.train.inputs,
     )  # fmt: skip
     return TrainedModel(ma.ModelArtifact(manifest, weights), train_losses, validation_losses, seconds, final_train)
 
@@ -186,11 +188,12 @@ def fit_b0(
     norm, x, y = normalised_training_set(split, cfg)
     design = np.column_stack([x, np.ones(len(x))])
     coef, *_ = np.linalg.lstsq(design, y[:, :2], rcond=None)
-    weights: dict[str, np.ndarray] = {"x.w": coef[:5, 0:1].copy(), "x.b": coef[5, 0:1].copy()}
-    weights["y.w"], weights["y.b"] = coef[:5, 1:2].copy(), coef[5, 1:2].copy()
+    n_in = x.shape[1]
+    weights: dict[str, np.ndarray] = {"x.w": coef[:n_in, 0:1].copy(), "x.b": coef[n_in, 0:1].copy()}
+    weights["y.w"], weights["y.b"] = coef[:n_in, 1:2].copy(), coef[n_in, 1:2].copy()
     xt = torch.tensor(x, dtype=torch.float64)
     yt = torch.tensor(y[:, 2:3], dtype=torch.float64)
-    mlp = nn.Sequential(nn.Linear(5, 100), nn.ReLU(), nn.Linear(100, 1)).double()
+    mlp = nn.Sequential(nn.Linear(n_in, 100), nn.ReLU(), nn.Linear(100, 1)).double()
     opt = torch.optim.LBFGS(mlp.parameters(), max_iter=200, line_search_fn="strong_wolfe")
     alpha = 1e-4
 
@@ -221,6 +224,6 @@ def fit_b0(
     manifest = _manifest(
         model_id or f"B0-{seed}", "B0", norm, heads, data_ref,
         {"x, y": "least squares", "yaw": "MLP 100 relu, L-BFGS 200 iterations, l2 1e-4", "seed": seed,
-         "seconds": round(seconds, 3)},
+         "seconds": round(seconds, 3)}, split.train.inputs,
     )  # fmt: skip
     return TrainedModel(ma.ModelArtifact(manifest, weights), seconds=seconds)

@@ -3,6 +3,7 @@ the seeded split, and the data reference an artifact records (which datasets, th
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,14 @@ class TrainingData:
     footprint: Footprint
     filtered: bool
     dropped_count: int  # by the filter, from training and validation
+
+    @property
+    def takes_pose(self) -> bool:
+        return self.split.train.takes_pose
+
+    def with_pose(self) -> TrainingData:
+        """The same split and pushes with the box's pose at the start as inputs too."""
+        return dataclasses.replace(self, split=self.split.with_pose())
 
     def split_signature(self, cfg: LearnerConfig) -> dict[str, object]:
         """What makes two trainings comparable: the data (its hash, the filter) and the split (seed, ratios,
@@ -61,6 +70,7 @@ def load_training_data(datasets: list[Path], cfg: LearnerConfig, filtered: bool)
         np.concatenate([p.x for p in parts]),
         np.concatenate([p.y for p in parts]),
         tuple(i for p in parts for i in p.sample_ids),
+        np.concatenate([p.start for p in parts if p.start is not None]),
     )
     # the split first, over every push: the test set is the same pushes filtered or not (figure 5.7's two
     # columns compare like with like); the filter then drops failed attempts from training and validation only

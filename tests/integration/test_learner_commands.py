@@ -61,12 +61,13 @@ def test_train_refuses_unknown_models_and_broken_datasets(tmp_path: Path) -> Non
 def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
     """A goal set to fail (`--goal floor_factor=0.001`): the line names it and the command exits 1."""
     run = pushlab("report", "models", str(FIXTURE), "--quick", "--runs", "1", "--floor-repeats", "2", "--out",
-                  str(tmp_path), "--goal", "floor_factor=0.001")  # fmt: skip
+                  str(tmp_path), "--goal", "floor_factor=0.001", "--transfer", str(FIXTURE), "--transfer-runs", "1",
+                  "--transfer-test-pushes", "200")  # fmt: skip
     assert run.returncode == 1, run.stdout[-3000:] + run.stderr[-3000:]
     last = run.stdout.strip().splitlines()[-1]
     assert last.startswith("goal (") and ": NOT met: the best model (chosen on validation) within 0.001x" in last
     for name in ("model_errors", "learning_curve", "validation_curves", "feature_map", "approach_rotation",
-                 "approach_effects", "reliability", "repeat_spread"):  # fmt: skip
+                 "approach_effects", "reliability", "repeat_spread", "pose_inputs", "transfer"):  # fmt: skip
         data = (tmp_path / f"{name}.png").read_bytes()
         assert data.startswith(PNG) and len(data) > 20_000, name
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -83,6 +84,22 @@ def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
         assert m["test"]["pushes_count"] == 80 and len(m["repeat_predicted_std"]) == 2
     for key in ("the best probabilistic model's", "68 % and 95 % coverage", "NLL of hetero or ensemble"):
         assert key in last
+    # the box's pose as input: with and without it, on the same split (--quick: one kind of each family)
+    pose = summary["pose"]
+    assert {m["model"] for m in pose["models"]} == {"hybrid", "N1", "GP"}
+    assert all(m["with_test_se2_m"] > 0 and m["without_test_se2_m"] > 0 for m in pose["models"])
+    assert "with the box's pose as input" in last and f"{pose['best_with']} with pose" in last
+    # transfer (here to the same object: the machinery, not a finding): 30 and 100 of its pushes, 200 to test
+    transfer = summary["transfer"]
+    assert transfer["test_pushes"] == 200 and [p["pushes"] for p in transfer["points"]] == [30, 100]
+    assert all(len(p["adapted_se2_m"]) == len(p["alone_se2_m"]) == 1 for p in transfer["points"])
+    assert "adapted beats alone and unchanged on object A (mean of 1 runs)" in last
+
+
+def test_report_models_refuses_a_transfer_dataset_too_small_before_training(tmp_path: Path) -> None:
+    run = pushlab("report", "models", str(FIXTURE), "--quick", "--out", str(tmp_path), "--transfer", str(FIXTURE))
+    assert run.returncode == 2 and "400 pushes; the transfer needs 500 to test and 100 to adapt with" in run.stdout
+    assert "Traceback" not in run.stdout + run.stderr and not (tmp_path / "summary.json").exists()
 
 
 def test_bench_predict_ends_with_its_goal_line_and_exits_1_when_not_met() -> None:

@@ -1,6 +1,6 @@
 """The learner node as a process on the bus: an artifact written into models_dir is announced (a broken one is
-reported, not fatal), predictions over `learner/predict` equal the artifact's own, and bad queries get errors
-that name what is wrong."""
+reported, not fatal), predictions over `learner/predict` equal the artifact's own (a pose model's with the
+request's box poses), and bad queries get errors that name what is wrong."""
 
 from __future__ import annotations
 
@@ -72,3 +72,15 @@ def test_models_are_announced_and_answer_predictions(tmp_path: Path) -> None:
             with pytest.raises(BusError, match=f"model {ann.model_id} has no uncertainty"):
                 bus.query(topics.PREDICT, PredictRequest(model_id=ann.model_id, pushes=rows, with_covariance=True),
                           timeout_s=10)  # fmt: skip
+            # a model that takes the box's pose: the request's box_poses are its last inputs; without them, refused
+            posed = train_model("N1", data.with_pose(), cfg, seed=0)
+            posed_folder = save_model(posed, models, {})
+            posed_id = posed.artifact.manifest.model_id
+            wait_for(lambda: [a for a in announced if a.model_id == posed_id], 20, "the pose model's announcement")
+            starts = data.split.test.start[:25]
+            reply = bus.query(topics.PREDICT, PredictRequest(model_id=posed_id, pushes=rows, box_poses=tuple(
+                tuple(map(float, p)) for p in starts)), timeout_s=10)  # fmt: skip
+            expected = PushPredictor.load(posed_folder).predict(data.with_pose().split.test.x[:25])
+            assert np.array(reply.transforms) == pytest.approx(expected, abs=1e-9)
+            with pytest.raises(BusError, match=f"model {posed_id} takes the box's pose: give box_poses"):
+                bus.query(topics.PREDICT, PredictRequest(model_id=posed_id, pushes=rows), timeout_s=10)

@@ -1,4 +1,5 @@
-"""`pushlab report models`: model errors, learning curves, feature maps and the noise floor, judged on validation."""
+"""`pushlab report models`: model errors, learning curves, feature maps and the noise floor, judged on validation;
+models with uncertainty, the box's pose as input, and transfer to another object."""
 
 from __future__ import annotations
 
@@ -22,22 +23,31 @@ def _report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--storage", default=None, help="the study's Optuna storage URL (default: search.storage)")
     p.add_argument("--workers", type=whole_number(1, 256), default=None, help="training processes (default: 2)")
     p.add_argument("--floor-repeats", type=whole_number(0, 1000), default=30, help="sim repeats for the noise floor")
+    p.add_argument(
+        "--transfer", default=None, help="another object's dataset (B or C): adapt this object's model to it"
+    )
+    p.add_argument("--transfer-runs", type=whole_number(1, 100), default=5, help="draws of its pushes per size")
+    p.add_argument("--transfer-test-pushes", type=whole_number(1, 1_000_000), default=500, help="its held-out test set")
     from services.tools.model_report.report_goals import REPORT_LIMITS
 
     goal_argument(p, REPORT_LIMITS)
 
 
 def _report(args: argparse.Namespace, console: Console) -> int:
-    from services.tools.model_report.model_report import write_model_report
+    from services.tools.model_report.model_report import TransferRequest, write_model_report
     from services.tools.model_report.report_goals import REPORT_LIMITS
 
     cfg = learner_config(args.config)
     if args.storage:
         cfg = cfg.model_copy(update={"search": cfg.search.model_copy(update={"storage": args.storage})})
     out = Path(args.out) if args.out else Path(args.datasets[0]) / "report" / "models"
+    transfer = (
+        TransferRequest(Path(args.transfer), args.transfer_runs, args.transfer_test_pushes) if args.transfer else None
+    )
     return write_model_report(
         [Path(d) for d in args.datasets], cfg, args.runs, out, args.quick, args.study, args.floor_repeats,
         load_lab_config(args.config), console, goal_of(args, REPORT_LIMITS), args.workers or cfg.search.workers_count,
+        transfer,
     )  # fmt: skip
 
 

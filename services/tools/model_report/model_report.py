@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import matplotlib
@@ -41,6 +41,26 @@ from services.tools.model_report.model_study import (
     run_tasks,
 )
 from services.tools.model_report.noise_floor import NoiseFloor, measure_noise_floor
+from services.tools.model_report.pose_part import (
+    POSE_NAMES,
+    QUICK_POSE_NAMES,
+    judge_pose,
+    pose_figure,
+    pose_steps,
+    pose_summary,
+    print_pose,
+    study_pose,
+)
+from services.tools.model_report.transfer_part import (
+    TARGET_TEST_COUNT,
+    TRANSFER_RUNS,
+    judge_transfer,
+    load_target,
+    print_transfer,
+    study_transfer,
+    transfer_figure,
+    transfer_steps,
+)
 from services.tools.model_report.uncertainty_part import (
     ProbabilisticModel,
     judge_uncertainty,
@@ -81,9 +101,19 @@ def _searched_spec(study: str | None, cfg: LearnerConfig, data: dict[bool, Train
     return NetSpec.from_dict(loaded.best_trial.user_attrs["spec"])
 
 
+@dataclass(frozen=True)
+class TransferRequest:
+    """`--transfer`: another object's dataset and how many draws of its pushes per size."""
+
+    target: Path
+    runs: int = TRANSFER_RUNS
+    test_count: int = TARGET_TEST_COUNT
+
+
 def write_model_report(
     datasets: list[Path], cfg: LearnerConfig, runs: int, out: Path, quick: bool, study: str | None,
     floor_repeats: int, lab: LabConfig, console: Console, goal: GoalLine, workers: int = 2,
+    transfer: TransferRequest | None = None,
 ) -> int:  # fmt: skip
     """The report; exit code 1 when a goal of `goal` (REPORT_LIMITS) is not met, 2 on data it cannot use."""
     import torch
@@ -94,9 +124,13 @@ def write_model_report(
     try:
         data = {f: load_training_data(datasets, cfg, filtered=f) for f in (False, True)}
         searched = _searched_spec(study, cfg, data)
+        target = (
+            None if transfer is None else load_target(data[False], transfer.target, cfg, test_count=transfer.test_count)
+        )
     except (FeatureError, ValueError, OSError, KeyError) as exc:
         console.print(f"[red]report models:[/] {exc}")
         return 2
+    transfer_runs = transfer.runs if transfer is not None else 0
     out.mkdir(parents=True, exist_ok=True)
     names = list(MODEL_NAMES)
     curve_runs = min(runs, CURVE_RUNS_MAX)
@@ -104,7 +138,8 @@ def write_model_report(
     sizes = curve_sizes(len(data[False].split.train))
     floor_pushes = 2 if quick else FLOOR_PUSHES
     total = 2 * n_models * runs + len(sizes) * len(names) * curve_runs + (floor_pushes * 2 * floor_repeats)
-    total += 1 + len(PROBABILISTIC_NAMES)
+    pose_names = QUICK_POSE_NAMES if quick else POSE_NAMES
+    total += 1 + len(PROBABILISTIC_NAMES) + pose_steps(pose_names) + (transfer_steps(transfer.runs) if transfer else 0)
     console.print(
         f"{len(data[False].split.train)} training / {len(data[False].split.test)} test pushes (unfiltered; filtered "
         f"drops {data[True].dropped_count}); {runs} run(s) per model, protocol {cfg.protocol.epochs_count} x "
@@ -130,20 +165,33 @@ def write_model_report(
         best = best_on_validation([r for r in comparison if not r.filtered])
         map_model = train_model(best.name, data[False], cfg, 0, spec=searched if best.name == "searched" else None)
         probabilistic = study_uncertainty(data[False], cfg, best.name, map_model, advance, floor)
+        pose = study_pose(data[False], cfg, advance, pose_names)
+        moved = None if target is None else study_transfer(data[False], target, cfg, transfer_runs, advance=advance)
     figures = [
         _errors_figure(comparison, floor, out / "model_errors.png"),
         _curve_figure(curve, floor, out / "learning_curve.png"),
         _validation_figure(comparison, out / "validation_curves.png"),
         *_feature_maps(data[False], PushPredictor(map_model.artifact), best.name, out),
         reliability_figure(probabilistic, out / "reliability.png"),
+        pose_figure(pose, out / "pose_inputs.png"),
     ]
     if floor is not None:
         figures.append(repeat_spread_figure(probabilistic, floor, out / "repeat_spread.png"))
+    if moved is not None:
+        figures.append(transfer_figure(moved, out / "transfer.png"))
     judge_goals(comparison, curve, floor.recorded_any_start.se2_m if floor else None, goal)
     judge_uncertainty(probabilistic, best.mean("se2_m"), goal)
+    judge_pose(pose, goal)
+    if moved is not None:
+        judge_transfer(moved, goal)
     line = goal.line(goal.text())
     _print_uncertainty(probabilistic, console)
-    _summary(comparison, curve, floor, best, line, figures, cfg, out, console, summary_of(probabilistic, floor))
+    print_pose(pose, console)
+    if moved is not None:
+        print_transfer(moved, console)
+    parts = {"uncertainty": summary_of(probabilistic, floor), "pose": pose_summary(pose),
+             "transfer": moved.summary() if moved is not None else None}  # fmt: skip
+    _summary(comparison, curve, floor, best, line, figures, cfg, out, console, parts)
     console.print(line, soft_wrap=True)
     return goal.exit_code
 
@@ -343,7 +391,7 @@ def _print_uncertainty(models: list[ProbabilisticModel], console: Console) -> No
 
 def _summary(
     comparison: list[ModelRuns], curve: list[CurvePoint], floor: NoiseFloor | None, best: ModelRuns, goal_line: str,
-    figures: list[Path], cfg: LearnerConfig, out: Path, console: Console, uncertainty: dict[str, object],
+    figures: list[Path], cfg: LearnerConfig, out: Path, console: Console, parts: dict[str, dict[str, object] | None],
 ) -> None:  # fmt: skip
     table = Table(
         title="errors: mean (std) over the runs; the test set is the same pushes for both columns",
@@ -380,7 +428,7 @@ def _summary(
         "learning_curve": [{"model": p.name, "train_pushes": p.train_pushes, "se2_m": p.se2_m,
                             "validation_se2_m": p.validation_se2_m} for p in curve],
         "noise_floor": asdict(floor) if floor else None,
-        "uncertainty": uncertainty,
+        **parts,
         "goal": goal_line,
         "figures": [p.name for p in figures],
     }  # fmt: skip

@@ -17,6 +17,9 @@ PROBABILISTIC_MEAN_RATIO = 1.05
 #: its 68 % and 95 % regions' coverage within this many percentage points of nominal, each output and joint
 COVERAGE_GAP_POINTS = 5.0
 
+#: the best model with the box's pose as input at most this factor of the best without it (test error)
+POSE_RATIO = 0.8
+
 REPORT_LIMITS = (
     Limit(
         "floor_factor",
@@ -46,5 +49,10 @@ REPORT_LIMITS = (
         "NLL of hetero or ensemble below the constant-variance model's by >= {limit} nats",
         0.0,
         at_most=False,
+    ),
+    Limit(
+        "pose_ratio",
+        "the best model with the box's pose as input (on validation) <= {limit}x the best without it (test error)",
+        POSE_RATIO,
     ),
 )

@@ -77,7 +77,7 @@ def test_bad_input_is_refused() -> None:
         predictor.predict(np.array([[0.0, 0.0, float("nan"), 0.0, 0.01]]))
     with pytest.raises(ValueError, match=r"\(n, 5\)"):
         predictor.predict(np.zeros((3, 4)))
-    with pytest.raises(ValueError, match="5 numbers"):
+    with pytest.raises(ValueError, match="is 5 numbers"):
         predictor.predict_one((0.0, 1.0))
     with pytest.raises(ValueError, match="cache size"):
         PushPredictor(_one_head(np.random.default_rng(1), False), cache_size=-1)
