@@ -107,7 +107,8 @@ def net_layers(net: PushNet, prefix: str = "") -> tuple[list[ma.Layer], dict[str
     layers: list[ma.Layer] = []
     weights: dict[str, np.ndarray] = {}
     if net.spec.input_activation != "linear":
-        weights[f"{prefix}in.w"], weights[f"{prefix}in.b"] = np.eye(5), np.zeros(5)
+        n_in = net.linears()[0].in_features
+        weights[f"{prefix}in.w"], weights[f"{prefix}in.b"] = np.eye(n_in), np.zeros(n_in)
         layers.append(ma.Layer(weight=f"{prefix}in.w", bias=f"{prefix}in.b", activation=net.spec.input_activation))
     linears = net.linears()
     activations = [layer.activation for layer in net.spec.hidden] + ["linear"]
@@ -116,3 +117,17 @@ def net_layers(net: PushNet, prefix: str = "") -> tuple[list[ma.Layer], dict[str
         weights[w], weights[b] = linear_arrays(lin)
         layers.append(ma.Layer(weight=w, bias=b, activation=act))
     return layers, weights
+
+
+def load_layers(net: PushNet, artifact: ma.ModelArtifact) -> None:
+    """Set a network's weights from an artifact of one network head of the same shape (what net_layers wrote)."""
+    heads = [h for h in artifact.manifest.heads if h.role == "mean" and h.member == 0]
+    layers = [layer for layer in heads[0].layers if not layer.weight.endswith("in.w")] if len(heads) == 1 else []
+    linears = net.linears()
+    shapes = [artifact.weights[layer.weight].shape for layer in layers]
+    if len(heads) != 1 or shapes != [(lin.in_features, lin.out_features) for lin in linears]:
+        raise ValueError(f"model {artifact.manifest.model_id} is not a {net.spec.name} of the same shape: {shapes}")
+    with torch.no_grad():
+        for lin, layer in zip(linears, layers, strict=True):
+            lin.weight.copy_(torch.tensor(artifact.weights[layer.weight].T, dtype=lin.weight.dtype))
+            lin.bias.copy_(torch.tensor(artifact.weights[layer.bias], dtype=lin.bias.dtype))

@@ -15,7 +15,15 @@ from torch import nn
 from protocols import model_artifact as ma
 from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.features import PushData, Split
-from services.learner.networks import NetSpec, PushNet, linear_arrays, make_optimizer, net_layers, se2_loss
+from services.learner.networks import (
+    NetSpec,
+    PushNet,
+    linear_arrays,
+    load_layers,
+    make_optimizer,
+    net_layers,
+    se2_loss,
+)
 
 
 @dataclass
@@ -85,18 +93,28 @@ def train_net(
     model_id: str | None = None,
     on_epoch: Callable[[int, float, float], None] = lambda epoch, train, val: None,
     protocol: TrainingProtocol | None = None,
+    init: ma.ModelArtifact | None = None,
 ) -> TrainedModel:
     """Train one network on the thesis protocol: `epochs` x `train_steps` minibatches of the training set, each
     epoch ending with the SE(2) loss on the validation set. Losses are reported in metres (SE(2) distance; for
-    an MSE-trained net the training loss is its MSE's square root scale, the validation loss still SE(2))."""
+    an MSE-trained net the training loss is its MSE's square root scale, the validation loss still SE(2)).
+    `init` (fine-tuning, e.g. to another object): start from that network of the same spec and inputs, in its
+    normalisation."""
     t0 = time.perf_counter()
     generator, device, norm = start_training(split, cfg, seed)
+    if init is not None:
+        if init.manifest.normalisation is None or init.manifest.inputs != split.train.inputs:
+            raise ValueError(f"model {init.manifest.model_id} cannot start a {spec.name} of these inputs")
+        norm = init.manifest.normalisation
     x_tr = torch.tensor(norm.normalise_inputs(split.train.x), dtype=torch.float32, device=device)
     y_tr = torch.tensor(split.train.y, dtype=torch.float32, device=device)
     x_va = torch.tensor(norm.normalise_inputs(split.validation.x), dtype=torch.float32, device=device)
     y_va = torch.tensor(split.validation.y, dtype=torch.float32, device=device)
     out_offset, out_span = _tensor_scaling(norm, device)
-    net = PushNet(spec, n_in=split.train.x.shape[1]).to(device)
+    net = PushNet(spec, n_in=split.train.x.shape[1])
+    if init is not None:
+        load_layers(net, init)
+    net = net.to(device)
     optimizer = make_optimizer(spec, net.parameters())
     w = cfg.rotation_weight_m_per_rad
     p = protocol or cfg.protocol

@@ -14,7 +14,9 @@ WIRING = NodeWiring(
         Query(
             topics.PREDICT,
             "transforms P -> P' of up to 4,096 pushes with a named (or the newest) model; with `with_covariance`, "
-            "each push's 3 x 3 covariance too (refused, naming the model, for a point model)",
+            "each push's 3 x 3 covariance too (refused, naming the model, for a point model); `box_poses` (one "
+            "table-frame pose per push) for a model that takes the box's pose (refused, naming the model, "
+            "without them)",
         ),
     ),
     external=(

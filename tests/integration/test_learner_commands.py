@@ -91,8 +91,10 @@ def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
     assert "with the box's pose as input" in last and f"{pose['best_with']} with pose" in last
     # transfer (here to the same object: the machinery, not a finding): 30 and 100 of its pushes, 200 to test
     transfer = summary["transfer"]
-    assert transfer["test_pushes"] == 200 and [p["pushes"] for p in transfer["points"]] == [30, 100]
-    assert all(len(p["adapted_se2_m"]) == len(p["alone_se2_m"]) == 1 for p in transfer["points"])
+    assert transfer["test_pushes"] == 200 and [m["model"] for m in transfer["models"]] == ["hybrid", "N1"]
+    for m in transfer["models"]:
+        assert [p["pushes"] for p in m["points"]] == [30, 100] and m["unchanged_se2_m"] > 0
+        assert all(len(p["adapted_se2_m"]) == len(p["alone_se2_m"]) == 1 for p in m["points"])
     assert "adapted beats alone and unchanged on object A (mean of 1 runs)" in last
 
 

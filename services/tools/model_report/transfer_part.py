@@ -1,7 +1,8 @@
-"""The transfer part of `pushlab report models --transfer DATASET` (thesis 3.2.2's objects B and C): the hybrid
-model of the report's object adapted to another object with a few of its pushes (A's residual correction as the
-prior of the new one's: services/learner/analytic_fit.py), against the same model trained on those pushes alone
-and against A's model unchanged, on a held-out test set of the other object."""
+"""The transfer part of `pushlab report models --transfer DATASET` (thesis 3.2.2's objects B and C): models of
+the report's object adapted to another object with a few of its pushes, against the same model trained on those
+pushes alone and against A's model unchanged, on a held-out test set of the other object. Two ways to adapt:
+the hybrid with A's residual correction as the prior of the new one's (services/learner/analytic_fit.py), and
+N1 fine-tuned from A's network for a short protocol (services/learner/training.py, `init`)."""
 
 from __future__ import annotations
 
@@ -19,13 +20,19 @@ from protocols import model_artifact as ma
 from protocols import push_dataset
 from protocols.push_predictor import PushPredictor
 from services.learner.analytic_fit import fit_hybrid
-from services.learner.config import LearnerConfig
+from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.evaluation import evaluate
-from services.learner.features import FeatureError, PushData, push_data
+from services.learner.features import FeatureError, PushData, Split, push_data
+from services.learner.networks import N1
+from services.learner.training import TrainedModel, train_net
 from services.learner.training_data import TrainingData
 from services.runtime.goal_line import Goal
 
+TRANSFER_MODELS = ("hybrid", "N1")
 TRANSFER_SIZES = (30, 100)
+#: fine-tuning from A's network: a short run, so that A's weights stay the prior they are (an assumption; the
+#: network trained on the few pushes alone gets the full thesis protocol)
+FINE_TUNE_PROTOCOL = TrainingProtocol(epochs_count=5, train_steps_count=100)
 TRANSFER_RUNS = 5
 #: the other object's held-out test set (the issue: at least 500 pushes)
 TARGET_TEST_COUNT = 500
@@ -39,27 +46,52 @@ class TransferPoint:
     adapted_m: list[float] = field(default_factory=list)
     alone_m: list[float] = field(default_factory=list)
 
+    def means(self) -> tuple[float, float]:
+        return float(np.mean(self.adapted_m)), float(np.mean(self.alone_m))
+
+
+@dataclass
+class ModelTransfer:
+    """One model kind: the report object's model on the other object as it is, and the points per size."""
+
+    model: str
+    unchanged_m: float
+    points: list[TransferPoint]
+
+    def beats_both(self) -> bool:
+        return all(a < alone and a < self.unchanged_m for a, alone in (p.means() for p in self.points))
+
 
 @dataclass
 class TransferStudy:
     target: str
     object_variant: str
     test_count: int
-    unchanged_m: float  # the report's object's hybrid on the other object's test set, as it is
-    points: list[TransferPoint]
+    models: list[ModelTransfer]
+
+    def best(self) -> ModelTransfer:
+        """The kind one would use: the lowest adapted error with the most pushes."""
+        return min(self.models, key=lambda m: m.points[-1].means()[0])
 
     def summary(self) -> dict[str, object]:
         return {
             "target": self.target,
             "object_variant": self.object_variant,
             "test_pushes": self.test_count,
-            "unchanged_se2_m": self.unchanged_m,
-            "points": [{"pushes": p.size, "adapted_se2_m": p.adapted_m, "alone_se2_m": p.alone_m} for p in self.points],
-        }
+            "models": [
+                {"model": m.model, "unchanged_se2_m": m.unchanged_m,
+                 "points": [{"pushes": p.size, "adapted_se2_m": p.adapted_m, "alone_se2_m": p.alone_m}
+                            for p in m.points]}
+                for m in self.models
+            ],
+            "best": self.best().model,
+        }  # fmt: skip
 
 
-def transfer_steps(runs: int, sizes: tuple[int, ...] = TRANSFER_SIZES) -> int:
-    return 1 + runs * len(sizes)
+def transfer_steps(
+    runs: int, sizes: tuple[int, ...] = TRANSFER_SIZES, models: tuple[str, ...] = TRANSFER_MODELS
+) -> int:
+    return len(models) * (1 + runs * len(sizes))
 
 
 @dataclass(frozen=True)
@@ -94,63 +126,80 @@ def load_target(
                           data.subset(order[test_count:]))  # fmt: skip
 
 
+def _source_model(name: str, source: TrainingData, cfg: LearnerConfig) -> TrainedModel:
+    if name == "hybrid":
+        return fit_hybrid(source.split.train, source.footprint, cfg.rotation_weight_m_per_rad, source.ref, 0)
+    return train_net(N1, source.split, cfg, 0, source.ref)
+
+
+def _adapt(name: str, few: PushData, base: TrainedModel, source: TrainingData, target: TransferTarget,
+           cfg: LearnerConfig, run: int) -> tuple[TrainedModel, TrainedModel]:  # fmt: skip
+    """(adapted, alone) from the few pushes."""
+    w = cfg.rotation_weight_m_per_rad
+    if name == "hybrid":
+        return (fit_hybrid(few, source.footprint, w, target.ref, run, prior=base.artifact),
+                fit_hybrid(few, source.footprint, w, target.ref, run))  # fmt: skip
+    split = Split(few, few, few)  # the per-epoch validation loss is only reported: the few pushes themselves
+    return (train_net(N1, split, cfg, run, target.ref, protocol=FINE_TUNE_PROTOCOL, init=base.artifact),
+            train_net(N1, split, cfg, run, target.ref))  # fmt: skip
+
+
 def study_transfer(
     source: TrainingData, target: TransferTarget, cfg: LearnerConfig, runs: int = TRANSFER_RUNS,
     sizes: tuple[int, ...] = TRANSFER_SIZES, advance: Callable[[], None] = lambda: None,
+    models: tuple[str, ...] = TRANSFER_MODELS,
 ) -> TransferStudy:  # fmt: skip
-    """The hybrid of `source`'s training split, then per run and size: that many pushes of the target drawn
-    (seeded by the run) from its pool, a hybrid fitted on them with the source's as prior and one without; every
-    model on the target's test set."""
+    """Each kind's model of `source`'s training split, then per run and size: that many pushes of the target
+    drawn (seeded by the run, the same draws for every kind) from its pool, the model adapted with them and one
+    trained on them alone; every model on the target's test set."""
     w = cfg.rotation_weight_m_per_rad
-    base = fit_hybrid(source.split.train, source.footprint, w, source.ref, 0)
-    unchanged = evaluate(PushPredictor(base.artifact), target.test, w).se2_m
-    advance()
-    points = []
-    for size in sizes:
-        point = TransferPoint(size)
-        for run in range(runs):
-            draw = np.random.default_rng(1000 + run).choice(len(target.pool), size, replace=False)
-            few = target.pool.subset(draw)
-            adapted = fit_hybrid(few, source.footprint, w, target.ref, run, prior=base.artifact)
-            alone = fit_hybrid(few, source.footprint, w, target.ref, run)
-            point.adapted_m.append(evaluate(PushPredictor(adapted.artifact), target.test, w).se2_m)
-            point.alone_m.append(evaluate(PushPredictor(alone.artifact), target.test, w).se2_m)
-            advance()
-        points.append(point)
-    return TransferStudy(target.name, target.object_variant, len(target.test), unchanged, points)
+    results = []
+    for name in models:
+        base = _source_model(name, source, cfg)
+        unchanged = evaluate(PushPredictor(base.artifact), target.test, w).se2_m
+        advance()
+        points = []
+        for size in sizes:
+            point = TransferPoint(size)
+            for run in range(runs):
+                draw = np.random.default_rng(1000 + run).choice(len(target.pool), size, replace=False)
+                adapted, alone = _adapt(name, target.pool.subset(draw), base, source, target, cfg, run)
+                point.adapted_m.append(evaluate(PushPredictor(adapted.artifact), target.test, w).se2_m)
+                point.alone_m.append(evaluate(PushPredictor(alone.artifact), target.test, w).se2_m)
+                advance()
+            points.append(point)
+        results.append(ModelTransfer(name, unchanged, points))
+    return TransferStudy(target.name, target.object_variant, len(target.test), results)
 
 
 def judge_transfer(study: TransferStudy, goal: Goal) -> None:
-    """Adapted beats both alternatives at every size (means over the runs)."""
-    shown = []
-    ok = True
-    for p in study.points:
-        adapted, alone = float(np.mean(p.adapted_m)), float(np.mean(p.alone_m))
-        ok &= adapted < alone and adapted < study.unchanged_m
-        shown.append(f"{p.size}: adapted {adapted * 1000:.2f} mm, alone {alone * 1000:.2f} mm")
-    runs = len(study.points[0].adapted_m) if study.points else 0
+    """The kind one would use (the lowest adapted error with the most pushes): adapted beats both alternatives
+    at every size (means over the runs)."""
+    best = study.best()
+    shown = [f"{p.size}: adapted {p.means()[0] * 1000:.2f} mm, alone {p.means()[1] * 1000:.2f} mm" for p in best.points]
+    runs = len(best.points[0].adapted_m) if best.points else 0
     goal.require(
         f"adapted beats alone and unchanged on object {study.object_variant} (mean of {runs} runs)",
-        ok,
-        "; ".join(shown) + f"; unchanged {study.unchanged_m * 1000:.2f} mm",
+        best.beats_both(),
+        f"{best.model}: " + "; ".join(shown) + f"; unchanged {best.unchanged_m * 1000:.2f} mm",
     )
 
 
 def transfer_figure(study: TransferStudy, path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(6, 4))
-    sizes = [p.size for p in study.points]
-    for label, values in (("adapted (A as prior)", [p.adapted_m for p in study.points]),
-                          ("trained on these pushes alone", [p.alone_m for p in study.points])):  # fmt: skip
-        mean = [np.mean(v) * 1000 for v in values]
-        std = [np.std(v) * 1000 for v in values]
-        ax.errorbar(sizes, mean, yerr=std, marker="o", capsize=4, label=label)
-    ax.axhline(study.unchanged_m * 1000, ls="--", color="k", label="A's model unchanged")
-    ax.set_xscale("log")
-    ax.set_xticks(sizes, [str(s) for s in sizes])
-    ax.set_xlabel(f"pushes of object {study.object_variant}")
-    ax.set_ylabel(f"test SE(2) error on {study.test_count} pushes (mm)")
-    ax.set_title(f"transfer to object {study.object_variant} (hybrid, mean and std over runs)")
-    ax.legend()
+    fig, axes = plt.subplots(1, len(study.models), figsize=(5.5 * len(study.models), 4), squeeze=False)
+    for ax, m in zip(axes[0], study.models, strict=True):
+        sizes = [p.size for p in m.points]
+        for label, values in (("adapted from A", [p.adapted_m for p in m.points]),
+                              ("trained on these pushes alone", [p.alone_m for p in m.points])):  # fmt: skip
+            ax.errorbar(sizes, [np.mean(v) * 1000 for v in values], yerr=[np.std(v) * 1000 for v in values],
+                        marker="o", capsize=4, label=label)  # fmt: skip
+        ax.axhline(m.unchanged_m * 1000, ls="--", color="k", label="A's model unchanged")
+        ax.set_xscale("log")
+        ax.set_xticks(sizes, [str(s) for s in sizes])
+        ax.set_xlabel(f"pushes of object {study.object_variant}")
+        ax.set_ylabel(f"test SE(2) error on {study.test_count} pushes (mm)")
+        ax.set_title(f"{m.model}: transfer to object {study.object_variant}")
+        ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -162,12 +211,13 @@ def print_transfer(study: TransferStudy, console: object) -> None:
     from rich.table import Table
 
     assert isinstance(console, Console)
-    table = Table(title=f"transfer to object {study.object_variant} ({study.target}): hybrid, test SE(2) mm on "
+    table = Table(title=f"transfer to object {study.object_variant} ({study.target}): test SE(2) mm on "
                         f"{study.test_count} pushes, mean (std) over runs", title_justify="left")  # fmt: skip
-    for col in ("pushes", "adapted (prior)", "alone", "unchanged"):
-        table.add_column(col, justify="right")
-    for p in study.points:
-        table.add_row(str(p.size), f"{np.mean(p.adapted_m) * 1000:.2f} ({np.std(p.adapted_m) * 1000:.2f})",
-                      f"{np.mean(p.alone_m) * 1000:.2f} ({np.std(p.alone_m) * 1000:.2f})",
-                      f"{study.unchanged_m * 1000:.2f}")  # fmt: skip
+    for col in ("model", "pushes", "adapted", "alone", "unchanged"):
+        table.add_column(col, justify="left" if col == "model" else "right")
+    for m in study.models:
+        for p in m.points:
+            table.add_row(m.model, str(p.size), f"{np.mean(p.adapted_m) * 1000:.2f} ({np.std(p.adapted_m) * 1000:.2f})",
+                          f"{np.mean(p.alone_m) * 1000:.2f} ({np.std(p.alone_m) * 1000:.2f})",
+                          f"{m.unchanged_m * 1000:.2f}")  # fmt: skip
     console.print(table)

@@ -1,6 +1,7 @@
 """Transfer by a prior: a hybrid fitted on a few pushes of another object with the first object's residual
 correction as the centre of its ridge. Where the objects share most of what the analytic model gets wrong, the
-prior beats fitting those few pushes alone; a prior that does not fit the inputs is refused naming why."""
+prior beats fitting those few pushes alone; a prior that does not fit the inputs is refused naming why. And
+fine-tuning: a network started from the first object's weights, in its normalisation."""
 
 from pathlib import Path
 
@@ -10,9 +11,11 @@ import pytest
 from protocols import model_artifact as ma
 from protocols.push_predictor import PushPredictor
 from services.learner.analytic_fit import fit_hybrid
-from services.learner.config import LearnerConfig
+from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.evaluation import evaluate
-from services.learner.features import PushData
+from services.learner.features import PushData, Split
+from services.learner.networks import N1, N2, PushNet, load_layers, net_layers
+from services.learner.training import train_net
 from services.learner.training_data import load_training_data
 
 FIXTURE = Path(__file__).parents[3] / "datasets" / "fixtures" / "protocol2-400"
@@ -47,3 +50,18 @@ def test_a_prior_of_other_inputs_or_another_kind_is_refused():
     analytic = ma.ModelArtifact(posed.artifact.manifest.model_copy(update={"kind": "mlp"}), posed.artifact.weights)
     with pytest.raises(ValueError, match="is a mlp of 9"):
         fit_hybrid(few.with_pose(), source.footprint, W, source.ref, 0, prior=analytic)
+
+
+def test_fine_tuning_starts_from_the_first_objects_network_in_its_normalisation():
+    tiny = TrainingProtocol(epochs_count=1, train_steps_count=5)
+    source = load_training_data([FIXTURE], LearnerConfig(protocol=tiny), filtered=False)
+    base = train_net(N1, source.split, LearnerConfig(protocol=tiny), 0, source.ref)
+    net = PushNet(N1)
+    load_layers(net, base.artifact)
+    _, weights = net_layers(net)
+    assert all(np.allclose(weights[k], base.artifact.weights[k], atol=1e-6) for k in weights)
+    few = Split(*(_changed(source.split.validation).subset(np.arange(30)) for _ in range(3)))
+    tuned = train_net(N1, few, LearnerConfig(protocol=tiny), 1, source.ref, init=base.artifact)
+    assert tuned.artifact.manifest.normalisation == base.artifact.manifest.normalisation  # A's scaling kept
+    with pytest.raises(ValueError, match="is not a N2 of the same shape"):
+        load_layers(PushNet(N2), base.artifact)
