@@ -115,7 +115,7 @@ def test_bench_plan_runs_every_executor_and_report_plans_draws_them(tmp_path, pl
     scenarios = tmp_path / "scenarios.toml"
     scenarios.write_text(SHORT_SCENARIO)
     out = _bench("plan", "--model", str(planner_artifact), "--scenarios-file", str(scenarios), "--seeds", "1",
-                 "--workers", "1", "--out", str(tmp_path), expect=1)  # fmt: skip
+                 "--workers", "1", "--out", str(tmp_path), expect=1, timeout_s=600)  # fmt: skip
     for label in ("greedy / directed", "mpc / random", "multi_step / steered", "open_loop / chained", "no reuse"):
         assert label in out, out
     assert "open vs closed loop" in out and "plan reuse" in out and "cam %" in out

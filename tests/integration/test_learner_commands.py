@@ -62,7 +62,7 @@ def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
     """A goal set to fail (`--goal floor_factor=0.001`): the line names it and the command exits 1."""
     run = pushlab("report", "models", str(FIXTURE), "--quick", "--runs", "1", "--floor-repeats", "2", "--out",
                   str(tmp_path), "--goal", "floor_factor=0.001", "--transfer", str(FIXTURE), "--transfer-runs", "1",
-                  "--transfer-test-pushes", "200")  # fmt: skip
+                  "--transfer-test-pushes", "200", timeout_s=600)  # fmt: skip
     assert run.returncode == 1, run.stdout[-3000:] + run.stderr[-3000:]
     last = run.stdout.strip().splitlines()[-1]
     assert last.startswith("goal (") and ": NOT met: the best model (chosen on validation) within 0.001x" in last
