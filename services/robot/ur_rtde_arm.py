@@ -95,6 +95,14 @@ class UrRtdeArm:
             self.connect()
             return
         with self._receive_lock:
+            stalled_s = self._stalled_for_s(float(self.receive.getTimestamp()))
+        if stalled_s is not None:
+            # ur_rtde keeps saying "connected" when its receive thread died on a peer that vanished (a controller
+            # restarted under it): the link is dead, so open both connections afresh
+            log.warning("the RTDE stream from %s stalled %.1f s: reconnecting", self.host, stalled_s)
+            self.connect()
+            return
+        with self._receive_lock:
             if not self.receive.isConnected():
                 log.warning("RTDE receive connection lost: reconnecting")
                 if not self.receive.reconnect():
@@ -133,12 +141,19 @@ class UrRtdeArm:
                 program_running=int(r.getRuntimeState()) == 2,
             )
 
-    def _check_stream_moves(self, stamp_s: float) -> None:
+    def _stalled_for_s(self, stamp_s: float) -> float | None:
+        """How long the stream's timestamp has stood still, once that is over `STREAM_STALL_S`; else None."""
         now = time.monotonic()
         if stamp_s != self._last_stamp_s:
             self._last_stamp_s, self._stamp_seen_at = stamp_s, now
-        elif now - self._stamp_seen_at > STREAM_STALL_S:
-            raise ConnectionError(f"the RTDE stream from {self.host} stalled ({now - self._stamp_seen_at:.1f} s)")
+            return None
+        still_s = now - self._stamp_seen_at
+        return still_s if still_s > STREAM_STALL_S else None
+
+    def _check_stream_moves(self, stamp_s: float) -> None:
+        stalled_s = self._stalled_for_s(stamp_s)
+        if stalled_s is not None:
+            raise ConnectionError(f"the RTDE stream from {self.host} stalled ({stalled_s:.1f} s)")
 
     def move_l(self, pose: list[float], speed_m_s: float, accel_m_s2: float, asynchronous: bool = False) -> bool:
         assert self.control is not None
