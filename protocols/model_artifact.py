@@ -286,7 +286,12 @@ class ModelArtifact:
         mean, cov = self._distribution(inputs)
         u = self.manifest.uncertainty
         assert u is not None
-        return mean, cov if u.covariance_scale == 1.0 else cov * u.covariance_scale
+        if u.covariance_scale != 1.0:
+            cov = cov * u.covariance_scale
+        if u.output_scales != (1.0, 1.0, 1.0):
+            d = np.sqrt(np.array(u.output_scales))
+            cov = cov * d[None, :, None] * d[None, None, :]
+        return mean, cov
 
     def _distribution(self, inputs: Vec) -> tuple[Vec, Vec]:
         m, u = self.manifest, self.manifest.uncertainty

@@ -17,6 +17,7 @@ Pure: specs in, arrays out. The arrays live in the artifact's weights.npz under 
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -87,7 +88,19 @@ class UncertaintySpec(_Spec):
     covariance_scale: float = Field(
         default=1.0, gt=0, le=1e6, description="every covariance is multiplied by it: a recalibration on validation"
     )
+    output_scales: tuple[float, float, float] = Field(
+        default=(1.0, 1.0, 1.0),
+        description="per output (x, y, yaw): its variance times s_i, covariances times sqrt(s_i s_j) (the "
+        "correlations kept); a recalibration on validation, after covariance_scale",
+    )
     calibration: dict[str, float] = Field(default_factory=dict, description="validation-set figures of the fit")
+
+    @field_validator("output_scales")
+    @classmethod
+    def _positive_scales(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(math.isfinite(x) and 0 < x <= 1e6 for x in v):
+            raise UncertaintyError(f"output_scales must be finite and in (0, 1e6], got {v}")
+        return v
 
     @field_validator("noise_covariance", "output_correlation")
     @classmethod

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -72,30 +73,71 @@ def _as_tuple(cov: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(v) for v in row) for row in sym)
 
 
+def _coverage_gaps(cov: np.ndarray, r: np.ndarray, scales: np.ndarray) -> dict[str, list[float]]:
+    """|observed - nominal| at each level of LEVELS, per output (0, 1, 2) and joint, of covariances `cov` with
+    output i's variance times scales[i] (covariances times sqrt(scales[i] scales[j]))."""
+    d = np.sqrt(scales)
+    c = cov * d[None, :, None] * d[None, None, :]
+    maha2 = (np.linalg.solve(np.linalg.cholesky(c), r[..., None])[..., 0] ** 2).sum(1)
+    z2 = r**2 / np.diagonal(c, axis1=1, axis2=2)
+    gaps = {"joint": [abs(float((chi2_3_cdf(maha2) <= lv).mean()) - lv) for lv in LEVELS]}
+    for j in range(3):
+        reach = np.array([math.erf(v) for v in np.sqrt(z2[:, j] / 2.0)])
+        gaps[str(j)] = [abs(float((reach <= lv).mean()) - lv) for lv in LEVELS]
+    return gaps
+
+
+def _worst(gaps: dict[str, list[float]]) -> float:
+    return max(max(g) for g in gaps.values())
+
+
+#: the recalibration's grids: one scale for all outputs, then each output's own, then a common factor again
+SCALE_GRID = np.exp(np.linspace(math.log(0.05), math.log(50.0), 93))
+OUTPUT_SCALE_GRID = np.exp(np.linspace(math.log(0.25), math.log(4.0), 57))
+BALANCE_GRID = np.exp(np.linspace(math.log(0.5), math.log(2.0), 31))
+
+
+@dataclass(frozen=True)
+class CovarianceScales:
+    """A recalibration: every covariance times `single`, then output i's variance times outputs[i]."""
+
+    single: float
+    outputs: tuple[float, float, float]
+    worst_gap_before: float  # fractions, on the set it was fitted on
+    worst_gap: float
+
+
+def fit_scales(cov: np.ndarray, r: np.ndarray) -> CovarianceScales:
+    """Scales that bring the 68 % and 95 % regions (each output and joint) of covariances `cov` (n, 3, 3) closest
+    to nominal for residuals `r` (n, 3): first one scale for all; then, where it narrows the worst gap further,
+    one per output (each output's variance to its own best, then a common factor for the joint)."""
+    ones = np.ones(3)
+    single = float(min(SCALE_GRID, key=lambda v: _worst(_coverage_gaps(cov, r, ones * v))))
+    per = np.full(3, single)
+    for j in range(3):
+        key, pick = str(j), np.arange(3) == j
+        per[j] = min(OUTPUT_SCALE_GRID * single, key=lambda v: max(_coverage_gaps(cov, r, np.where(pick, v, per))[key]))
+    balanced = per * min(BALANCE_GRID, key=lambda v: _worst(_coverage_gaps(cov, r, per * v)))
+    single_gap, per_gap = _worst(_coverage_gaps(cov, r, ones * single)), _worst(_coverage_gaps(cov, r, balanced))
+    outputs = ones if per_gap >= single_gap else balanced / single
+    return CovarianceScales(single, (float(outputs[0]), float(outputs[1]), float(outputs[2])),
+                            _worst(_coverage_gaps(cov, r, ones)), min(single_gap, per_gap))  # fmt: skip
+
+
 def recalibrated(trained: TrainedModel, validation: PushData) -> TrainedModel:
-    """The model with one covariance scale that brings its 68 % and 95 % regions (each output and joint) closest
-    to nominal on the validation set (Kuleshov et al. 2018 recalibrate on held-out data; here one scale, so the
-    shape the model predicts is kept). The worst validation gap before and after goes into the calibration."""
+    """The model with its covariances rescaled on the validation set (`fit_scales`; Kuleshov et al. 2018
+    recalibrate on held-out data), correlations kept. The worst validation gap before and after goes into the
+    calibration."""
     art = trained.artifact
     u = art.manifest.uncertainty
     assert u is not None
     mean, cov = art.predict_distribution(validation.x)
-    r = residuals(mean, validation)
-    maha2 = (np.linalg.solve(np.linalg.cholesky(cov), r[..., None])[..., 0] ** 2).sum(1)
-    z2 = r**2 / np.diagonal(cov, axis1=1, axis2=2)
-
-    def worst_gap(scale: float) -> float:
-        gaps = [abs(float((chi2_3_cdf(maha2 / scale) <= lv).mean()) - lv) for lv in LEVELS]
-        for j in range(3):
-            reach = np.array([math.erf(v) for v in np.sqrt(z2[:, j] / scale / 2.0)])
-            gaps += [abs(float((reach <= lv).mean()) - lv) for lv in LEVELS]
-        return max(gaps)
-
-    grid = np.exp(np.linspace(math.log(0.05), math.log(50.0), 93))
-    gaps = [worst_gap(float(v)) for v in grid]
-    scale = float(grid[int(np.argmin(gaps))]) * u.covariance_scale
-    fitted = {**u.calibration, "validation_worst_gap_before": worst_gap(1.0), "validation_worst_gap": min(gaps)}
-    new_u = u.model_copy(update={"covariance_scale": scale, "calibration": fitted})
+    fit = fit_scales(cov, residuals(mean, validation))
+    fitted = {**u.calibration, "validation_worst_gap_before": fit.worst_gap_before,
+              "validation_worst_gap": fit.worst_gap}  # fmt: skip
+    scales = tuple(v * w for v, w in zip(fit.outputs, u.output_scales, strict=True))
+    new_u = u.model_copy(update={"covariance_scale": fit.single * u.covariance_scale, "output_scales": scales,
+                                 "calibration": fitted})  # fmt: skip
     m = art.manifest.model_copy(update={"uncertainty": new_u})
     return TrainedModel(ma.ModelArtifact(m, art.weights), trained.train_losses, trained.validation_losses,
                         trained.seconds, trained.final_train_m)  # fmt: skip

@@ -29,6 +29,7 @@ from services.learner.networks import NetSpec
 from services.learner.training_data import TrainingData, load_training_data
 from services.runtime.goal_line import Goal as GoalLine
 from services.tools.model_report.model_study import (
+    Candidate,
     CurvePoint,
     ModelRuns,
     best_on_validation,
@@ -179,7 +180,9 @@ def write_model_report(
         figures.append(repeat_spread_figure(probabilistic, floor, out / "repeat_spread.png"))
     if moved is not None:
         figures.append(transfer_figure(moved, out / "transfer.png"))
-    judge_goals(comparison, curve, floor.recorded_any_start.se2_m if floor else None, goal)
+    others = tuple(Candidate(m.name, m.validation_se2_m, m.test.se2_m) for m in probabilistic
+                   if not m.name.endswith("+const"))  # fmt: skip
+    judge_goals(comparison, curve, floor.recorded_any_start.se2_m if floor else None, goal, others)
     judge_uncertainty(probabilistic, best.mean("se2_m"), goal)
     judge_pose(pose, goal)
     if moved is not None:

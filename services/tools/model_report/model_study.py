@@ -205,15 +205,31 @@ def best_on_validation(runs: list[ModelRuns]) -> ModelRuns:
     return min(runs, key=lambda r: r.validation_mean())
 
 
+@dataclass(frozen=True)
+class Candidate:
+    """A model in the running for the floor goal: its mean validation and test SE(2) errors (m)."""
+
+    name: str
+    validation_m: float
+    test_m: float
+
+
 def judge_goals(
-    comparison: list[ModelRuns], curve: list[CurvePoint], floor_se2_m: float | None, goal: GoalLine
+    comparison: list[ModelRuns],
+    curve: list[CurvePoint],
+    floor_se2_m: float | None,
+    goal: GoalLine,
+    others: tuple[Candidate, ...] = (),
 ) -> None:
-    """The learner's goals into `goal`: every choice on validation, every figure judged a test error."""
+    """The learner's goals into `goal`: every choice on validation, every figure judged a test error. The floor
+    goal takes the best on validation of the unfiltered point models and `others` (the probabilistic models,
+    whose means are predictions too)."""
     unfiltered = [r for r in comparison if not r.filtered]
-    best = best_on_validation(unfiltered) if unfiltered else None
+    candidates = [Candidate(r.name, r.validation_mean(), r.mean("se2_m")) for r in unfiltered] + list(others)
+    best = min(candidates, key=lambda c: c.validation_m) if candidates else None
     if best is not None and floor_se2_m:
-        ratio = best.mean("se2_m") / floor_se2_m
-        goal.judge("floor_factor", ratio, f"{best.name} (best on validation) test {best.mean('se2_m') * 1000:.2f} "
+        ratio = best.test_m / floor_se2_m
+        goal.judge("floor_factor", ratio, f"{best.name} (best on validation) test {best.test_m * 1000:.2f} "
                    f"mm = {ratio:.2f}x the floor {floor_se2_m * 1000:.2f} mm")  # fmt: skip
     else:
         goal.judge("floor_factor", None, "no noise floor measured" if best else "no model trained")

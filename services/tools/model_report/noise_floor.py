@@ -42,13 +42,18 @@ class NoiseFloor:
 
 
 def spread(transforms: list[np.ndarray], rotation_weight: float) -> Errors:
-    """Mean distance of each repeat's transform (rows of x, y, yaw) to its push's mean (yaw: the circular mean),
-    averaged over the pushes."""
+    """The mean distance of a repeat's transform (rows of x, y, yaw) to its push's true mean outcome, averaged over
+    the pushes: what a model that predicts that mean scores. Measured against the repeats' own mean (yaw: the
+    circular mean) and scaled by sqrt(n / (n - 1)): a repeat's offset from the mean of n repeats has (n - 1) / n
+    of its offset's variance from the true mean, and a distance scales with the offset (Gaussian noise), so the
+    plain figure reads 5 % low at 10 repeats."""
     per_push = []
     for t in transforms:
         mean = t.mean(axis=0)
         mean[2] = float(np.angle(np.exp(1j * t[:, 2]).mean()))
-        per_push.append(errors_between(t, mean, rotation_weight))
+        unbiased = float(np.sqrt(len(t) / (len(t) - 1)))
+        e = errors_between(t, mean, rotation_weight)
+        per_push.append(Errors(e.translation_cm * unbiased, e.rotation_rad * unbiased, e.se2_m * unbiased))
     return Errors(
         *(float(np.mean([getattr(e, f) for e in per_push])) for f in ("translation_cm", "rotation_rad", "se2_m"))
     )

@@ -6,6 +6,7 @@ import pytest
 from services.learner.evaluation import Errors
 from services.runtime.goal_line import Goal
 from services.tools.model_report.model_study import (
+    Candidate,
     CurvePoint,
     ModelRuns,
     best_on_validation,
@@ -20,11 +21,23 @@ def test_the_spread_is_the_mean_distance_to_each_pushs_mean_outcome() -> None:
     a = np.array([[0.01, 0.0, 0.0], [0.03, 0.0, 0.0]])  # 1 cm either side of 2 cm
     b = np.array([[0.0, 0.02, 0.1], [0.0, 0.02, -0.1]])  # +-0.1 rad around 0
     s = spread([a, b], rotation_weight=0.5)
-    assert s.translation_cm == pytest.approx((1.0 + 0.0) / 2)
-    assert s.rotation_rad == pytest.approx((0.0 + 0.1) / 2)
-    assert s.se2_m == pytest.approx((0.01 + 0.05) / 2)
+    two = np.sqrt(2.0)  # two repeats: sqrt(n / (n - 1)) for the mean they share
+    assert s.translation_cm == pytest.approx(two * (1.0 + 0.0) / 2)
+    assert s.rotation_rad == pytest.approx(two * (0.0 + 0.1) / 2)
+    assert s.se2_m == pytest.approx(two * (0.01 + 0.05) / 2)
     wrapped = np.array([[0.0, 0.0, np.pi - 0.01], [0.0, 0.0, -np.pi + 0.01]])  # 0.02 rad apart across +-pi
-    assert spread([wrapped], 0.5).rotation_rad == pytest.approx(0.01)
+    assert spread([wrapped], 0.5).rotation_rad == pytest.approx(two * 0.01)
+
+
+def test_the_spread_of_few_repeats_estimates_the_distance_to_the_true_mean() -> None:
+    """What a model predicting each push's true mean scores: 2,000 pushes of 10 Gaussian repeats (x, y 1 mm,
+    yaw 5 mrad) land within 1 % of it, where their distance to their own mean reads 5 % low."""
+    rng = np.random.default_rng(3)
+    offsets = rng.normal(0.0, [0.001, 0.001, 0.005], size=(2000, 10, 3))
+    to_true = float(np.mean(np.hypot(offsets[..., 0], offsets[..., 1]) + 0.5 * np.abs(offsets[..., 2])))
+    s = spread([0.02 + o for o in offsets], rotation_weight=0.5)
+    assert s.se2_m == pytest.approx(to_true, rel=0.01)
+    assert s.se2_m / np.sqrt(10 / 9) < 0.96 * to_true
 
 
 def test_the_curve_ends_at_the_whole_training_set() -> None:
@@ -85,3 +98,15 @@ def test_a_goal_without_its_data_is_not_met() -> None:
     judge_goals([_runs("N2", 0.0049)], [], floor_se2_m=None, goal=goal)
     line = goal.line("t")
     assert goal.exit_code == 1 and "no noise floor measured" in line and "no curve point at 300" in line
+
+
+def test_the_floor_goal_takes_a_probabilistic_model_that_is_best_on_validation() -> None:
+    """The issue asks for the best model without pose: the GP's mean is a prediction like any point model's."""
+    goal = Goal(REPORT_LIMITS)
+    gp = Candidate("GP", validation_m=0.0041, test_m=0.0040)
+    judge_goals([_runs("hybrid", 0.0049, validation_m=0.0051)], [], 0.0035, goal, others=(gp,))
+    assert "GP (best on validation) test 4.00 mm = 1.14x the floor 3.50 mm" in goal.line("t")
+    goal = Goal(REPORT_LIMITS)
+    worse = Candidate("GP", validation_m=0.0060, test_m=0.0030)  # lucky on test, not chosen
+    judge_goals([_runs("hybrid", 0.0049, validation_m=0.0051)], [], 0.0035, goal, others=(worse,))
+    assert "hybrid (best on validation) test 4.90 mm" in goal.line("t")

@@ -123,7 +123,10 @@ def test_ensemble_and_constant_models_round_trip_and_the_predictor_agrees(tmp_pa
         ref_mean, ref_cov = trained.artifact.predict_distribution(s.test.x)
         assert mean == pytest.approx(ref_mean) and cov == pytest.approx(ref_cov)
         assert loaded.predict(s.test.x) == pytest.approx(ref_mean, abs=1e-6)  # float32 passes
-    member_spread = ens.artifact.predict_distribution(s.test.x)[1] - ens.artifact.noise_covariance()
+    u = ens.artifact.manifest.uncertainty
+    unscaled = u.model_copy(update={"covariance_scale": 1.0, "output_scales": (1.0, 1.0, 1.0)})
+    raw = ma.ModelArtifact(ens.artifact.manifest.model_copy(update={"uncertainty": unscaled}), ens.artifact.weights)
+    member_spread = raw.predict_distribution(s.test.x)[1] - raw.noise_covariance()
     assert (np.linalg.eigvalsh(member_spread) > -1e-15).all()  # members disagree: a positive semi-definite part
 
 
@@ -185,3 +188,42 @@ def test_calibration_of_draws_from_the_predicted_gaussian_is_nominal() -> None:
     assert cal.worst_gap_points() < 1.5, cal.coverage
     overconfident = calibration_of(mean, cov / 4, truth, 0.5)
     assert overconfident.coverage["joint"][0.68] < 0.3 and overconfident.nll > cal.nll
+
+
+def test_recalibration_gives_each_output_its_own_scale_when_one_alone_cannot_fit() -> None:
+    """Predictions right for x and y but 3x too sure for yaw (its variance 1/9 of the truth's): one scale cannot
+    bring all three to nominal, a scale per output can; the correlations are kept."""
+    rng = np.random.default_rng(2)
+    n = 4000
+    true_cov = np.array([[1.0, 0.3, 0.0], [0.3, 1.0, 0.0], [0.0, 0.0, 9.0]]) * 1e-6
+    r = rng.normal(size=(n, 3)) @ np.linalg.cholesky(true_cov).T
+    said = true_cov.copy()
+    said[2, 2] /= 9.0
+    fit = pr.fit_scales(np.broadcast_to(said, (n, 3, 3)).copy(), r)
+    scaled = np.array(fit.outputs) * fit.single
+    assert scaled[2] / scaled[0] == pytest.approx(9.0, rel=0.25), fit
+    assert fit.worst_gap < 0.02 < fit.worst_gap_before, fit
+    calibrated = calibration_of(np.zeros((n, 3)), np.broadcast_to(said, (n, 3, 3)) * _outer(scaled), r, 0.5)
+    assert calibrated.worst_gap_points() == pytest.approx(fit.worst_gap * 100)
+
+
+def test_output_scales_apply_to_the_artifacts_covariances_and_bad_ones_are_refused(tmp_path: Path) -> None:
+    cov = [[4e-6, 1e-6, 0.0], [1e-6, 1e-6, 0.0], [0.0, 0.0, 1e-4]]
+    manifest = ma.Manifest(
+        model_id="lin", architecture="B0", created_ns=1,
+        normalisation=ma.Normalisation(inputs_a=(0,) * 5, inputs_b=(1,) * 5, outputs_a=(0,) * 3, outputs_b=(1,) * 3),
+        heads=(ma.Head(outputs=ma.THESIS_OUTPUTS, layers=(ma.Layer(weight="w", bias="b"),)),), data=REF,
+        uncertainty=UncertaintySpec(kind="constant", noise_covariance=cov, covariance_scale=2.0,
+                                    output_scales=(1.0, 4.0, 0.25)),
+    )  # fmt: skip
+    folder = ma.write_artifact(tmp_path / "lin", manifest, {"w": np.ones((5, 3)), "b": np.zeros(3)})
+    _, got = PushPredictor.load(folder).predict_distribution(np.ones((2, 5)))
+    assert got[0] == pytest.approx(2.0 * np.array(cov) * _outer(np.array([1.0, 4.0, 0.25])))
+    for bad in ((1.0, 0.0, 1.0), (1.0, -2.0, 1.0), (math.nan, 1.0, 1.0), (1.0, 1.0, math.inf)):
+        with pytest.raises(ValueError, match="output_scales"):
+            UncertaintySpec.model_validate({**_constant(cov), "output_scales": bad})
+
+
+def _outer(scales: np.ndarray) -> np.ndarray:
+    d = np.sqrt(scales)
+    return d[:, None] * d[None, :]
