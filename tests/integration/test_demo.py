@@ -12,6 +12,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pytest
 
@@ -79,6 +80,13 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(quick_demo: DemoRu
         manifest = load_artifact(Path(summary["models"][name]["folder"])).manifest
         assert summary["models"][name]["test_se2_m"] == manifest.metrics["test_se2_m"]
         assert f"{name}: test SE(2) error {1000 * manifest.metrics['test_se2_m']:.1f} mm" in page
+    u = summary["uncertainty"]  # the GP, calibrated on the same test pushes, and the GP with the box's pose
+    assert u["model"] == "GP" and u["test_se2_m"] > 0 and u["pose_test_se2_m"] > 0 and np.isfinite(u["nll"])
+    assert 0 <= u["joint_coverage"]["0.68"] <= u["joint_coverage"]["0.95"] <= 1
+    assert len(u["joint_reliability"]) == len(u["reliability_levels"]) and u["joint_reliability"] == sorted(
+        u["joint_reliability"]
+    )
+    assert f"GP (with uncertainty): test SE(2) error {1000 * u['test_se2_m']:.1f} mm, NLL {u['nll']:.2f}" in page
     mpc = summary["mpc"]
     assert mpc is not None and 1 <= mpc["pushes"] <= MPC_PUSHES
     assert mpc["true_distance_to_goal"] is not None, "the sim's ground truth after the execution"

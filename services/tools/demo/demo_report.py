@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import html
 import json
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 
 from lab_config import LabConfig
 from protocols import codec, push_dataset
@@ -63,6 +65,7 @@ def summary_of(outcome: DemoOutcome, paths: DemoPaths, session: Path, lab: LabCo
         "noise_floor_se2_m": models.floor_se2_m if models else None,
         "noise_floor_any_start_se2_m": models.floor_any_start_se2_m if models else None,
         "learning_curve": models.curve if models else {},
+        "uncertainty": asdict(models.uncertainty) if models and models.uncertainty else None,
         "training_s": models.seconds if models else {},
         # reached: by the sim's ground truth where it is known; the executor stops on the camera's pose
         "mpc": None if mpc is None else {
@@ -90,7 +93,7 @@ def _reached(distance: float, threshold: float) -> bool:
 
 # --- figures ---------------------------------------------------------------------------------------------------
 def _models_figure(summary: dict[str, Any], path: Path) -> Path:
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, axes = plt.subplots(1, 3, figsize=(17, 4.5))
     names = list(summary["models"])
     errors = [1000 * (summary["models"][n]["test_se2_m"] or 0.0) for n in names]
     axes[0].bar(names, errors, color=["tab:gray", "tab:blue", "tab:green"][: len(names)])
@@ -116,10 +119,22 @@ def _models_figure(summary: dict[str, Any], path: Path) -> Path:
     axes[1].set_title("learning curve (one run per point)" if curve else "learning curve: not in --quick")
     if curve:
         axes[1].legend()
+    _reliability(axes[2], summary.get("uncertainty"))
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def _reliability(ax: Axes, u: dict[str, Any] | None) -> None:
+    """The probabilistic model's joint reliability on the test set: on the diagonal when calibrated."""
+    ax.plot([0, 1], [0, 1], color="k", lw=0.8, ls="--")
+    if u:
+        ax.plot(u["reliability_levels"], u["joint_reliability"], "o-", ms=3, color="tab:purple", label=u["model"])
+        ax.legend(loc="upper left")
+    ax.set_xlabel("nominal coverage of the predicted (x, y, gamma) region")
+    ax.set_ylabel("fraction of test outcomes inside")
+    ax.set_title("calibration of the model's uncertainty" if u else "no probabilistic model trained")
 
 
 def _plan_figures(outcome: DemoOutcome, lab: LabConfig, folder: Path) -> list[Path]:
@@ -201,6 +216,14 @@ def _lines(summary: dict[str, Any]) -> list[str]:
            f"({summary['mcap_push_samples']} push samples in the session log)"]  # fmt: skip
     for name, m in summary["models"].items():
         out.append(f"{name}: test SE(2) error {1000 * (m['test_se2_m'] or 0):.1f} mm ({m['model_id']})")
+    u = summary.get("uncertainty")
+    if u:
+        out.append(
+            f"{u['model']} (with uncertainty): test SE(2) error {1000 * u['test_se2_m']:.1f} mm, NLL {u['nll']:.2f} "
+            f"nats per push, {100 * u['joint_coverage']['0.68']:.0f} % of outcomes inside its 68 % region and "
+            f"{100 * u['joint_coverage']['0.95']:.0f} % inside its 95 % region; with the box's pose as input "
+            f"{1000 * u['pose_test_se2_m']:.1f} mm"
+        )
     floor = summary.get("noise_floor_se2_m")
     if floor:
         anywhere = 1000 * summary["noise_floor_any_start_se2_m"]

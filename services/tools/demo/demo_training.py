@@ -1,6 +1,8 @@
 """The demo's learning part: the analytic baseline, B0 and N2 (thesis 3.3) trained on the explored dataset with
 progress bars, their test errors, a small learning curve, and the sim's noise floor to compare them with. N2 is
-saved last, so the learner announces it last and the planner plans with it."""
+saved last, so the learner announces it last and the planner plans with it. Beside them, a model that says how
+sure it is: the sparse GP, calibrated on the test set (NLL, coverage of its 68 % and 95 % regions), and the same
+GP with the box's pose on the table as input too (kept in memory: the planner takes thesis-input models)."""
 
 from __future__ import annotations
 
@@ -30,6 +32,22 @@ class TrainedModels:
     curve: dict[str, list[tuple[int, float]]] = field(default_factory=dict)  # model -> (training pushes, test SE(2))
     floor_se2_m: float | None = None  # the recorded noise floor (same start)
     floor_any_start_se2_m: float | None = None
+    uncertainty: DemoUncertainty | None = None
+
+
+@dataclass(frozen=True)
+class DemoUncertainty:
+    """The probabilistic model's figures on the test set, and the same kind with the box's pose as input."""
+
+    model: str
+    test_se2_m: float
+    nll: float  # nats per push
+    joint_coverage: dict[str, float]  # "0.68", "0.95" -> fraction of outcomes inside the joint region
+    worst_gap_points: float  # over the outputs and joint, both levels
+    reliability_levels: list[float]
+    joint_reliability: list[float]  # observed coverage of the joint region at each level
+    pose_test_se2_m: float
+    seconds: float
 
 
 def _bar(console: Console) -> Progress:
@@ -66,9 +84,41 @@ def train_demo_models(dataset: Path, models_dir: Path, size: DemoSize, console: 
             out.test_se2_m[name] = err.se2_m
             out.seconds[name] = time.perf_counter() - t0
             progress.update(task, completed=progress.tasks[task].total)
+        out.uncertainty = _uncertainty(data, cfg, progress)
         if size.curve_sizes:
             out.curve = _learning_curve(data, cfg, size.curve_sizes, progress)
     return out
+
+
+#: the demo's probabilistic model: the sparse GP (the best on validation in `report models` on 3,000 pushes)
+UNCERTAIN_MODEL = "GP"
+
+
+def _uncertainty(data: TrainingData, cfg: LearnerConfig, progress: Progress) -> DemoUncertainty:
+    """The GP trained on the thesis inputs and on them plus the box's pose (one run each, seed 0)."""
+    from protocols.push_predictor import PushPredictor
+    from services.learner.calibration import RELIABILITY_LEVELS, calibration_of
+    from services.learner.evaluation import evaluate
+    from services.learner.model_runs import train_model
+
+    task = progress.add_task(f"training {UNCERTAIN_MODEL}, without and with the pose", total=2)
+    t0 = time.perf_counter()
+    w, test = cfg.rotation_weight_m_per_rad, data.split.test
+    trained = train_model(UNCERTAIN_MODEL, data, cfg, seed=0)
+    mean, cov = trained.artifact.predict_distribution(test.x)
+    cal = calibration_of(mean, cov, test.y, w)
+    progress.advance(task)
+    posed = data.with_pose()
+    with_pose = train_model(UNCERTAIN_MODEL, posed, cfg, seed=0)
+    pose_err = evaluate(PushPredictor(with_pose.artifact), posed.split.test, w)
+    progress.advance(task)
+    return DemoUncertainty(
+        model=UNCERTAIN_MODEL, test_se2_m=cal.se2_m, nll=cal.nll,
+        joint_coverage={f"{lv:.2f}": v for lv, v in cal.coverage["joint"].items()},
+        worst_gap_points=cal.worst_gap_points(), reliability_levels=list(RELIABILITY_LEVELS),
+        joint_reliability=cal.reliability["joint"], pose_test_se2_m=pose_err.se2_m,
+        seconds=time.perf_counter() - t0,
+    )  # fmt: skip
 
 
 def _learning_curve(
