@@ -53,9 +53,19 @@ class CameraRenderer:
         self.render_ms: list[float] = []
         self.error: BaseException | None = None
         self._sensor_seed: int | None = None  # a new seed for the sensor noise of the frames requested after it
+        self._set_up = threading.Event()  # the GL context, the lens maps and the sensor model exist (or it failed)
 
     def start(self) -> None:
         self._thread.start()
+
+    def wait_set_up(self, timeout_s: float) -> None:
+        """Until the thread has its GL context and lens maps: that start-up holds the interpreter for seconds on a
+        loaded host (the Renderer's constructor keeps the GIL), which an RTDE stream in this process must not
+        meet. RuntimeError naming the cause if it failed or did not finish in `timeout_s`."""
+        if not self._set_up.wait(timeout_s):
+            raise RuntimeError(f"the camera renderer did not start within {timeout_s:g} s")
+        if self.error is not None:
+            raise RuntimeError(f"the camera renderer failed to start: {self.error}") from self.error
 
     def close(self) -> None:
         self._queue.put(None)
@@ -85,6 +95,8 @@ class CameraRenderer:
         except BaseException as exc:  # keep the failure visible to the node instead of dying silently
             self.error = exc
             log.exception("camera renderer failed")
+        finally:
+            self._set_up.set()
 
     def _loop(self) -> None:
         cam = self.cfg.camera
@@ -100,6 +112,7 @@ class CameraRenderer:
         lens = LensModel.build(cam, (width, height), cam.fy_px, self.cfg.errors.lens_distortion_enabled)
         sensor = SensorErrors((cam.height_px, cam.width_px, 3), self.cfg.errors, self.cfg.errors.seed + 1)
         intrinsics = nominal_intrinsics(cam)
+        self._set_up.set()
         while True:
             item = self._queue.get()
             if item is None:

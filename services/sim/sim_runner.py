@@ -33,6 +33,8 @@ RELEASE_GRACE_S = 2.0
 #: the most wall time the physics makes up when it fell behind its pace (a stall, a slow host); beyond it the pace
 #: goes on from where it is, so sim time never runs in bursts faster than the real-time factor asks
 MAX_CATCH_UP_S = 0.05
+#: a bound on the camera renderer's start-up (GL context, lens maps): 0.6-1.0 s measured on this 2-core host
+RENDERER_START_TIMEOUT_S = 120.0
 
 
 @dataclass
@@ -129,7 +131,9 @@ class SimRunner:
 
     # --- lifecycle ------------------------------------------------------------------------------------
     def start(self) -> None:
+        """The camera first, then the RTDE server and the physics: a client that connects meets a steady stream."""
         self.renderer.start()
+        self.renderer.wait_set_up(RENDERER_START_TIMEOUT_S)
         if self.server is not None:
             self.server.start()
         self._thread.start()
