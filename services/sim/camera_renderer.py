@@ -59,9 +59,9 @@ class CameraRenderer:
         self._thread.start()
 
     def wait_set_up(self, timeout_s: float) -> None:
-        """Until the thread has its GL context and lens maps: that start-up holds the interpreter for seconds on a
-        loaded host (the Renderer's constructor keeps the GIL), which an RTDE stream in this process must not
-        meet. RuntimeError naming the cause if it failed or did not finish in `timeout_s`."""
+        """Until the thread has its GL context and lens maps: the sim serves RTDE only after that start-up's load,
+        which a client's stream (a gap over 2.5 s ends ur_rtde's receive thread) should not meet. RuntimeError
+        naming the cause if it failed or did not finish in `timeout_s`."""
         if not self._set_up.wait(timeout_s):
             raise RuntimeError(f"the camera renderer did not start within {timeout_s:g} s")
         if self.error is not None:
