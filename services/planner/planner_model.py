@@ -13,16 +13,13 @@ from services.planner.push_rollouts import PushModel
 
 
 def newest_artifact(models_dir: Path) -> Path:
-    """The newest artifact the planner can use: one of the thesis's inputs alone (a pose model is skipped)."""
+    """The newest artifact in `models_dir` (a model with the box's pose as input too: the rollouts then predict
+    every step from where the box has got to)."""
     from protocols.model_shelf import ModelShelf
 
     shelf = ModelShelf(models_dir)
     shelf.scan()
-    usable = [shelf.models[i] for i in shelf.order if not shelf.models[i].manifest.takes_pose]
-    if not usable:
-        shelf.get("")  # no model at all: its error
-        raise LookupError(f"no model in {models_dir} without the box's pose as input (the planner cannot use those)")
-    return usable[-1].folder
+    return shelf.get("").folder
 
 
 def push_model(lab: LabConfig, artifact: Path, cache_size: int = 100_000) -> PushModel:
@@ -32,10 +29,4 @@ def push_model(lab: LabConfig, artifact: Path, cache_size: int = 100_000) -> Pus
     cfg = lab.services.get("planner")
     cfg = cfg if isinstance(cfg, PlannerConfig) else PlannerConfig()
     controls = ControlMap(lab.cell.box.footprint, cfg.push_angle_limit_rad, cfg.push_distance_range_m)
-    predictor = PushPredictor.load(artifact, cache_size)
-    if predictor.takes_pose:
-        # the rollouts repeat one transform along a path (thesis 3.4): a model whose push depends on where the
-        # box is would need a prediction per step, which the planner does not make
-        raise ValueError(f"model {predictor.model_id} takes the box's pose as input; the planner plans with models "
-                         "of the thesis's inputs alone (train without --pose)")  # fmt: skip
-    return PushModel(predictor, controls)
+    return PushModel(PushPredictor.load(artifact, cache_size), controls)

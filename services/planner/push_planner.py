@@ -147,13 +147,15 @@ class _Propagator(oc.StatePropagator):
         p = self.planner
         c = (control[0], control[1], control[2])
         pose = _read(state)
-        transform = np.array(p.model.transform_one(c))
+        posed = p.model.takes_pose
+        transform = None if posed else np.array(p.model.transform_one(c))
         inputs = p.model.controls.pushes(np.array(c))
         for _ in range(max(1, round(duration))):
             if not p.cell.clear_pushes(pose[None], inputs)[0]:
                 _write(result, (OFF_TABLE_M, OFF_TABLE_M, 0.0))
                 return
-            pose = compose_arrays(pose, transform)
+            step = np.array(p.model.transform_one(c, pose)) if transform is None else transform
+            pose = compose_arrays(pose, step)
         _write(result, pose)
 
     def canPropagateBackward(self) -> bool:
@@ -293,18 +295,14 @@ class PushPlanner:
         planning_time_s: float = 0.0,
     ) -> PlannedPath:
         """A path of these controls from `start` as the model predicts it (the poses a plan promises)."""
-        poses = [np.asarray(start, dtype=float)]
-        if len(controls):
-            transforms = self.model.transforms(controls)
-            for t in transforms:
-                poses.append(compose_arrays(poses[-1], t))
+        poses = self.model.path(start, controls)
         return PlannedPath(
             strategy=strategy,
             planner=planner,
             start=np.asarray(start, dtype=float),
             goal=np.asarray(goal, dtype=float),
             controls=controls,
-            poses=np.array(poses),
+            poses=poses,
             exact=exact,
             planning_time_s=planning_time_s,
             tree=None,
@@ -321,7 +319,7 @@ class PushPlanner:
         cfg = self.config
         candidates = random_controls(self.rng, 2 * cfg.samples_count)
         inputs = self.model.controls.pushes(candidates)
-        ends = compose_arrays(np.broadcast_to(start, (len(candidates), 3)), self.model.transforms(candidates))
+        ends = compose_arrays(np.broadcast_to(start, (len(candidates), 3)), self.model.transforms(candidates, start))
         clear = self.cell.clear_pushes(np.broadcast_to(start, (len(candidates), 3)), inputs)
         if not clear.any():
             return None

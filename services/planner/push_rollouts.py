@@ -1,7 +1,8 @@
 """Predicting where pushes take the box, many at once, and the choices the sampling strategies make from those
 predictions (thesis 3.4.3): the directed choice of algorithm 3.1 (and 3.2, whose candidates are chained), the
 steering of algorithm 3.3. One batched model call per sampling call; single pushes go through the predictor's
-cache. Pure: a predictor and a planning cell in, arrays out."""
+cache. A model that takes the box's pose is asked at every step from where the box has got to. Pure: a predictor
+and a planning cell in, arrays out."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from protocols.model_artifact import pose_inputs
 from protocols.push_predictor import PushPredictor
 from protocols.se2 import compose_arrays
 from services.planner.planning_cell import PlanningCell, se2_distances
@@ -20,25 +22,57 @@ Vec = NDArray[np.float64]
 
 @dataclass
 class PushModel:
-    """A push model in control space: what each control does to the box (in its frame), counted."""
+    """A push model in control space: what each control does to the box (in its frame), counted. A model that
+    takes the box's pose as input (`takes_pose`) is asked with the table-frame pose each push starts from, so a
+    control repeated along a path is predicted again at every step."""
 
     predictor: PushPredictor
     controls: ControlMap
     predictions_count: int = 0
     batches_count: int = 0
 
-    def transforms(self, controls: Vec) -> Vec:
+    @property
+    def takes_pose(self) -> bool:
+        return self.predictor.takes_pose
+
+    def inputs(self, controls: Vec, starts: Vec | None = None) -> Vec:
+        """(n, 3) controls (and, for a pose model, the (n, 3) or (3,) start poses) -> the model's input rows."""
+        pushes = self.controls.pushes(controls)
+        if not self.takes_pose:
+            return pushes
+        if starts is None:
+            raise ValueError(f"model {self.predictor.model_id} takes the box's pose: give each push's start pose")
+        poses = np.broadcast_to(np.asarray(starts, dtype=float), (len(pushes), 3))
+        return np.hstack([pushes, pose_inputs(poses)])
+
+    def transforms(self, controls: Vec, starts: Vec | None = None) -> Vec:
         """(n, 3) controls -> (n, 3) object-frame transforms, one batched model call."""
-        inputs = self.controls.pushes(controls)
+        inputs = self.inputs(controls, starts)
         self.predictions_count += len(inputs)
         self.batches_count += 1
         return self.predictor.predict(inputs)
 
-    def transform_one(self, control: tuple[float, float, float]) -> tuple[float, float, float]:
-        """One control's transform, cached: the random strategy's propagator asks again for every push it repeats."""
-        row = self.controls.pushes(np.asarray(control, dtype=float))[0]
+    def transform_one(
+        self, control: tuple[float, float, float], start: Vec | None = None
+    ) -> tuple[float, float, float]:
+        """One control's transform, cached: the random strategy's propagator asks again for every push it repeats
+        (a pose model's rows differ with the pose, so they seldom repeat)."""
+        row = self.inputs(np.asarray(control, dtype=float), start)[0]
         self.predictions_count += 1
         return self.predictor.predict_one(tuple(float(v) for v in row))
+
+    def path(self, start: Vec, controls: Vec) -> Vec:
+        """The poses a sequence of controls takes the box through from `start`: (len(controls) + 1, 3)."""
+        poses = [np.asarray(start, dtype=float)]
+        if not len(controls):
+            return np.array(poses)
+        if self.takes_pose:
+            for c in controls:
+                poses.append(compose_arrays(poses[-1], self.transforms(np.asarray(c)[None], poses[-1])[0]))
+        else:
+            for t in self.transforms(controls):
+                poses.append(compose_arrays(poses[-1], t))
+        return np.array(poses)
 
 
 @dataclass(frozen=True)
@@ -52,7 +86,9 @@ class Rollouts:
 
 
 def roll_out(model: PushModel, cell: PlanningCell, start: Vec, controls: Vec, steps: int) -> Rollouts:
-    transforms = model.transforms(controls)
+    """Each control repeated up to `steps` times from `start`: one model call for a thesis-input model (the
+    same transform at every step), one per step for a pose model (from where each candidate has got to)."""
+    transforms = None if model.takes_pose else model.transforms(controls)
     inputs = model.controls.pushes(controls)
     k = len(controls)
     poses = np.empty((k, steps + 1, 3))
@@ -60,7 +96,8 @@ def roll_out(model: PushModel, cell: PlanningCell, start: Vec, controls: Vec, st
     alive = np.ones(k, dtype=bool)
     valid = np.zeros(k, dtype=np.int64)
     for i in range(steps):
-        nxt = compose_arrays(poses[:, i], transforms)
+        step = transforms if transforms is not None else model.transforms(controls, poses[:, i])
+        nxt = compose_arrays(poses[:, i], step)
         poses[:, i + 1] = nxt
         alive &= cell.clear_pushes(poses[:, i], inputs) & cell.valid_poses(nxt)
         valid += alive

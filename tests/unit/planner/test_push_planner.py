@@ -88,3 +88,30 @@ def test_intermediate_states_and_longer_durations_still_plan(planner_artifact):
     planner, sc = _planner(planner_artifact, "rotate_60deg", intermediate_states=True, max_control_duration_count=10)
     path = planner.plan(sc.start, sc.goal, "directed", time_limit_s=EXACT_BOUND_S)
     assert path.exact and path.end_distance(0.5) <= CFG.goal_threshold_m
+
+
+@pytest.fixture(scope="module")
+def pose_artifact(tmp_path_factory):
+    """N1 with the box's pose as input too, trained briefly on the 400-push fixture."""
+    from pathlib import Path
+
+    from services.learner.config import LearnerConfig, TrainingProtocol
+    from services.learner.model_runs import save_model, train_model
+    from services.learner.training_data import load_training_data
+
+    cfg = LearnerConfig(protocol=TrainingProtocol(epochs_count=6, train_steps_count=300))
+    fixture = Path(__file__).parents[3] / "datasets" / "fixtures" / "protocol2-400"
+    data = load_training_data([fixture], cfg, filtered=False).with_pose()
+    return save_model(train_model("N1", data, cfg, 0), tmp_path_factory.mktemp("pose-model"), {})
+
+
+@pytest.mark.parametrize("strategy", ["random", "chained"])
+def test_a_pose_model_plans_and_its_plan_is_its_own_rollout(pose_artifact, strategy):
+    """The propagator (random) and the batched rollouts (chained) ask the pose model at every step."""
+    planner, sc = _planner(pose_artifact, "translate_x")
+    assert planner.model.takes_pose
+    path = planner.plan(sc.start, sc.goal, strategy, time_limit_s=EXACT_BOUND_S)
+    assert path.exact and path.end_distance(0.5) <= CFG.goal_threshold_m
+    again = planner.rolled(strategy, "RRT", path.start, path.goal, path.controls, True)
+    assert np.allclose(again.poses, path.poses, atol=1e-9)
+    assert planner.cell.valid_poses(path.poses).all()
