@@ -16,7 +16,8 @@ Two kinds of predictor:
 - "sparse_gp": Gaussian processes over inducing points (no heads; `protocols/model_uncertainty.py`).
 `ModelArtifact.predict` runs each with numpy. Version 2 added the kind (version 1 knew only heads); version 3
 the uncertainty (`protocols/model_uncertainty.py`: a covariance per push, from a constant, an ensemble's members,
-a covariance head or the GP) and heads' `member` and `role`. Version 2 artifacts still load (no uncertainty).
+a covariance head or the GP) and heads' `member` and `role`; version 4 the uncertainty's `tail_dof` (a
+Student-t law around the mean). Version 2 and 3 artifacts still load (2: no uncertainty; 3: Gaussian).
 """
 
 from __future__ import annotations
@@ -45,8 +46,8 @@ from protocols.model_uncertainty import (
 )
 
 FORMAT = "pushlab.model_artifact"
-VERSION = 3
-READABLE_VERSIONS = (2, 3)
+VERSION = 4
+READABLE_VERSIONS = (2, 3, 4)
 MANIFEST_FILE = "model.json"
 WEIGHTS_FILE = "weights.npz"
 #: thesis 3.3.1: X = (x_A, y_A, alpha, beta, d), Y = (x_T, y_T, gamma_T): the transform P -> P' in P's frame
@@ -154,7 +155,7 @@ class Manifest(_Spec):
     data: DataRef
     metrics: dict[str, float] = Field(default_factory=dict)
     training: dict[str, Any] = Field(default_factory=dict)
-    uncertainty: UncertaintySpec | None = Field(default=None, description="version 3: how sure the model is")
+    uncertainty: UncertaintySpec | None = Field(default=None, description="version 3+: how sure the model is")
 
     @property
     def takes_pose(self) -> bool:
@@ -262,6 +263,12 @@ class ModelArtifact:
     @property
     def has_uncertainty(self) -> bool:
         return self.manifest.uncertainty is not None
+
+    @property
+    def tail_dof(self) -> float | None:
+        """Degrees of freedom of the Student-t law around the mean; None: Gaussian (or no uncertainty)."""
+        u = self.manifest.uncertainty
+        return None if u is None else u.tail_dof
 
     @property
     def members_count(self) -> int:

@@ -1,6 +1,7 @@
-"""How sure a push model is: the uncertainty part of a model artifact (format version 3) and its evaluation with
-numpy. Every kind gives, per push, a Gaussian over the transform (x_T, y_T, gamma_T): a mean and a 3 x 3
-covariance in physical units (m, m, rad).
+"""How sure a push model is: the uncertainty part of a model artifact (format version 3; 4 adds `tail_dof`) and
+its evaluation with numpy. Every kind gives, per push, a law over the transform (x_T, y_T, gamma_T): a mean and a
+3 x 3 covariance in physical units (m, m, rad); Gaussian, or a Student-t with `tail_dof` degrees of freedom (and
+that covariance) where a recalibration found the outcomes heavier-tailed.
 
 - "constant": a point model plus one covariance for every push, the covariance of its residuals on the
   validation set (the baseline a heteroscedastic model must beat);
@@ -93,7 +94,19 @@ class UncertaintySpec(_Spec):
         description="per output (x, y, yaw): its variance times s_i, covariances times sqrt(s_i s_j) (the "
         "correlations kept); a recalibration on validation, after covariance_scale",
     )
+    tail_dof: float | None = Field(
+        default=None,
+        description="degrees of freedom of a multivariate Student-t law around the mean, with the covariance above "
+        "(its scale matrix cov (nu - 2) / nu); None: Gaussian. Fitted on validation with the scales (version 4)",
+    )
     calibration: dict[str, float] = Field(default_factory=dict, description="validation-set figures of the fit")
+
+    @field_validator("tail_dof")
+    @classmethod
+    def _tail_dof(cls, v: float | None) -> float | None:
+        if v is not None and not (math.isfinite(v) and 2.0 < v <= 1e6):
+            raise UncertaintyError(f"tail_dof must be finite and in (2, 1e6] (a Student-t with a covariance), got {v}")
+        return v
 
     @field_validator("output_scales")
     @classmethod

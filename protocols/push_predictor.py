@@ -68,6 +68,11 @@ class PushPredictor:
         return self.artifact.has_uncertainty
 
     @property
+    def tail_dof(self) -> float | None:
+        """The Student-t's degrees of freedom around `predict_distribution`'s mean; None: Gaussian."""
+        return self.artifact.tail_dof
+
+    @property
     def takes_pose(self) -> bool:
         """Whether each push's inputs end with the box's pose on the table (model_artifact.POSE_INPUTS)."""
         return self.artifact.manifest.takes_pose

@@ -53,3 +53,9 @@ class PredictReply(Message):
     covariances: tuple[Covariance, ...] = Field(
         default=(), description="one per push when asked for (with_covariance), else none"
     )
+    tail_dof: float | None = Field(
+        default=None,
+        gt=2,
+        description="with covariances: the Student-t's degrees of freedom around each mean (the covariance is the "
+        "law's covariance); None: Gaussian",
+    )

@@ -1,7 +1,13 @@
-"""Is a model as sure as it should be? For Gaussian predictions (a mean and a 3 x 3 covariance per push) against
-the outcomes: the negative log-likelihood, and the fraction of outcomes inside the predicted central regions,
-per output (an interval of the marginal) and joint (an ellipsoid: the Mahalanobis distance's chi-square law with
-3 degrees of freedom). A calibrated model puts 68 % of outcomes inside its 68 % regions. Pure numpy."""
+"""Is a model as sure as it should be? For predictions of a mean and a 3 x 3 covariance per push against the
+outcomes: the negative log-likelihood, and the fraction of outcomes inside the predicted central regions, per
+output (an interval of the marginal) and joint (an ellipsoid). A calibrated model puts 68 % of outcomes inside
+its 68 % regions.
+
+The law around the mean is Gaussian (the joint region: the Mahalanobis distance's chi-square law with 3 degrees
+of freedom) or, where the artifact names `tail_dof` = nu, a multivariate Student-t with that covariance (scale
+matrix cov (nu - 2) / nu; marginals t with nu degrees of freedom, the joint region: Mahalanobis / 3 ~ F(3, nu)).
+Pushing's outcomes are heavier-tailed than a Gaussian (Yu et al. 2016 Table IV: "at least three modes"): with one
+covariance, a Gaussian's 68 % region then holds too many and its 95 % region too few."""
 
 from __future__ import annotations
 
@@ -10,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import special
 
 from protocols.model_artifact import THESIS_OUTPUTS
 from protocols.se2 import se2_distance_arrays, wrap_angle
@@ -19,13 +26,46 @@ LEVELS = (0.68, 0.95)
 #: nominal levels of the reliability figure
 RELIABILITY_LEVELS = tuple(round(0.05 * k, 2) for k in range(1, 20))
 
-_erf = np.vectorize(math.erf, otypes=[float])
-
 
 def chi2_3_cdf(q: Vec) -> Vec:
     """The chi-square distribution function with 3 degrees of freedom (closed form)."""
     q = np.maximum(np.asarray(q, dtype=float), 0.0)
-    return _erf(np.sqrt(q / 2.0)) - np.sqrt(2.0 * q / math.pi) * np.exp(-q / 2.0)
+    return special.erf(np.sqrt(q / 2.0)) - np.sqrt(2.0 * q / math.pi) * np.exp(-q / 2.0)
+
+
+def marginal_reach(z_abs: Vec, tail_dof: float | None = None) -> Vec:
+    """The mass of the central interval of one output's marginal that just reaches |residual| / std = `z_abs`."""
+    z = np.abs(np.asarray(z_abs, dtype=float))
+    if tail_dof is None:
+        return np.asarray(special.erf(z / math.sqrt(2.0)), dtype=float)
+    t = z * math.sqrt(tail_dof / (tail_dof - 2.0))  # std -> the t's scale
+    return np.asarray(2.0 * special.stdtr(tail_dof, t) - 1.0, dtype=float)
+
+
+def joint_reach(maha2: Vec, tail_dof: float | None = None) -> Vec:
+    """The mass of the central ellipsoid that just reaches Mahalanobis distance^2 `maha2` (against the covariance)."""
+    q = np.maximum(np.asarray(maha2, dtype=float), 0.0)
+    if tail_dof is None:
+        return chi2_3_cdf(q)
+    return np.asarray(special.fdtr(3.0, tail_dof, q * tail_dof / (tail_dof - 2.0) / 3.0), dtype=float)
+
+
+def negative_log_likelihood(maha2: Vec, log_det: Vec, tail_dof: float | None = None) -> Vec:
+    """Per push, nats: of the Gaussian or Student-t law with the covariance whose log-determinant is `log_det`."""
+    if tail_dof is None:
+        return np.asarray(0.5 * (maha2 + log_det + 3.0 * math.log(2.0 * math.pi)), dtype=float)
+    nu = tail_dof
+    ratio = (nu - 2.0) / nu  # scale matrix = covariance x ratio
+    const = math.lgamma(nu / 2.0) - math.lgamma((nu + 3.0) / 2.0) + 1.5 * math.log(nu * math.pi)
+    log_det_scale = log_det + 3.0 * math.log(ratio)
+    return np.asarray(const + 0.5 * log_det_scale + 0.5 * (nu + 3.0) * np.log1p(maha2 / ratio / nu), dtype=float)
+
+
+def mahalanobis2_and_log_det(cov: Vec, r: Vec) -> tuple[Vec, Vec]:
+    """Per push: the squared Mahalanobis distance of residual r against covariance cov, and log det cov."""
+    chol = np.linalg.cholesky(cov)
+    z = np.linalg.solve(chol, r[..., None])[..., 0]
+    return (z**2).sum(1), 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(1)
 
 
 @dataclass(frozen=True)
@@ -61,19 +101,19 @@ class Calibration:
         return f"NLL {self.nll:.3f}, SE(2) {self.se2_m * 1000:.2f} mm, % inside 68/95: {cover}"
 
 
-def calibration_of(mean: Vec, cov: Vec, truth: Vec, rotation_weight: float) -> Calibration:
-    """Calibration of (n, 3) means and (n, 3, 3) covariances against (n, 3) outcomes (yaw differences wrapped)."""
+def calibration_of(
+    mean: Vec, cov: Vec, truth: Vec, rotation_weight: float, tail_dof: float | None = None
+) -> Calibration:
+    """Calibration of (n, 3) means and (n, 3, 3) covariances against (n, 3) outcomes (yaw differences wrapped), of
+    the Gaussian law (`tail_dof` None) or the Student-t with `tail_dof` degrees of freedom."""
     r = truth - mean
     r[:, 2] = wrap_angle(r[:, 2])
-    chol = np.linalg.cholesky(cov)
-    z = np.linalg.solve(chol, r[..., None])[..., 0]
-    maha2 = (z**2).sum(1)
-    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(1)
-    nll = 0.5 * (maha2 + log_det + 3.0 * math.log(2.0 * math.pi))
+    maha2, log_det = mahalanobis2_and_log_det(cov, r)
+    nll = negative_log_likelihood(maha2, log_det, tail_dof)
     std = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
     # the probability mass of the central region that just reaches each outcome: inside a p-region iff <= p
-    reach = {name: _erf(np.abs(r[:, j]) / std[:, j] / math.sqrt(2.0)) for j, name in enumerate(THESIS_OUTPUTS)}
-    reach["joint"] = chi2_3_cdf(maha2)
+    reach = {name: marginal_reach(r[:, j] / std[:, j], tail_dof) for j, name in enumerate(THESIS_OUTPUTS)}
+    reach["joint"] = joint_reach(maha2, tail_dof)
     return Calibration(
         pushes_count=len(mean),
         nll=float(nll.mean()),

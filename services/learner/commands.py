@@ -102,7 +102,8 @@ def _train(args: argparse.Namespace, console: Console) -> int:
             metrics = {f"test_{k}": v for k, v in err.as_dict().items()}
             nll = inside = ""
             if predictor.has_uncertainty:
-                cal = calibration_of(*predictor.predict_distribution(s.test.x), s.test.y, cfg.rotation_weight_m_per_rad)
+                mean, cov = predictor.predict_distribution(s.test.x)
+                cal = calibration_of(mean, cov, s.test.y, cfg.rotation_weight_m_per_rad, predictor.tail_dof)
                 joint = cal.coverage["joint"]
                 metrics |= {
                     "test_nll": cal.nll,

@@ -50,6 +50,7 @@ def predict(shelf: ModelShelf, request: PredictRequest) -> PredictReply:
         model_id=model.manifest.model_id,
         transforms=tuple((float(a), float(b), float(c)) for a, b, c in transforms),
         covariances=covariances,
+        tail_dof=model.predictor.tail_dof if request.with_covariance else None,
     )
 
 

@@ -27,7 +27,13 @@ from protocols.model_uncertainty import (
     rbf,
 )
 from protocols.se2 import wrap_angle
-from services.learner.calibration import LEVELS, chi2_3_cdf
+from services.learner.calibration import (
+    LEVELS,
+    joint_reach,
+    mahalanobis2_and_log_det,
+    marginal_reach,
+    negative_log_likelihood,
+)
 from services.learner.config import LearnerConfig
 from services.learner.features import PushData, Split
 from services.learner.networks import N1, LayerSpec, NetSpec, PushNet, linear_arrays, make_optimizer
@@ -73,16 +79,19 @@ def _as_tuple(cov: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(v) for v in row) for row in sym)
 
 
-def _coverage_gaps(cov: np.ndarray, r: np.ndarray, scales: np.ndarray) -> dict[str, list[float]]:
+def _coverage_gaps(
+    cov: np.ndarray, r: np.ndarray, scales: np.ndarray, tail_dof: float | None = None
+) -> dict[str, list[float]]:
     """|observed - nominal| at each level of LEVELS, per output (0, 1, 2) and joint, of covariances `cov` with
-    output i's variance times scales[i] (covariances times sqrt(scales[i] scales[j]))."""
+    output i's variance times scales[i] (covariances times sqrt(scales[i] scales[j])), of the Gaussian law or the
+    Student-t with `tail_dof` degrees of freedom."""
     d = np.sqrt(scales)
     c = cov * d[None, :, None] * d[None, None, :]
     maha2 = (np.linalg.solve(np.linalg.cholesky(c), r[..., None])[..., 0] ** 2).sum(1)
-    z2 = r**2 / np.diagonal(c, axis1=1, axis2=2)
-    gaps = {"joint": [abs(float((chi2_3_cdf(maha2) <= lv).mean()) - lv) for lv in LEVELS]}
+    z = np.abs(r) / np.sqrt(np.diagonal(c, axis1=1, axis2=2))
+    gaps = {"joint": [abs(float((joint_reach(maha2, tail_dof) <= lv).mean()) - lv) for lv in LEVELS]}
     for j in range(3):
-        reach = np.array([math.erf(v) for v in np.sqrt(z2[:, j] / 2.0)])
+        reach = marginal_reach(z[:, j], tail_dof)
         gaps[str(j)] = [abs(float((reach <= lv).mean()) - lv) for lv in LEVELS]
     return gaps
 
@@ -95,49 +104,80 @@ def _worst(gaps: dict[str, list[float]]) -> float:
 SCALE_GRID = np.exp(np.linspace(math.log(0.05), math.log(50.0), 93))
 OUTPUT_SCALE_GRID = np.exp(np.linspace(math.log(0.25), math.log(4.0), 57))
 BALANCE_GRID = np.exp(np.linspace(math.log(0.5), math.log(2.0), 31))
+#: the Student-t laws a recalibration tries beside the Gaussian: degrees of freedom (3 has the heaviest tails a
+#: covariance allows at a whole number; 30 is close to Gaussian)
+TAIL_DOF_GRID = (3.0, 4.0, 5.0, 6.0, 8.0, 12.0, 20.0, 30.0)
+#: a Student-t replaces the Gaussian only where its validation NLL is lower by more than this (nats per push)
+TAIL_MIN_NLL_GAIN = 0.005
 
 
 @dataclass(frozen=True)
 class CovarianceScales:
-    """A recalibration: every covariance times `single`, then output i's variance times outputs[i]."""
+    """A recalibration: every covariance times `single`, then output i's variance times outputs[i]; the law
+    Gaussian (`tail_dof` None) or Student-t."""
 
     single: float
     outputs: tuple[float, float, float]
     worst_gap_before: float  # fractions, on the set it was fitted on
     worst_gap: float
+    tail_dof: float | None = None
+    nll: float = math.nan  # mean per push on the set it was fitted on, nats
 
 
-def fit_scales(cov: np.ndarray, r: np.ndarray) -> CovarianceScales:
+def fit_scales(cov: np.ndarray, r: np.ndarray, tail_dof: float | None = None) -> CovarianceScales:
     """Scales that bring the 68 % and 95 % regions (each output and joint) of covariances `cov` (n, 3, 3) closest
-    to nominal for residuals `r` (n, 3): first one scale for all; then, where it narrows the worst gap further,
-    one per output (each output's variance to its own best, then a common factor for the joint)."""
+    to nominal for residuals `r` (n, 3), for one law: first one scale for all; then, where it narrows the worst
+    gap further, one per output (each output's variance to its own best, then a common factor for the joint)."""
     ones = np.ones(3)
-    single = float(min(SCALE_GRID, key=lambda v: _worst(_coverage_gaps(cov, r, ones * v))))
+
+    def worst(scales: np.ndarray) -> float:
+        return _worst(_coverage_gaps(cov, r, scales, tail_dof))
+
+    single = float(min(SCALE_GRID, key=lambda v: worst(ones * v)))
     per = np.full(3, single)
     for j in range(3):
         key, pick = str(j), np.arange(3) == j
-        per[j] = min(OUTPUT_SCALE_GRID * single, key=lambda v: max(_coverage_gaps(cov, r, np.where(pick, v, per))[key]))
-    balanced = per * min(BALANCE_GRID, key=lambda v: _worst(_coverage_gaps(cov, r, per * v)))
-    single_gap, per_gap = _worst(_coverage_gaps(cov, r, ones * single)), _worst(_coverage_gaps(cov, r, balanced))
+        per[j] = min(OUTPUT_SCALE_GRID * single,
+                     key=lambda v: max(_coverage_gaps(cov, r, np.where(pick, v, per), tail_dof)[key]))  # fmt: skip
+    balanced = per * min(BALANCE_GRID, key=lambda v: worst(per * v))
+    single_gap, per_gap = worst(ones * single), worst(balanced)
     outputs = ones if per_gap >= single_gap else balanced / single
+    maha2, log_det = mahalanobis2_and_log_det(cov * _outer(outputs * single), r)
+    nll = float(negative_log_likelihood(maha2, log_det, tail_dof).mean())
     return CovarianceScales(single, (float(outputs[0]), float(outputs[1]), float(outputs[2])),
-                            _worst(_coverage_gaps(cov, r, ones)), min(single_gap, per_gap))  # fmt: skip
+                            _worst(_coverage_gaps(cov, r, ones)), min(single_gap, per_gap), tail_dof, nll)  # fmt: skip
+
+
+def _outer(scales: np.ndarray) -> np.ndarray:
+    d = np.sqrt(scales)
+    return d[None, :, None] * d[None, None, :]
+
+
+def fit_law(cov: np.ndarray, r: np.ndarray) -> CovarianceScales:
+    """The law around the mean and its scales: for the Gaussian and each Student-t of TAIL_DOF_GRID the scales of
+    `fit_scales` (coverage), then the law with the lowest NLL (a Student-t only where it beats the Gaussian by
+    more than TAIL_MIN_NLL_GAIN). Outcomes heavier-tailed than a Gaussian put too many inside its 68 % region and
+    too few inside its 95 % one, which no scale mends; the tails' weight is a question of likelihood, which a few
+    hundred pushes answer more steadily than the coverage of two levels."""
+    gaussian = fit_scales(cov, r)
+    best = min((fit_scales(cov, r, dof) for dof in TAIL_DOF_GRID), key=lambda f: f.nll)
+    return best if best.nll < gaussian.nll - TAIL_MIN_NLL_GAIN else gaussian
 
 
 def recalibrated(trained: TrainedModel, validation: PushData) -> TrainedModel:
-    """The model with its covariances rescaled on the validation set (`fit_scales`; Kuleshov et al. 2018
-    recalibrate on held-out data), correlations kept. The worst validation gap before and after goes into the
-    calibration."""
+    """The model with its covariances rescaled on the validation set and its law chosen there (`fit_law`;
+    Kuleshov et al. 2018 recalibrate on held-out data), correlations kept. The worst validation gap before and
+    after goes into the calibration."""
     art = trained.artifact
     u = art.manifest.uncertainty
     assert u is not None
     mean, cov = art.predict_distribution(validation.x)
-    fit = fit_scales(cov, residuals(mean, validation))
+    fit = fit_law(cov, residuals(mean, validation))
     fitted = {**u.calibration, "validation_worst_gap_before": fit.worst_gap_before,
               "validation_worst_gap": fit.worst_gap}  # fmt: skip
     scales = tuple(v * w for v, w in zip(fit.outputs, u.output_scales, strict=True))
     new_u = u.model_copy(update={"covariance_scale": fit.single * u.covariance_scale, "output_scales": scales,
-                                 "calibration": fitted})  # fmt: skip
+                                 "tail_dof": fit.tail_dof, "calibration": fitted})  # fmt: skip
     m = art.manifest.model_copy(update={"uncertainty": new_u})
     return TrainedModel(ma.ModelArtifact(m, art.weights), trained.train_losses, trained.validation_losses,
                         trained.seconds, trained.final_train_m)  # fmt: skip
@@ -337,9 +377,9 @@ def fit_sparse_gp(
         on_epoch(j, losses[-1], 0.0)
         base = model.covar_module.base_kernel
         ls = base.base_kernel.lengthscale.detach().numpy().reshape(-1)
-        outputscale = float(base.outputscale) * sd**2
-        noise = float(likelihood.noise) * sd**2
-        c = mu + sd * float(model.mean_module.constant)
+        outputscale = float(base.outputscale.detach()) * sd**2
+        noise = float(likelihood.noise.detach()) * sd**2
+        c = mu + sd * float(model.mean_module.constant.detach())
         z = model.covar_module.inducing_points.detach().numpy().copy()
         alpha, gap = titsias_arrays(x, y[:, j] - c, z, ls, outputscale, noise)
         weights[f"gp.{j}.z"], weights[f"gp.{j}.alpha"], weights[f"gp.{j}.gap"] = z, alpha, gap

@@ -147,7 +147,7 @@ def test_artifact_problems_are_clear(tmp_path):
     folder = ma.write_artifact(tmp_path / "m", manifest, weights)
     raw = json.loads((folder / "model.json").read_text())
     (folder / "model.json").write_text(json.dumps({**raw, "version": 99}))
-    with pytest.raises(ma.ArtifactFormatError, match="format version 99; this pushlab reads 2, 3"):
+    with pytest.raises(ma.ArtifactFormatError, match="format version 99; this pushlab reads 2, 3, 4"):
         ma.load_artifact(folder)
     (folder / "model.json").unlink()
     with pytest.raises(ma.ArtifactFormatError, match="not a model artifact"):

@@ -69,6 +69,7 @@ def test_models_are_announced_and_answer_predictions(tmp_path: Path) -> None:
             mean, cov = PushPredictor.load(sure_folder).predict_distribution(pushes)
             assert np.array(reply.transforms) == pytest.approx(mean, abs=1e-12)
             assert np.array(reply.covariances).reshape(-1, 3, 3) == pytest.approx(cov, rel=1e-12)
+            assert reply.tail_dof == sure.artifact.tail_dof  # the law around the mean: Student-t or None (Gaussian)
             with pytest.raises(BusError, match=f"model {ann.model_id} has no uncertainty"):
                 bus.query(topics.PREDICT, PredictRequest(model_id=ann.model_id, pushes=rows, with_covariance=True),
                           timeout_s=10)  # fmt: skip

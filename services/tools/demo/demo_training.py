@@ -106,7 +106,7 @@ def _uncertainty(data: TrainingData, cfg: LearnerConfig, progress: Progress) -> 
     w, test = cfg.rotation_weight_m_per_rad, data.split.test
     trained = train_model(UNCERTAIN_MODEL, data, cfg, seed=0)
     mean, cov = trained.artifact.predict_distribution(test.x)
-    cal = calibration_of(mean, cov, test.y, w)
+    cal = calibration_of(mean, cov, test.y, w, trained.artifact.tail_dof)
     progress.advance(task)
     posed = data.with_pose()
     with_pose = train_model(UNCERTAIN_MODEL, posed, cfg, seed=0)

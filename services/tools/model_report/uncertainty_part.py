@@ -63,10 +63,10 @@ def study_uncertainty(
             _, rcov = predictor.predict_distribution(np.array(floor.push_inputs))
             std = np.sqrt(np.diagonal(rcov, axis1=1, axis2=2))
             repeat = tuple((float(a), float(b), float(c)) for a, b, c in std)
-        results.append(ProbabilisticModel(
-            name, evaluate(predictor, s.validation, w).se2_m, calibration_of(mean, cov, s.test.y, w),
-            trained.seconds, repeat,
-        ))  # fmt: skip
+        cal = calibration_of(mean, cov, s.test.y, w, predictor.tail_dof)
+        results.append(
+            ProbabilisticModel(name, evaluate(predictor, s.validation, w).se2_m, cal, trained.seconds, repeat)
+        )
         advance()
     return results
 

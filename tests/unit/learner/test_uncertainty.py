@@ -118,7 +118,7 @@ def test_ensemble_and_constant_models_round_trip_and_the_predictor_agrees(tmp_pa
         folder = ma.write_artifact(tmp_path / trained.artifact.manifest.model_id, trained.artifact.manifest,
                                    trained.artifact.weights)  # fmt: skip
         loaded = PushPredictor.load(folder)
-        assert loaded.artifact.manifest.version == 3 and loaded.has_uncertainty
+        assert loaded.artifact.manifest.version == 4 and loaded.has_uncertainty
         mean, cov = loaded.predict_distribution(s.test.x)
         ref_mean, ref_cov = trained.artifact.predict_distribution(s.test.x)
         assert mean == pytest.approx(ref_mean) and cov == pytest.approx(ref_cov)
@@ -227,3 +227,64 @@ def test_output_scales_apply_to_the_artifacts_covariances_and_bad_ones_are_refus
 def _outer(scales: np.ndarray) -> np.ndarray:
     d = np.sqrt(scales)
     return d[:, None] * d[None, :]
+
+
+def _student_t_draws(n: int, cov: np.ndarray, dof: float, seed: int) -> np.ndarray:
+    """Outcomes of a multivariate Student-t with covariance `cov`: a Gaussian of the scale matrix cov (dof - 2) /
+    dof over sqrt(chi-square / dof)."""
+    rng = np.random.default_rng(seed)
+    g = rng.normal(size=(n, 3)) @ np.linalg.cholesky(cov * (dof - 2.0) / dof).T
+    return g / np.sqrt(rng.chisquare(dof, size=n) / dof)[:, None]
+
+
+def test_the_student_t_law_covers_heavy_tailed_outcomes_a_gaussian_of_the_same_covariance_does_not() -> None:
+    """Outcomes of a Student-t with 4 degrees of freedom: the Gaussian with their true covariance holds too many
+    inside its 68 % regions and too few inside its 95 % ones; the Student-t law with that covariance is nominal and
+    its likelihood is higher. A t with a huge nu is the Gaussian."""
+    n = 40_000
+    cov = np.array([[4.0, 1.0, 0.0], [1.0, 2.0, 0.5], [0.0, 0.5, 9.0]]) * 1e-6
+    truth = _student_t_draws(n, cov, 4.0, 3)
+    covs, mean = np.broadcast_to(cov, (n, 3, 3)).copy(), np.zeros((n, 3))
+    gaussian = calibration_of(mean, covs, truth, 0.5)
+    assert gaussian.coverage["joint"][0.68] > 0.72 and gaussian.coverage["joint"][0.95] < 0.93, gaussian.coverage
+    t = calibration_of(mean, covs, truth, 0.5, tail_dof=4.0)
+    assert t.worst_gap_points() < 1.5, t.coverage
+    assert t.nll < gaussian.nll - 0.05
+    near_gaussian = calibration_of(mean, covs, truth, 0.5, tail_dof=1e6)
+    assert near_gaussian.nll == pytest.approx(gaussian.nll, abs=1e-4)
+    for key, per in gaussian.coverage.items():
+        assert near_gaussian.coverage[key] == pytest.approx(per, abs=1e-3), key
+
+
+def test_recalibration_chooses_a_student_t_for_heavy_tails_and_keeps_the_gaussian_for_gaussian_outcomes() -> None:
+    n = 3000
+    cov = np.diag([4.0, 1.0, 9.0]) * 1e-6
+    covs = np.broadcast_to(cov, (n, 3, 3)).copy()
+    heavy = pr.fit_law(covs, _student_t_draws(n, cov, 4.0, 4))
+    assert (
+        heavy.tail_dof is not None
+        and 3.0 <= heavy.tail_dof <= 6.0
+        and heavy.nll < pr.fit_scales(covs, _student_t_draws(n, cov, 4.0, 4)).nll
+    ), heavy
+    assert heavy.worst_gap < 0.02 < pr.fit_scales(covs, _student_t_draws(n, cov, 4.0, 4)).worst_gap, heavy
+    light = pr.fit_law(covs, np.random.default_rng(5).normal(size=(n, 3)) @ np.sqrt(cov))
+    assert light.tail_dof is None, light
+
+
+def test_an_artifact_carries_its_student_t_and_a_bad_tail_is_refused(tmp_path: Path) -> None:
+    cov = [[4e-6, 0.0, 0.0], [0.0, 1e-6, 0.0], [0.0, 0.0, 1e-4]]
+    manifest = ma.Manifest(
+        model_id="lin-t", architecture="B0", created_ns=1,
+        normalisation=ma.Normalisation(inputs_a=(0,) * 5, inputs_b=(1,) * 5, outputs_a=(0,) * 3, outputs_b=(1,) * 3),
+        heads=(ma.Head(outputs=ma.THESIS_OUTPUTS, layers=(ma.Layer(weight="w", bias="b"),)),), data=REF,
+        uncertainty=UncertaintySpec(kind="constant", noise_covariance=cov, tail_dof=5.0),
+    )  # fmt: skip
+    folder = ma.write_artifact(tmp_path / "lin-t", manifest, {"w": np.ones((5, 3)), "b": np.zeros(3)})
+    predictor = PushPredictor.load(folder)
+    assert predictor.tail_dof == 5.0
+    assert predictor.artifact.manifest.version == ma.VERSION == 4
+    _, got = predictor.predict_distribution(np.ones((2, 5)))
+    assert got[0] == pytest.approx(np.array(cov))  # the law's covariance, whatever its tails
+    for bad in (2.0, 1.0, -3.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="tail_dof"):
+            UncertaintySpec.model_validate({**_constant(cov), "tail_dof": bad})
