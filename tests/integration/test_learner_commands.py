@@ -82,6 +82,7 @@ def test_report_models_writes_the_figures_and_the_goals(tmp_path: Path) -> None:
         coverage = m["test"]["coverage"]
         assert set(coverage) == {"x_t_m", "y_t_m", "yaw_t_rad", "joint"} and 0 < coverage["joint"]["0.95"] <= 1
         assert m["test"]["pushes_count"] == 80 and len(m["repeat_predicted_std"]) == 2
+        assert m["tail_dof"] is None or 2 < m["tail_dof"] <= 30  # the law the recalibration chose
     for key in ("the best probabilistic model's", "68 % and 95 % coverage", "NLL of hetero or ensemble"):
         assert key in last
     # the box's pose as input: with and without it, on the same split (--quick: one kind of each family)

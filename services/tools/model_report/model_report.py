@@ -382,13 +382,14 @@ def _feature_maps(data: TrainingData, model: PushPredictor, model_name: str, out
 
 def _print_uncertainty(models: list[ProbabilisticModel], console: Console) -> None:
     table = Table(title="models with uncertainty, held-out test set (one training run each)", title_justify="left")
-    for col in ("model", "validation SE(2) mm", "test SE(2) mm", "NLL", "% in 68 / 95: x", "y", "gamma", "joint", "s"):
-        table.add_column(col, justify="left" if col == "model" else "right")
+    for col in ("model", "law", "validation SE(2) mm", "test SE(2) mm", "NLL", "% in 68 / 95: x", "y", "gamma", "joint",
+                "s"):  # fmt: skip
+        table.add_column(col, justify="left" if col in ("model", "law") else "right")
     for m in models:
         cover = [f"{m.test.coverage[k][0.68] * 100:.0f} / {m.test.coverage[k][0.95] * 100:.0f}"
                  for k in ("x_t_m", "y_t_m", "yaw_t_rad", "joint")]  # fmt: skip
-        table.add_row(m.name, f"{m.validation_se2_m * 1000:.2f}", f"{m.test.se2_m * 1000:.2f}", f"{m.test.nll:.3f}",
-                      *cover, f"{m.seconds:.0f}")  # fmt: skip
+        table.add_row(m.name, m.law, f"{m.validation_se2_m * 1000:.2f}", f"{m.test.se2_m * 1000:.2f}",
+                      f"{m.test.nll:.3f}", *cover, f"{m.seconds:.0f}")  # fmt: skip
     console.print(table)
 
 

@@ -39,6 +39,11 @@ class ProbabilisticModel:
     test: Calibration
     seconds: float
     repeat_std: tuple[tuple[float, float, float], ...] = ()  # predicted std per noise-floor push (m, m, rad)
+    tail_dof: float | None = None  # the law around the mean the recalibration chose: Student-t, or None (Gaussian)
+
+    @property
+    def law(self) -> str:
+        return "Gaussian" if self.tail_dof is None else f"t, nu {self.tail_dof:g}"
 
 
 def study_uncertainty(
@@ -64,9 +69,8 @@ def study_uncertainty(
             std = np.sqrt(np.diagonal(rcov, axis1=1, axis2=2))
             repeat = tuple((float(a), float(b), float(c)) for a, b, c in std)
         cal = calibration_of(mean, cov, s.test.y, w, predictor.tail_dof)
-        results.append(
-            ProbabilisticModel(name, evaluate(predictor, s.validation, w).se2_m, cal, trained.seconds, repeat)
-        )
+        validation_m = evaluate(predictor, s.validation, w).se2_m
+        results.append(ProbabilisticModel(name, validation_m, cal, trained.seconds, repeat, predictor.tail_dof))
         advance()
     return results
 
@@ -146,6 +150,7 @@ def summary_of(models: list[ProbabilisticModel], floor: NoiseFloor | None) -> di
                 "model": m.name,
                 "validation_se2_m": m.validation_se2_m,
                 "seconds": m.seconds,
+                "tail_dof": m.tail_dof,
                 "test": m.test.as_dict(),
                 "repeat_predicted_std": m.repeat_std,
             }
