@@ -79,15 +79,20 @@ def _as_tuple(cov: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(v) for v in row) for row in sym)
 
 
+def _outer(scales: np.ndarray) -> np.ndarray:
+    """(1, 3, 3) factors that scale output i's variance by scales[i] and covariances by sqrt(scales[i] scales[j])."""
+    d = np.sqrt(scales)
+    return d[None, :, None] * d[None, None, :]
+
+
 def _coverage_gaps(
     cov: np.ndarray, r: np.ndarray, scales: np.ndarray, tail_dof: float | None = None
 ) -> dict[str, list[float]]:
     """|observed - nominal| at each level of LEVELS, per output (0, 1, 2) and joint, of covariances `cov` with
     output i's variance times scales[i] (covariances times sqrt(scales[i] scales[j])), of the Gaussian law or the
     Student-t with `tail_dof` degrees of freedom."""
-    d = np.sqrt(scales)
-    c = cov * d[None, :, None] * d[None, None, :]
-    maha2 = (np.linalg.solve(np.linalg.cholesky(c), r[..., None])[..., 0] ** 2).sum(1)
+    c = cov * _outer(scales)
+    maha2, _ = mahalanobis2_and_log_det(c, r)
     z = np.abs(r) / np.sqrt(np.diagonal(c, axis1=1, axis2=2))
     gaps = {"joint": [abs(float((joint_reach(maha2, tail_dof) <= lv).mean()) - lv) for lv in LEVELS]}
     for j in range(3):
@@ -146,11 +151,6 @@ def fit_scales(cov: np.ndarray, r: np.ndarray, tail_dof: float | None = None) ->
     nll = float(negative_log_likelihood(maha2, log_det, tail_dof).mean())
     return CovarianceScales(single, (float(outputs[0]), float(outputs[1]), float(outputs[2])),
                             _worst(_coverage_gaps(cov, r, ones)), min(single_gap, per_gap), tail_dof, nll)  # fmt: skip
-
-
-def _outer(scales: np.ndarray) -> np.ndarray:
-    d = np.sqrt(scales)
-    return d[None, :, None] * d[None, None, :]
 
 
 def fit_law(cov: np.ndarray, r: np.ndarray) -> CovarianceScales:
