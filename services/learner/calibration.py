@@ -33,28 +33,37 @@ def chi2_3_cdf(q: Vec) -> Vec:
     return special.erf(np.sqrt(q / 2.0)) - np.sqrt(2.0 * q / math.pi) * np.exp(-q / 2.0)
 
 
+def _checked_dof(tail_dof: float | None) -> float | None:
+    """A Student-t with a covariance needs nu > 2 (finite); anything else is refused, naming it."""
+    if tail_dof is not None and not (math.isfinite(tail_dof) and tail_dof > 2.0):
+        raise ValueError(f"tail_dof must be finite and > 2 (a Student-t with a covariance), got {tail_dof}")
+    return tail_dof
+
+
 def marginal_reach(z_abs: Vec, tail_dof: float | None = None) -> Vec:
     """The mass of the central interval of one output's marginal that just reaches |residual| / std = `z_abs`."""
     z = np.abs(np.asarray(z_abs, dtype=float))
-    if tail_dof is None:
+    nu = _checked_dof(tail_dof)
+    if nu is None:
         return np.asarray(special.erf(z / math.sqrt(2.0)), dtype=float)
-    t = z * math.sqrt(tail_dof / (tail_dof - 2.0))  # std -> the t's scale
-    return np.asarray(2.0 * special.stdtr(tail_dof, t) - 1.0, dtype=float)
+    t = z * math.sqrt(nu / (nu - 2.0))  # std -> the t's scale
+    return np.asarray(2.0 * special.stdtr(nu, t) - 1.0, dtype=float)
 
 
 def joint_reach(maha2: Vec, tail_dof: float | None = None) -> Vec:
     """The mass of the central ellipsoid that just reaches Mahalanobis distance^2 `maha2` (against the covariance)."""
     q = np.maximum(np.asarray(maha2, dtype=float), 0.0)
-    if tail_dof is None:
+    nu = _checked_dof(tail_dof)
+    if nu is None:
         return chi2_3_cdf(q)
-    return np.asarray(special.fdtr(3.0, tail_dof, q * tail_dof / (tail_dof - 2.0) / 3.0), dtype=float)
+    return np.asarray(special.fdtr(3.0, nu, q * nu / (nu - 2.0) / 3.0), dtype=float)
 
 
 def negative_log_likelihood(maha2: Vec, log_det: Vec, tail_dof: float | None = None) -> Vec:
     """Per push, nats: of the Gaussian or Student-t law with the covariance whose log-determinant is `log_det`."""
-    if tail_dof is None:
+    nu = _checked_dof(tail_dof)
+    if nu is None:
         return np.asarray(0.5 * (maha2 + log_det + 3.0 * math.log(2.0 * math.pi)), dtype=float)
-    nu = tail_dof
     ratio = (nu - 2.0) / nu  # scale matrix = covariance x ratio
     const = math.lgamma(nu / 2.0) - math.lgamma((nu + 3.0) / 2.0) + 1.5 * math.log(nu * math.pi)
     log_det_scale = log_det + 3.0 * math.log(ratio)

@@ -250,6 +250,9 @@ def test_the_student_t_law_covers_heavy_tailed_outcomes_a_gaussian_of_the_same_c
     t = calibration_of(mean, covs, truth, 0.5, tail_dof=4.0)
     assert t.worst_gap_points() < 1.5, t.coverage
     assert t.nll < gaussian.nll - 0.05
+    for bad in (2.0, 0.5, -4.0, math.nan, math.inf):  # no covariance, or no number: refused, not NaN figures
+        with pytest.raises(ValueError, match="tail_dof must be finite and > 2"):
+            calibration_of(mean[:10], covs[:10], truth[:10], 0.5, tail_dof=bad)
     near_gaussian = calibration_of(mean, covs, truth, 0.5, tail_dof=1e6)
     assert near_gaussian.nll == pytest.approx(gaussian.nll, abs=1e-4)
     for key, per in gaussian.coverage.items():
