@@ -36,7 +36,10 @@ class SimulatedLink:
 def test_a_host_two_seconds_ahead_is_measured_within_5_ms_over_an_asymmetric_link(seed: int) -> None:
     link = SimulatedLink(seed)
     estimate = measure_offset(link.ask, exchanges_count=16, clock_ns=link.host_clock)
-    assert abs(estimate.offset_ns - OFFSET_NS) < 5e6, estimate
+    assert abs(estimate.offset_ns - OFFSET_NS) < 5e6, estimate  # the check
+    # the shortest round trips carry little asymmetry: within 0.5 ms, where the mean of all 16 exchanges is off by
+    # 1.6-5.1 ms on this link (seeds 0-9)
+    assert abs(estimate.offset_ns - OFFSET_NS) < 0.5e6, estimate
     assert abs(estimate.offset_ns - OFFSET_NS) <= estimate.error_bound_ns  # the bound holds
     assert estimate.trusted_count == 4 and estimate.exchanges_count == 16
     assert estimate.hub_time_ns(link.host_clock()) == pytest.approx(link.true_ns, abs=5e6)
