@@ -6,9 +6,15 @@ from __future__ import annotations
 from pydantic import Field, model_validator
 
 from lab_config.blocks import ConfigBlock
+from protocols.keys import _NAME
 
 
 class LauncherConfig(ConfigBlock):
+    host_name: str = Field(
+        default="local",
+        pattern=_NAME.pattern,
+        description="the launcher's own machine as the status table names it (services without `host` run here)",
+    )
     startup_timeout_s: float = Field(default=30.0, gt=0, le=600, description="first heartbeat must come within this")
     heartbeat_timeout_s: float = Field(
         default=2.0, gt=0, le=60, description="silence after which a service is hung: >= 3 heartbeat periods"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import tomllib
 from pathlib import Path
 from typing import Any, TypeVar
@@ -10,15 +11,18 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from lab_config.cell import CellConfig
+from lab_config.hosts_block import HostSection, lab_file_digest
 from lab_config.launcher_block import LauncherConfig
 from lab_config.schema import BusSection, FarmSection, LabConfig, LabSection
 from lab_config.service_block import ServiceConfig
 from lab_config.service_registry import config_model_for, module_for
+from protocols.keys import _NAME
 
 T = TypeVar("T", bound=BaseModel)
+_HOST_NAME = re.compile(_NAME.pattern)
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.toml")
-_SECTIONS = {"lab", "bus", "cell", "launcher", "farm", "services"}
+_SECTIONS = {"lab", "bus", "cell", "launcher", "farm", "hosts", "services"}
 
 
 class LabConfigError(ValueError):
@@ -28,17 +32,18 @@ class LabConfigError(ValueError):
 def load_lab_config(path: str | Path = DEFAULT_CONFIG) -> LabConfig:
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        text = path.read_text()
+        raw = tomllib.loads(text)
     except FileNotFoundError:
         raise LabConfigError(f"{path}: no such lab_config file") from None
     except tomllib.TOMLDecodeError as exc:
         raise LabConfigError(f"{path}: not valid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise LabConfigError(f"{path}: cannot read: {exc}") from None
-    return parse_lab_config(raw, source=str(path))
+    return parse_lab_config(raw, source=str(path), digest=lab_file_digest(text))
 
 
-def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
+def parse_lab_config(raw: dict[str, Any], *, source: str, digest: str = "") -> LabConfig:
     unknown = sorted(set(raw) - _SECTIONS)
     if unknown:
         raise LabConfigError(f"{source}: unknown section [{unknown[0]}] (sections: {', '.join(sorted(_SECTIONS))})")
@@ -49,6 +54,7 @@ def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
     cell = _validate(CellConfig, raw.get("cell", {}), source, "cell")
     launcher = _validate(LauncherConfig, raw.get("launcher", {}), source, "launcher")
     farm = _validate(FarmSection, raw.get("farm", {}), source, "farm")
+    hosts = _hosts(raw.get("hosts", {}), source, launcher)
     blocks = raw.get("services", {})
     if not isinstance(blocks, dict):
         raise LabConfigError(f"{source}: services: must be a table of [services.<name>] blocks")
@@ -66,6 +72,7 @@ def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
         services[name] = _validate(model, block, source, where)
         modules[name] = module
     _check_together(source, cell, launcher, services)
+    _check_placement(source, launcher, hosts, services)
     return LabConfig(
         source=source,
         lab=lab,
@@ -73,9 +80,36 @@ def parse_lab_config(raw: dict[str, Any], *, source: str) -> LabConfig:
         cell=cell,
         launcher=launcher,
         farm=farm,
+        hosts=hosts,
         services=services,
         service_modules=modules,
+        digest=digest,
     )
+
+
+def _hosts(blocks: Any, source: str, launcher: LauncherConfig) -> dict[str, HostSection]:
+    if not isinstance(blocks, dict):
+        raise LabConfigError(f"{source}: hosts: must be a table of [hosts.<name>] blocks")
+    hosts: dict[str, HostSection] = {}
+    for name, block in blocks.items():
+        if not _HOST_NAME.match(name):
+            raise LabConfigError(f"{source}: hosts.{name}: a host name is lower-case letters, digits, _ and -")
+        if name == launcher.host_name:
+            raise LabConfigError(
+                f"{source}: hosts.{name}: is the launcher's own machine (launcher.host_name): it needs no block"
+            )
+        hosts[name] = _validate(HostSection, block, source, f"hosts.{name}")
+    return hosts
+
+
+def _check_placement(
+    source: str, launcher: LauncherConfig, hosts: dict[str, HostSection], services: dict[str, ServiceConfig]
+) -> None:
+    """Every service's `host` is the launcher's machine or one of `[hosts]`."""
+    for name, block in services.items():
+        if block.host is not None and block.host != launcher.host_name and block.host not in hosts:
+            known = ", ".join([launcher.host_name, *hosts])
+            raise LabConfigError(f"{source}: services.{name}.host: no host {block.host!r} (hosts: {known})")
 
 
 #: a service is declared hung after this many missed heartbeats at the least

@@ -6,6 +6,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from lab_config.blocks import ConfigBlock, check_endpoint
 from lab_config.cell import CellConfig
+from lab_config.hosts_block import HostSection
 from lab_config.launcher_block import LauncherConfig
 from lab_config.service_block import ServiceConfig
 from protocols.keys import _NAME
@@ -78,8 +79,20 @@ class LabConfig(BaseModel):
     cell: CellConfig = CellConfig()
     launcher: LauncherConfig = LauncherConfig()
     farm: FarmSection = FarmSection()
+    hosts: dict[str, HostSection] = Field(default_factory=dict, description="machines beyond the launcher's")
     services: dict[str, ServiceConfig]
     service_modules: dict[str, str]
 
+    #: digest of the file's text (`hosts_block.lab_file_digest`): what a host agent must match to join
+    digest: str = ""
+
     def enabled_services(self) -> list[str]:
         return [name for name, block in self.services.items() if block.enabled]
+
+    def host_of(self, service: str) -> str:
+        """The machine that runs `service`: its `host`, else the launcher's."""
+        return self.services[service].host or self.launcher.host_name
+
+    def services_on(self, host: str) -> list[str]:
+        """The enabled services placed on `host`, in start order."""
+        return [name for name in self.enabled_services() if self.host_of(name) == host]

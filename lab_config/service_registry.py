@@ -12,6 +12,8 @@ from protocols.wiring import NodeWiring
 
 #: the launcher's package (its wiring: what the launcher publishes and serves)
 LAUNCHER_MODULE = "services.launcher"
+#: the agent of a `[hosts]` machine (`pushlab host join`): logs in as `host-<name>`
+HOST_AGENT_MODULE = "services.host_agent"
 #: the remote monitor, a tool that joins the bus read-only (its wiring is drawn and allowed like a service's)
 MONITOR_MODULE = "services.tools.monitor"
 

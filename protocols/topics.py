@@ -15,6 +15,8 @@ from protocols.messages import (
     BoardPlacement,
     BusProbe,
     CameraFrameHeader,
+    ClockReply,
+    ClockRequest,
     ContactReport,
     ExecuteReply,
     ExecuteRequest,
@@ -22,7 +24,10 @@ from protocols.messages import (
     FrameReply,
     FrameRequest,
     Heartbeat,
+    HostReport,
     HubStatus,
+    JoinReply,
+    JoinRequest,
     LocalizeRequest,
     LogEvent,
     Message,
@@ -108,6 +113,13 @@ class QueryTopic(Generic[Req, Rep]):
 HEARTBEAT = StreamTopic(EACH_SERVICE, "heartbeat", Heartbeat, description="liveness of each service")
 EVENT = StreamTopic(EACH_SERVICE, "event", LogEvent, description="notable events of each service")
 SERVICE_STATUS = StreamTopic("launcher", "service_status", ServiceStatus, description="supervision state")
+HOST_REPORT = StreamTopic(
+    EACH_SERVICE, "host_report", HostReport, description="a host agent's services and clock offset"
+)
+#: a join is a stream, not a query: the hub lets a host's role publish on its own key only, so the key's owner is
+#: who asks (a query's queryable cannot tell who called it)
+JOIN_REQUEST = StreamTopic(EACH_SERVICE, "join", JoinRequest, description="a host agent asks to run its part")
+JOIN_REPLY = StreamTopic("launcher", "join_reply", JoinReply, description="the launcher's verdict on each join")
 HUB_STATUS = StreamTopic(
     "launcher", "hub_status", HubStatus, description="the hub: access control, refused operations per role and key"
 )
@@ -147,6 +159,9 @@ STREAMS: tuple[StreamTopic, ...] = (
     HEARTBEAT,
     EVENT,
     SERVICE_STATUS,
+    HOST_REPORT,
+    JOIN_REQUEST,
+    JOIN_REPLY,
     HUB_STATUS,
     ARM_STATE,
     CAMERA_FRAME,
@@ -186,9 +201,14 @@ EXECUTE_PLAN = QueryTopic(
     "planner", "execute", ExecuteRequest, ExecuteReply, description="push the box to a goal, closed loop"
 )
 
+HUB_CLOCK = QueryTopic(
+    "launcher", "clock", ClockRequest, ClockReply, description="the hub machine's wall clock (NTP-style)",
+    read_only=True,
+)  # fmt: skip
+
 QUERIES: tuple[QueryTopic, ...] = (
     EXECUTE_PUSH, LOCALIZE, PARK_ARM, RESET_OBJECT, RENDER_FRAME, PLACE_BOARD, PLACE_OBSTACLES, PREDICT,
-    PLAN_PUSHES, EXECUTE_PLAN,
+    PLAN_PUSHES, EXECUTE_PLAN, HUB_CLOCK,
 )  # fmt: skip
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from protocols.topics import EACH_SERVICE, QueryTopic, StreamTopic
+from protocols.topics import EVENT, HEARTBEAT, QueryTopic, StreamTopic
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ class NodeWiring:
 
     def may_publish(self, topic: StreamTopic) -> bool:
         """Every service publishes its heartbeat and events; the rest must be declared."""
-        return (self.heartbeat and topic.service == EACH_SERVICE) or self._declared(topic, self.publishes)
+        return (self.heartbeat and topic in (HEARTBEAT, EVENT)) or self._declared(topic, self.publishes)
 
     def may_subscribe(self, topic: StreamTopic) -> bool:
         return self.subscribes_everything or self._declared(topic, self.subscribes)

@@ -6,6 +6,7 @@ from protocols.messages.bench import BusProbe
 from protocols.messages.camera import CameraFrameHeader, CameraIntrinsics
 from protocols.messages.event import LogEvent
 from protocols.messages.geometry import Pose3D, SE2Pose
+from protocols.messages.host import ClockReply, ClockRequest, HostReport, JoinReply, JoinRequest
 from protocols.messages.model import ModelAnnouncement, PredictReply, PredictRequest
 from protocols.messages.plan import (
     ExecuteReply,
@@ -39,6 +40,8 @@ __all__ = [
     "BusProbe",
     "CameraFrameHeader",
     "CameraIntrinsics",
+    "ClockReply",
+    "ClockRequest",
     "ContactReport",
     "DeniedOperation",
     "ExecuteReply",
@@ -47,7 +50,10 @@ __all__ = [
     "FrameReply",
     "FrameRequest",
     "Heartbeat",
+    "HostReport",
     "HubStatus",
+    "JoinReply",
+    "JoinRequest",
     "LocalizeRequest",
     "LogEvent",
     "Message",

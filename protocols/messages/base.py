@@ -2,16 +2,37 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 from pydantic import Field
 
 from protocols.values import MAX_STAMP_NS, Value
 
+#: a simulated machine whose wall clock is off by this many nanoseconds (a host agent's test of the lab's time
+#: across hosts sets it on that host's processes; unset on real machines, whose clocks are off by themselves)
+CLOCK_SKEW_ENV = "PUSHLAB_CLOCK_SKEW_NS"
+
+
+def _clock_skew_ns() -> int:
+    text = os.environ.get(CLOCK_SKEW_ENV, "").strip()
+    if not text:
+        return 0
+    try:
+        skew = int(text)
+    except ValueError:
+        raise ValueError(f"{CLOCK_SKEW_ENV}={text!r}: not an integer number of nanoseconds") from None
+    if abs(skew) > 10**9 * 86400:
+        raise ValueError(f"{CLOCK_SKEW_ENV}={skew}: more than a day off; a lab clock is never that wrong")
+    return skew
+
+
+_SKEW_NS = _clock_skew_ns()
+
 
 def now_ns() -> int:
     """Wall-clock time in nanoseconds since the Unix epoch (the stamp every message carries)."""
-    return time.time_ns()
+    return time.time_ns() + _SKEW_NS
 
 
 class Message(Value):

@@ -10,7 +10,8 @@ from protocols.messages.base import Message
 from protocols.values import Value
 
 HealthState = Literal["starting", "ok", "degraded", "stopping"]
-SupervisionState = Literal["pending", "starting", "running", "restarting", "failed", "stopped"]
+#: `unreachable`: its host agent's reports stopped (the machine or its link is gone); it may still run there
+SupervisionState = Literal["pending", "starting", "running", "restarting", "failed", "stopped", "unreachable"]
 
 
 class Heartbeat(Message):
@@ -37,6 +38,7 @@ class ServiceStatus(Message):
     last_heartbeat_age_s: float | None = Field(default=None, ge=0)
     exit_code: int | None = None
     detail: str = ""
+    host: str = Field(default="", max_length=63, description="the machine that runs it (lab_config placement)")
 
 
 class DeniedOperation(Value):

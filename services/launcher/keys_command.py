@@ -22,10 +22,23 @@ def run_keys(args: argparse.Namespace, console: Console) -> int:
     console.print(f"hub certificate names: {', '.join(lab_secrets.hub_hosts(lab, tuple(args.host)))}")
     if args.export:
         role, out = args.export
-        credential = lab_secrets.local_credential(lab, role)
         path = Path(out)
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        with os.fdopen(fd, "w") as f:
-            f.write(credential.to_json())
+        if role.startswith(lab_secrets.HOST_EXPORT_PREFIX):
+            host = role.removeprefix(lab_secrets.HOST_EXPORT_PREFIX)
+            bundle = lab_secrets.host_credentials(lab, host)
+            _write_private(path, bundle.to_json())
+            console.print(
+                f"host {host!r} credentials ({', '.join(bundle.passwords)}) written to {path} (0600): on that "
+                f"machine `pushlab host join --host {host} --credentials {path}`"
+            )
+            return 0
+        credential = lab_secrets.local_credential(lab, role)
+        _write_private(path, credential.to_json())
         console.print(f"credential of {role!r} written to {path} (0600): `--credentials {path}` on the other machine")
     return 0
+
+
+def _write_private(path: Path, text: str) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)

@@ -191,11 +191,12 @@ def undeclared_queries(services: list[ServiceWiring]) -> list[Query]:
 
 def package_wirings() -> list[ServiceWiring]:
     """Every service package with a README table: the registered services, the launcher, the monitor."""
-    from lab_config.service_registry import MONITOR_MODULE, SERVICE_MODULES
+    from lab_config.service_registry import HOST_AGENT_MODULE, MONITOR_MODULE, SERVICE_MODULES
 
     out = [
         ServiceWiring("launcher", "services.launcher", LAUNCHER_WIRING, None),
         ServiceWiring("monitor", MONITOR_MODULE, wiring_for(MONITOR_MODULE), None),
+        ServiceWiring("host-<name>", HOST_AGENT_MODULE, wiring_for(HOST_AGENT_MODULE), None),
     ]
     out += [ServiceWiring(name, module, wiring_for(module), None) for name, module in SERVICE_MODULES.items()]
     return out

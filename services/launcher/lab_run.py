@@ -12,11 +12,12 @@ from rich.live import Live
 from rich.markup import escape
 
 from lab_config import LabConfig
+from protocols.messages import ServiceStatus
 from services.launcher.node import LauncherNode
 from services.launcher.status_view import status_table
-from services.launcher.supervisor import Supervised, Supervisor
 from services.runtime.lab_session import LabSession, new_session
 from services.runtime.stop_signals import stop_on_signals
+from services.runtime.supervisor import Supervised, Supervisor
 
 TICK_S = 0.05
 
@@ -67,6 +68,7 @@ def run_lab(
     # off: a lab of a farm, run on a thread
     restore_signals = stop_on_signals(stop) if handle_signals else lambda: None
     node = LauncherNode(lab)
+    node.hosts.session_id = session.session_id
     try:
         with CombinedLog(session.logs_dir / "combined.log", console, echo_logs) as combined:
             try:
@@ -74,7 +76,9 @@ def run_lab(
                 combined.line(
                     "launcher", f"session {session.session_id} in {session.directory}; hub {lab.bus.hub_endpoint}"
                 )
-                supervisor = Supervisor(lab, session, node.heartbeats, combined.line, combined.state_change)
+                supervisor = Supervisor(
+                    lab, session, node.heartbeats, combined.line, combined.state_change, elsewhere=node.hosts.state_of
+                )
                 live = Live(console=console, auto_refresh=False) if console.is_terminal else None
                 if live:
                     live.start()
@@ -82,8 +86,9 @@ def run_lab(
                     _supervise(lab, session, supervisor, node, live, stop, duration_s)
                 finally:
                     combined.line("launcher", "stopping all services")
+                    _stop_hosts(lab, node, supervisor, combined)
                     supervisor.stop_all()
-                    statuses = supervisor.statuses()
+                    statuses = _lab_statuses(lab, supervisor, node)
                     node.publish(statuses)
                     if live:
                         live.update(status_table(session.session_id, statuses, 0.0), refresh=True)
@@ -111,14 +116,41 @@ def _supervise(
         if duration_s is not None and now - started >= duration_s:
             return
         node.keep_hub()  # before the tick: a hub outage's silence is excused before it is judged
+        node.check_hosts(now)
         supervisor.tick(now)
         if now >= next_status:
-            statuses = supervisor.statuses(now)
+            statuses = _lab_statuses(lab, supervisor, node, now)
             node.publish(statuses)
             if live:
                 live.update(status_table(session.session_id, statuses, now - started), refresh=True)
             next_status = now + lab.launcher.status_period_s
         stop.wait(TICK_S)
+
+
+def _lab_statuses(
+    lab: LabConfig, supervisor: Supervisor, node: LauncherNode, now_s: float | None = None
+) -> list[ServiceStatus]:
+    """Every enabled service in start order: this machine's from the supervisor, the others' from their hosts."""
+    now = time.monotonic() if now_s is None else now_s
+    known = {st.service: st for st in supervisor.statuses(now)} | node.hosts.statuses(now)
+    return [known[name] for name in lab.enabled_services() if name in known]
+
+
+def _stop_hosts(lab: LabConfig, node: LauncherNode, supervisor: Supervisor, combined: CombinedLog) -> None:
+    """The launcher's heartbeat says `stopping`: each host agent stops its services and reports them stopped.
+    Waits (bounded) for the reachable hosts, before this machine's services stop (the recorder hears them end)."""
+    if not lab.hosts:
+        return
+    node.stopping = True
+    hosts = node.hosts.reachable_hosts()
+    most = max((len(lab.services_on(h)) for h in hosts), default=0)
+    deadline = time.monotonic() + lab.launcher.stop_timeout_s * (most + 1) + 2 * lab.launcher.heartbeat_timeout_s
+    while time.monotonic() < deadline and not all(node.hosts.all_stopped(h) for h in hosts):
+        node.publish(_lab_statuses(lab, supervisor, node))
+        time.sleep(lab.launcher.status_period_s / 2)
+    left = [h for h in hosts if not node.hosts.all_stopped(h)]
+    if left:
+        combined.line("launcher", f"hosts {', '.join(left)} did not report their services stopped in time")
 
 
 def run_lab_driven(lab: LabConfig, drive: Callable[[threading.Event], None]) -> tuple[LabSession, int]:

@@ -6,21 +6,33 @@ from __future__ import annotations
 import json
 import os
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
 from lab_config import LabConfig
-from protocols import topics
+from protocols import keys, topics
 from protocols.bus import LOG_EVERY, LOG_FIRST, Bus, BusError
-from protocols.messages import DeniedOperation, Heartbeat, HubStatus, ServiceStatus
-from services.launcher.child_process import ChildProcess
+from protocols.messages import (
+    ClockReply,
+    ClockRequest,
+    DeniedOperation,
+    Heartbeat,
+    HostReport,
+    HubStatus,
+    JoinRequest,
+    ServiceStatus,
+    now_ns,
+)
+from services.launcher.host_book import HostBook
 from services.launcher.hub import DENIED_PREFIX, READY_LINE
 from services.launcher.hub_denials import TRACE_FILTER
-from services.launcher.supervisor import HeartbeatBook
 from services.launcher.wiring import WIRING
 from services.runtime.bounded_wait import wait_until
+from services.runtime.child_process import ChildProcess
 from services.runtime.lab_access import hub_listen_endpoints, lab_client
+from services.runtime.supervisor import HeartbeatBook
 
 SERVICE_NAME = "launcher"
 HUB_NAME = "hub"
@@ -32,6 +44,9 @@ class LauncherNode:
         self.lab = lab
         self.bus: Bus = lab_client(lab, SERVICE_NAME, SERVICE_NAME, wiring=WIRING)
         self.heartbeats = HeartbeatBook()
+        self.hosts = HostBook(lab)
+        #: set when the lab stops: the launcher's heartbeat says `stopping`, which tells every host agent to stop
+        self.stopping = False
         self.period_s = lab.launcher.status_period_s
         self._seq = 0
         self._hub: ChildProcess | None = None
@@ -59,6 +74,10 @@ class LauncherNode:
                    failed=hub_died, error=BusError)  # fmt: skip
         self.bus.open(retry_for_s=HUB_START_S)
         self.bus.subscribe(topics.HEARTBEAT, self._on_heartbeat)
+        if self.lab.hosts:
+            self.bus.subscribe(topics.JOIN_REQUEST, self._on_join)
+            self.bus.subscribe(topics.HOST_REPORT, self._on_host_report)
+        self.bus.serve(topics.HUB_CLOCK, _clock_reply)
 
     def close(self) -> None:
         self.bus.close()
@@ -129,12 +148,40 @@ class LauncherNode:
         if beat.state != "stopping":
             self.heartbeats.record(beat.service, beat.pid, beat.state, detail=beat.detail)
 
+    # --- other hosts --------------------------------------------------------------------------------------------
+    def _on_join(self, request: JoinRequest, key: str) -> None:
+        reply, line = self.hosts.judge(request, _owner(key), time.monotonic())
+        self.bus.publish(topics.JOIN_REPLY, reply)
+        if line:
+            self._log(SERVICE_NAME, line)
+
+    def _on_host_report(self, report: HostReport, key: str) -> None:
+        for line in self.hosts.report(report, _owner(key), time.monotonic()):
+            self._log(SERVICE_NAME, line)
+
+    def check_hosts(self, now_s: float) -> None:
+        for line in self.hosts.check(now_s, self.lab.launcher.heartbeat_timeout_s):
+            self._log(SERVICE_NAME, line)
+
     def publish(self, statuses: list[ServiceStatus]) -> None:
         for status in statuses:
             self.bus.publish(topics.SERVICE_STATUS, status)
         self.bus.publish(topics.HUB_STATUS, self.hub_status())
-        self.bus.publish(
-            topics.HEARTBEAT,
-            Heartbeat(service=SERVICE_NAME, pid=os.getpid(), seq=self._seq, period_s=self.period_s),
-        )
+        beat = Heartbeat(
+            service=SERVICE_NAME, pid=os.getpid(), seq=self._seq, period_s=self.period_s,
+            state="stopping" if self.stopping else "ok",
+        )  # fmt: skip
+        self.bus.publish(topics.HEARTBEAT, beat)
         self._seq += 1
+
+
+def _owner(key: str) -> str:
+    """Whose key a message came on (the hub lets each role publish on its own keys only)."""
+    parts = keys.split_key(key)
+    return parts.service if parts is not None else ""
+
+
+def _clock_reply(request: ClockRequest) -> ClockReply:
+    """t1 as the request reaches the handler, t2 as the reply leaves it: this machine's wall clock (NTP-style)."""
+    received = now_ns()
+    return ClockReply(sent_ns=request.sent_ns, hub_received_ns=received, hub_sent_ns=max(received, now_ns()))

@@ -13,17 +13,19 @@ STATE_STYLE = {
     "restarting": "yellow",
     "failed": "bold red",
     "stopped": "dim",
+    "unreachable": "bold magenta",
 }
 
 
 def status_table(session_id: str, statuses: list[ServiceStatus], elapsed_s: float) -> Table:
     table = Table(title=f"pushlab session {session_id}  ({elapsed_s:.0f} s)", expand=False)
-    for column in ("service", "state", "pid", "restarts", "heartbeat age", "detail"):
+    for column in ("service", "host", "state", "pid", "restarts", "heartbeat age", "detail"):
         table.add_column(column)
     for st in statuses:
         age = "-" if st.last_heartbeat_age_s is None else f"{st.last_heartbeat_age_s:.2f} s"
         table.add_row(
             st.service,
+            st.host or "-",
             f"[{STATE_STYLE[st.state]}]{st.state}[/]",
             str(st.pid or "-"),
             str(st.restarts),

@@ -17,6 +17,7 @@ GROUPS = {
     "logs": "review session MCAP files",
     "bench": "benchmarks that print figures next to a baseline of the same run, ending in a goal line",
     "report": "figures (PNG) and tables from recorded data",
+    "host": "run part of a lab on another machine (its [hosts] block)",
 }
 
 

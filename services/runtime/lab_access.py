@@ -5,6 +5,7 @@ logs in (a test's stand-in hub)."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from lab_config import LabConfig
@@ -13,16 +14,35 @@ from protocols.wiring import NodeWiring
 from services.runtime import lab_secrets
 from services.runtime.lab_secrets import Credential
 
+#: set by a host agent for the services it starts: the `[hosts]` machine they run on (its hub endpoint) ...
+HOST_ENV = "PUSHLAB_HOST"
+#: ... and the host's credential bundle (`pushlab keys --export host:NAME FILE`) their logins come from
+HOST_CREDENTIALS_ENV = "PUSHLAB_HOST_CREDENTIALS"
+
+
+def this_host(lab: LabConfig) -> str:
+    """The machine this process runs on: the host agent's `[hosts]` name, else the launcher's."""
+    host = os.environ.get(HOST_ENV, "")
+    if host and host not in lab.hosts:
+        raise lab_secrets.SecretsError(f"{HOST_ENV}={host!r} is not a [hosts] block of {lab.source}")
+    return host or lab.launcher.host_name
+
 
 def client_endpoints(
     lab: LabConfig, role: str, *, connect: str | None = None, credential_file: str | Path | None = None
 ) -> BusEndpoints:
     """Client mode (a client never listens: nothing can reach it but through the hub) to `connect` or the lab's
-    hub, logged in as `role`: from `credential_file` when given (another machine), else this machine's secrets."""
-    endpoint = connect or lab.bus.hub_endpoint
+    hub, logged in as `role`: from `credential_file` when given (another machine), else this machine's secrets.
+    On a `[hosts]` machine (a host agent's child) the hub is the host's endpoint and the login its bundle's."""
+    host = this_host(lab)
+    on_host = host in lab.hosts
+    endpoint = connect or (lab.hosts[host].hub_endpoint if on_host else lab.bus.hub_endpoint)
     credential: Credential | None = None
     if credential_file is not None:
         credential = Credential.from_file(Path(credential_file))
+    elif on_host and os.environ.get(HOST_CREDENTIALS_ENV):
+        bundle = lab_secrets.HostCredentials.from_file(Path(os.environ[HOST_CREDENTIALS_ENV]))
+        credential = bundle.credential(role) if lab.bus.access_control else None
     elif lab.bus.access_control:
         credential = lab_secrets.local_credential(lab, role)
     if credential is None:
@@ -58,9 +78,11 @@ def hub_listen_endpoints(lab: LabConfig) -> tuple[str, ...]:
 def hub_wirings(lab: LabConfig) -> dict[str, NodeWiring]:
     """The declarations the hub's allow-list is made of: the launcher's, every service pushlab has and each of the
     lab file (enabled or not), so a service started beside a running lab is let in with what it declares."""
-    from lab_config.service_registry import LAUNCHER_MODULE, SERVICE_MODULES, wiring_for
+    from lab_config.hosts_block import host_role
+    from lab_config.service_registry import HOST_AGENT_MODULE, LAUNCHER_MODULE, SERVICE_MODULES, wiring_for
 
     modules = {"launcher": LAUNCHER_MODULE, **SERVICE_MODULES, **lab.service_modules}
+    modules |= {host_role(name): HOST_AGENT_MODULE for name in lab.hosts}
     return {name: wiring_for(module) for name, module in modules.items()}
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lab_config import LabConfig
+from lab_config.hosts_block import host_role
 
 USERS_FILE = "users.txt"  # the hub's usrpwd dictionary: one `role:password` line each
 CA_CERT = "ca.pem"
@@ -57,6 +58,55 @@ class Credential:
             ) from None
 
 
+#: prefix of `pushlab keys --export host:NAME FILE`: a host agent's bundle instead of one role's credential
+HOST_EXPORT_PREFIX = "host:"
+
+
+@dataclass(frozen=True)
+class HostCredentials:
+    """What a host agent takes to another machine: the passwords of its own role and of the services the lab file
+    places on that host (no others: it cannot start a service placed elsewhere), and the lab's CA."""
+
+    lab_id: str
+    host: str
+    passwords: dict[str, str]
+    ca_pem: str
+
+    def credential(self, role: str) -> Credential:
+        if role not in self.passwords:
+            raise SecretsError(
+                f"host {self.host!r} holds no credential of {role!r} (it holds {', '.join(sorted(self.passwords))}): "
+                "the lab file places that service on another host"
+            )
+        return Credential(role, self.passwords[role], self.ca_pem)
+
+    def to_json(self) -> str:
+        raw = {"lab_id": self.lab_id, "host": self.host, "passwords": self.passwords, "ca_pem": self.ca_pem}
+        return json.dumps(raw, indent=1)
+
+    @staticmethod
+    def from_file(path: Path) -> HostCredentials:
+        try:
+            raw = json.loads(path.read_text())
+            passwords = {str(k): str(v) for k, v in dict(raw["passwords"]).items()}
+            return HostCredentials(str(raw["lab_id"]), str(raw["host"]), passwords, str(raw["ca_pem"]))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise SecretsError(
+                f"host credential file {path}: {exc} (make one with `pushlab keys --export host:NAME FILE`)"
+            ) from None
+
+
+def host_credentials(lab: LabConfig, host: str) -> HostCredentials:
+    """The bundle of `host` (a `[hosts]` name) from this machine's secrets."""
+    if host not in lab.hosts:
+        known = ", ".join(lab.hosts) or "none"
+        raise SecretsError(f"the lab file has no [hosts.{host}] (hosts: {known})")
+    folder = ensure_lab_secrets(lab)
+    users = read_users(folder)
+    roles = [host_role(host), *lab.services_on(host)]
+    return HostCredentials(lab.lab.lab_id, host, {r: users[r] for r in roles}, (folder / CA_CERT).read_text())
+
+
 def secrets_folder(lab: LabConfig) -> Path:
     return Path(lab.bus.secrets_dir) / lab.lab.lab_id
 
@@ -66,7 +116,8 @@ def lab_roles(lab: LabConfig) -> list[str]:
     not: a service switched on later needs no new secrets and no new hub), the operator and the viewer."""
     from lab_config.service_registry import SERVICE_MODULES
 
-    return list(dict.fromkeys(["launcher", *SERVICE_MODULES, *lab.services, OPERATOR_ROLE, VIEWER_ROLE]))
+    hosts = [host_role(name) for name in lab.hosts]
+    return list(dict.fromkeys(["launcher", *SERVICE_MODULES, *lab.services, OPERATOR_ROLE, VIEWER_ROLE, *hosts]))
 
 
 def hub_hosts(lab: LabConfig, extra: tuple[str, ...] = ()) -> list[str]:

@@ -85,8 +85,8 @@ def test_bench_fuzz_judges_every_input_and_keeps_a_running_lab_up():
     text = _bench("fuzz", "--per-key", "40", "--rtde-packets", "1500", "--dashboard-lines", "50",
                   "--goal", "arm_state_ratio=1000", expect=1)  # fmt: skip
     last = _last(text)  # one line, whatever width the tables above took
-    assert "1,400/1,400 payloads kept as rejected" in last, last  # 40 x 35 stream keys
-    assert "400/400 requests refused" in last, last  # 40 x 10 queryables (the learner's and the planner's too)
+    assert "1,600/1,600 payloads kept as rejected" in last, last  # 40 x 40 stream keys
+    assert "440/440 requests refused" in last, last  # 40 x 11 queryables (the learner's, the planner's, the hub clock)
     assert "push after: ok" in last, last
     assert "problem:" not in text, text[-6000:]
     failed = last.split(": NOT met: ", 1)[1].split(" (ok: ", 1)[0]

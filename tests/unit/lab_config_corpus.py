@@ -58,6 +58,10 @@ CORPUS = (
     BadConfig("exploration protocol 5", "[services.explorer]\nprotocol = 5", "services.explorer.protocol", "less than or equal to 4"),
     BadConfig("protocol 3 (object B) with box A", "[services.explorer]\nprotocol = 3", "services.explorer.protocol", "pushes object B; [cell.box] is A"),
     BadConfig("a robot id that cannot name a file", "[services.explorer]\nrobot_id = 'R 0'", "services.explorer.robot_id", "lower-case letters"),
+    BadConfig("a service on a host the file lacks", "[services.sim]\nhost = 'cell'", "services.sim.host", "no host 'cell'"),
+    BadConfig("a host without a hub endpoint", "[hosts.cell]\ndescription = 'the UR5 PC'", "hosts.cell.hub_endpoint", "Field required"),
+    BadConfig("a host named like the launcher's", "[hosts.local]\nhub_endpoint = 'tcp/10.0.0.1:7447'", "hosts.local", "the launcher's own machine"),
+    BadConfig("an agent that never gives up", "[hosts.cell]\nhub_endpoint = 'tcp/10.0.0.1:7447'\nlauncher_lost_timeout_s = inf", "hosts.cell.launcher_lost_timeout_s", "finite number"),
 )  # fmt: skip
 
 

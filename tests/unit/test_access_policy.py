@@ -43,7 +43,7 @@ def test_a_viewer_watches_the_lab_and_calls_only_read_only_queryables() -> None:
         assert _allows(rules, "ingress", "query", query.key(LAB)) == query.read_only, query.name
     assert not _allows(rules, "ingress", "put", topics.EXECUTE_PUSH.key(LAB))
     assert not _allows(rules, "ingress", "declare_queryable", topics.EXECUTE_PUSH.key(LAB))
-    assert {q.name for q in topics.QUERIES if q.read_only} == {"localize", "render_frame", "predict", "plan"}
+    assert {q.name for q in topics.QUERIES if q.read_only} == {"localize", "render_frame", "predict", "plan", "clock"}
 
 
 def test_the_operator_commands_only_its_own_lab() -> None:

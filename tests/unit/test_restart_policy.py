@@ -1,5 +1,5 @@
 from lab_config.launcher_block import LauncherConfig
-from services.launcher.restart_policy import RestartPolicy
+from services.runtime.restart_policy import RestartPolicy
 
 
 def _policy(**kw):

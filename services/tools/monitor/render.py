@@ -10,7 +10,7 @@ from services.tools.monitor.lab_view import LabView
 
 def render(view: LabView, now_s: float, endpoint: str) -> Group:
     services = Table(title=f"lab {view.lab_id} via {endpoint}", expand=False)
-    for col in ("service", "health", "heartbeat age", "supervisor", "restarts", "detail"):
+    for col in ("service", "host", "health", "heartbeat age", "supervisor", "restarts", "detail"):
         services.add_column(col)
     for name, health in sorted(view.services.items()):
         age = health.age_s(now_s)
@@ -19,6 +19,7 @@ def render(view: LabView, now_s: float, endpoint: str) -> Group:
         sup = health.supervision
         services.add_row(
             name,
+            (sup.host or "-") if sup else "-",
             health_text,
             "-" if age is None else f"{age:.1f} s",
             sup.state if sup else "-",

@@ -13,4 +13,4 @@ def test_the_bench_waits_for_and_watches_every_service_of_its_lab(tmp_path):
     path.write_text(lab_text(tmp_path))
     lab = load_lab_config(path)
     assert set(lab.enabled_services()) == set(SERVICES)
-    assert len(topics.QUERIES) == 10  # the test of the small bench counts 40 x 10 refusals
+    assert len(topics.QUERIES) == 11  # the test of the small bench counts 40 x 11 refusals

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from services.launcher.supervisor import HeartbeatBook
+from services.runtime.supervisor import HeartbeatBook
 
 
 def test_excused_silence_starts_every_clock_again_and_a_later_silence_still_counts() -> None:

@@ -16,9 +16,9 @@ from pathlib import Path
 from lab_config import LabConfig
 from protocols.messages import ServiceStatus
 from protocols.messages.status import SupervisionState
-from services.launcher.child_process import ChildProcess
-from services.launcher.restart_policy import RestartPolicy
+from services.runtime.child_process import ChildProcess
 from services.runtime.lab_session import LabSession
+from services.runtime.restart_policy import RestartPolicy
 
 
 class HeartbeatBook:
@@ -99,7 +99,14 @@ def service_command(lab: LabConfig, name: str) -> list[str]:
     return [lab.service_modules[name], "--config", str(Path(lab.source).resolve()), "--service", name]
 
 
+#: the state of a service this supervisor does not run (placed on another host), None while nobody knows it
+StateElsewhere = Callable[[str], SupervisionState | None]
+
+
 class Supervisor:
+    """Supervises the lab's services placed on one machine (`host`, default the launcher's). Start order spans
+    machines: a service starts once every service before it in the lab file is up, here or `elsewhere`."""
+
     def __init__(
         self,
         lab: LabConfig,
@@ -107,29 +114,38 @@ class Supervisor:
         heartbeats: HeartbeatBook,
         on_line: Callable[[str, str], None],
         on_change: Callable[[Supervised, str], None],
+        *,
+        host: str | None = None,
+        elsewhere: StateElsewhere = lambda name: None,
+        env: dict[str, str] | None = None,
     ) -> None:
         self.lab = lab
         self.config = lab.launcher
+        self.host = host or lab.launcher.host_name
         self.heartbeats = heartbeats
         self.on_change = on_change
+        self.elsewhere = elsewhere
+        child_env = {**session.env(), **(env or {})}
         self.services = [
             Supervised(
                 name,
-                ChildProcess(
-                    name, service_command(lab, name), session.env(), session.logs_dir / f"{name}.log", on_line
-                ),
+                ChildProcess(name, service_command(lab, name), child_env, session.logs_dir / f"{name}.log", on_line),
                 RestartPolicy(self.config),
             )
-            for name in lab.enabled_services()
+            for name in lab.services_on(self.host)
         ]
 
     # --- one step of the loop -----------------------------------------------------------------------
     def tick(self, now_s: float | None = None) -> None:
         now = time.monotonic() if now_s is None else now_s
+        here = {svc.name: svc for svc in self.services}
         earlier_up = True
-        for svc in self.services:
-            self._step(svc, now, earlier_up)
-            earlier_up = earlier_up and svc.state in ("running", "failed")
+        for name in self.lab.enabled_services():
+            svc = here.get(name)
+            if svc is not None:
+                self._step(svc, now, earlier_up)
+            state = svc.state if svc is not None else self.elsewhere(name)
+            earlier_up = earlier_up and state in ("running", "failed")
 
     def _step(self, svc: Supervised, now: float, earlier_up: bool) -> None:
         code = svc.child.exit_code()
@@ -189,6 +205,7 @@ class Supervisor:
                     last_heartbeat_age_s=age,
                     exit_code=svc.exit_code,
                     detail=self._detail(svc),
+                    host=self.host,
                 )
             )
         return out

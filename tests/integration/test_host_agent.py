@@ -1,0 +1,130 @@
+"""A host agent on this machine (the same code that runs on another one): it joins the launcher's session, runs
+the service placed on its host, and the launcher names the host in `service_status`; killed -9 its service ends
+with it, the launcher reports the host lost within its heartbeat timeout, a new agent brings the service back;
+agents with another lab file or another host's credentials are refused, the reason in both logs."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import psutil
+
+from lab_config import load_lab_config
+from services.runtime.python_process import start_python
+from tests.helpers import PYTHON, REPO, free_port, wait_for, write_lab_config
+from tests.integration.test_launcher import BeatLog, _alive, _listening, _start_launcher
+
+HOSTS = """
+[hosts.cell]
+hub_endpoint = "tcp/127.0.0.1:{port}"
+clock_period_s = 1.0
+
+[hosts.brain]
+hub_endpoint = "tcp/127.0.0.1:{port}"
+"""
+
+SERVICES = """
+[services.recorder]
+flush_period_s = 0.2
+
+[services.ticker]
+module = "tests.fixtures.ticker_service"
+host = "cell"
+"""
+
+
+def _agent(cfg: Path, host: str, credentials: Path | None = None) -> subprocess.Popen:
+    extra = ["--credentials", str(credentials)] if credentials else []
+    return start_python(
+        "services.tools.cli", "host", "join", "--config", str(cfg), "--host", host, *extra,
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+
+
+def _combined(lab_dir: Path) -> str:
+    return "\n".join(p.read_text() for p in (lab_dir / "runs").glob("*/logs/combined.log"))
+
+
+def _export(cfg: Path, host: str, out: Path) -> Path:
+    subprocess.run(
+        [PYTHON, "-m", "services.tools.cli", "keys", "--config", str(cfg),
+         "--export", f"host:{host}", str(out)],
+        cwd=REPO, check=True, capture_output=True, timeout=60,
+    )  # fmt: skip
+    return out
+
+
+def test_an_agent_runs_its_hosts_service_dies_with_it_and_a_new_agent_brings_it_back(lab_dir):
+    port = free_port()
+    cfg = write_lab_config(lab_dir, HOSTS.format(port=port) + SERVICES, port=port)
+    lab = load_lab_config(cfg)
+    bundle = _export(cfg, "cell", lab_dir / "cell.json")
+    log = BeatLog()
+    launcher = _start_launcher(cfg)
+    agents: list[subprocess.Popen] = []
+    try:
+        with _listening(lab, log):
+            wait_for(lambda: log.status("ticker") and log.status("ticker").detail.startswith("waiting for host"),
+                     60, "the launcher to wait for host cell")  # fmt: skip
+            agents.append(_agent(cfg, "cell", bundle))
+            wait_for(lambda: log.pids("ticker"), 60, "the ticker, started by the cell agent")
+            first = log.pids("ticker")[0]
+            assert psutil.Process(first).parent().pid == agents[0].pid  # the agent's child, not the launcher's
+            wait_for(lambda: log.status("ticker").state == "running", 10, "service_status: ticker running")
+            assert log.status("ticker").host == "cell" and log.status("recorder").host == "local"
+
+            killed = time.monotonic()
+            agents[0].send_signal(signal.SIGKILL)
+            agents[0].wait(timeout=10)
+            wait_for(lambda: not _alive(first), 10, "the ticker to end with its agent")
+            wait_for(lambda: log.status("ticker").state == "unreachable", 10, "the launcher to mark ticker unreachable")
+            lost_after = time.monotonic() - killed
+            # the launcher's heartbeat timeout (2 s) plus a status period and a poll
+            assert lost_after <= lab.launcher.heartbeat_timeout_s + 1.5, lost_after
+            assert "host cell lost: no report from its agent" in _combined(lab_dir)
+
+            agents.append(_agent(cfg, "cell", bundle))
+            wait_for(lambda: [p for p in log.pids("ticker") if p != first], 60, "a new ticker from the new agent")
+            wait_for(lambda: log.status("ticker").state == "running", 10, "service_status: ticker running again")
+            assert "its agent restarted" in _combined(lab_dir)
+    finally:
+        launcher.send_signal(signal.SIGINT)
+        out, _ = launcher.communicate(timeout=60)
+        for agent in agents:
+            if agent.poll() is None:
+                agent.wait(timeout=30)
+    assert launcher.returncode == 0, out
+    agent_out = agents[-1].stdout.read() if agents[-1].stdout else ""
+    assert agents[-1].returncode == 0, agent_out
+    assert "the launcher stops the lab" in agent_out
+    assert not _alive(next(p for p in log.pids("ticker") if p != first))
+
+
+def test_agents_with_another_lab_file_or_another_hosts_credentials_are_refused_saying_why(lab_dir):
+    port = free_port()
+    cfg = write_lab_config(lab_dir, HOSTS.format(port=port) + SERVICES, port=port)
+    other = lab_dir / "other.toml"
+    other.write_text(cfg.read_text() + "\n# edited on the cell machine\n")
+    cell_bundle = _export(cfg, "cell", lab_dir / "cell.json")
+    launcher = _start_launcher(cfg)
+    try:
+        changed = _agent(other, "cell", cell_bundle)
+        out, _ = changed.communicate(timeout=90)
+        assert changed.returncode == 2, out
+        assert "its lab file differs from the hub's" in out
+        wait_for(lambda: "host cell (agent pid" in _combined(lab_dir), 10, "the refusal in the launcher's log")
+        assert "its lab file differs from the hub's" in _combined(lab_dir)
+
+        # cell's bundle logs in as host-cell; asking for brain's part is refused by the launcher
+        impostor = _agent(cfg, "brain", cell_bundle)
+        out, _ = impostor.communicate(timeout=90)
+        assert impostor.returncode == 2, out
+        assert "a host agent may start only the services placed on its own host" in out
+        wait_for(lambda: "role host-cell asked to run host brain" in _combined(lab_dir), 10, "the launcher's log")
+    finally:
+        launcher.send_signal(signal.SIGINT)
+        out, _ = launcher.communicate(timeout=60)
+    assert launcher.returncode == 0, out
