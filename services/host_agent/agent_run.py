@@ -119,6 +119,9 @@ def _supervise(
     block = lab.hosts[host]
     who = f"host {host}"
     timeout_s = lab.launcher.heartbeat_timeout_s
+    # the launcher beats every status period: a few missed and the link is suspect, well before any service's
+    # silence reaches the heartbeat timeout (both cross the same link, so the link must be judged first)
+    suspect_s = min(timeout_s / 2, 3 * lab.launcher.status_period_s)
     next_report = time.monotonic()
     link_down_since: float | None = None
     losses = 0
@@ -128,12 +131,13 @@ def _supervise(
         if node.launcher_stopping:
             log.line(who, "the launcher stops the lab: stopping its services")
             return 0
+        if silent is not None and silent > suspect_s:
+            # its services' heartbeats cross the same link: their silence is the link's, not theirs
+            node.heartbeats.excuse_silence(reconnect_s=lab.launcher.hub_reconnect_timeout_s)
         if silent is not None and silent > timeout_s:
             if link_down_since is None:
                 link_down_since = now - silent
                 log.line(who, f"lost the launcher: no heartbeat for {silent:.1f} s; its services go on")
-            # its services' heartbeats cross the same link: their silence is the link's, not theirs
-            node.heartbeats.excuse_silence(reconnect_s=lab.launcher.hub_reconnect_timeout_s)
             if silent > block.launcher_lost_timeout_s:
                 log.line(who, f"the launcher silent {silent:.0f} s (> {block.launcher_lost_timeout_s:g} s): giving up")
                 return NO_LAUNCHER

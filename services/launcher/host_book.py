@@ -96,7 +96,7 @@ class HostBook:
             lines = [
                 f"{s.service} on {report.host}: {before.get(s.service, 'pending')} -> {s.state} ({s.detail})"
                 for s in report.statuses
-                if before.get(s.service) != s.state
+                if before.get(s.service, "pending") != s.state
             ]
             line = ""
             if host.lost_since_s is not None:

@@ -26,6 +26,7 @@ from services.runtime.thread_priority import set_thread_nice
 
 log = logging.getLogger("pushlab.service")
 
+_LOG_LEVELS = {"debug": logging.DEBUG, "info": logging.INFO, "warning": logging.WARNING, "error": logging.ERROR}
 #: how long a starting service retries its hub before it gives up (and the launcher restarts it)
 HUB_WAIT_S = 5.0
 
@@ -78,6 +79,9 @@ class ServiceNode:
         self._health, self._detail = state, detail
 
     def event(self, level: EventLevel, event: str, message: str = "", **fields: Any) -> None:
+        """On the bus (`<service>/event`) and in the service's own log: an event published while its link is down
+        is still in the log file of its machine."""
+        log.log(_LOG_LEVELS.get(level, logging.INFO), "event %s: %s", event, message)
         self.bus.publish(
             topics.EVENT,
             LogEvent(
