@@ -23,6 +23,7 @@ import zenoh
 from protocols import codec
 from protocols.messages.base import Message
 from protocols.messages.camera import CameraFrameHeader
+from protocols.publish_seq import GapCounter, Numbering
 from protocols.topics import QueryTopic, StreamTopic
 from protocols.wiring import NodeWiring
 
@@ -123,6 +124,8 @@ class Subscription:
     key_expr: str
     received: int = 0
     rejected: int = 0
+    #: what this subscription never received, from the publishers' numbers (`protocols/publish_seq.py`)
+    gaps: GapCounter = field(default_factory=GapCounter)
 
     def close(self) -> None:
         self._inner.undeclare()
@@ -135,12 +138,13 @@ class TypedPublisher:
     _inner: Any
     key: str
     topic: StreamTopic
+    numbering: Numbering
     sent: int = 0
 
     def put(self, message: Message) -> None:
         if not isinstance(message, self.topic.model):
             raise TypeError(f"{self.key} carries {self.topic.model.__name__}, not {type(message).__name__}")
-        self._inner.put(codec.encode(message))
+        self._inner.put(codec.encode(message), attachment=self.numbering.next_stamp(self.key))
         self.sent += 1
 
     def wait_for_subscribers(self, timeout_s: float) -> bool:
@@ -153,7 +157,7 @@ class TypedPublisher:
         return True
 
     def put_frame(self, header: CameraFrameHeader, data: bytes) -> None:
-        self._inner.put(codec.encode_frame(header, data))
+        self._inner.put(codec.encode_frame(header, data), attachment=self.numbering.next_stamp(self.key))
         self.sent += 1
 
     def close(self) -> None:
@@ -180,6 +184,8 @@ class Bus:
     _keep: list[Any] = field(default_factory=list)
     _workers: list[ThreadPoolExecutor] = field(default_factory=list)
     _lock: threading.Lock = field(default_factory=threading.Lock)
+    #: this session's numbers on what it publishes (a new publisher id per Bus: a restarted process counts anew)
+    numbering: Numbering = field(default_factory=Numbering)
 
     @property
     def login_role(self) -> str:
@@ -244,21 +250,26 @@ class Bus:
         self._check("publishes", topic.name, self.wiring.may_publish(topic) if self.wiring else True)
         if not isinstance(message, topic.model):
             raise TypeError(f"{topic.name} carries {topic.model.__name__}, not {type(message).__name__}")
-        self.session.put(self._own_key(topic, service), codec.encode(message), congestion_control=_congestion(topic))
+        key = self._own_key(topic, service)
+        self.session.put(
+            key, codec.encode(message), congestion_control=_congestion(topic), attachment=self.numbering.next_stamp(key)
+        )
 
     def publish_frame(self, topic: StreamTopic[CameraFrameHeader], header: CameraFrameHeader, data: bytes) -> None:
         self._check("publishes", topic.name, self.wiring.may_publish(topic) if self.wiring else True)
+        key = self._own_key(topic, None)
         self.session.put(
-            self._own_key(topic, None),
+            key,
             codec.encode_frame(header, data),
             congestion_control=_congestion(topic),
+            attachment=self.numbering.next_stamp(key),
         )
 
     def publisher(self, topic: StreamTopic[M], *, service: str | None = None) -> TypedPublisher:
         self._check("publishes", topic.name, self.wiring.may_publish(topic) if self.wiring else True)
         key = self._own_key(topic, service)
         inner = self.session.declare_publisher(key, congestion_control=_congestion(topic))
-        return TypedPublisher(inner, key, topic)
+        return TypedPublisher(inner, key, topic, self.numbering)
 
     def subscribe(
         self, topic: StreamTopic[M], callback: Callable[[M, str], None], *, service: str | None = None
@@ -299,6 +310,7 @@ class Bus:
         def on_sample(sample: zenoh.Sample) -> None:
             key = str(sample.key_expr)
             sub.received += 1
+            sub.gaps.observe(key, sample.attachment.to_bytes() if sample.attachment is not None else None)
             try:
                 on_payload(key, sample.payload.to_bytes(), sub)
             except codec.CodecError as exc:
@@ -368,8 +380,10 @@ class Bus:
                 encoded = codec.encode(reply)
                 query.reply(key, encoded)
                 block = zenoh.CongestionControl.BLOCK
-                self.session.put(request_log, payload, congestion_control=block)
-                self.session.put(reply_log, encoded, congestion_control=block)
+                for log_key, data in ((request_log, payload), (reply_log, encoded)):
+                    self.session.put(
+                        log_key, data, congestion_control=block, attachment=self.numbering.next_stamp(log_key)
+                    )
             except Exception:
                 log.exception("answering a query on %s failed", key)
             finally:

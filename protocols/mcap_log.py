@@ -27,7 +27,7 @@ from typing import IO, NamedTuple
 
 from mcap.writer import Writer
 
-from protocols import codec, foxglove_view, image_cdr
+from protocols import codec, foxglove_view, image_cdr, keys
 from protocols.foxglove_view import FOXGLOVE_INPUTS, FoxgloveView
 from protocols.mcap_recovery import McapWalk, RecoveryReport
 from protocols.messages.base import Message
@@ -53,6 +53,9 @@ class SessionLogWriter:
     last_problem: str = ""
     #: when given, the Foxglove scene and frames are derived from the logged messages and written beside them
     foxglove: FoxgloveView | None = None
+    #: publisher (the service in a key) -> its machine's clock minus the hub's, ns: a message's MCAP publish_time
+    #: is its own stamp less that offset (when it happened, on the hub's clock); log_time is when it was logged
+    clock_offsets_ns: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._writer = Writer(self.stream, chunk_size=self.chunk_size_bytes)
@@ -84,7 +87,7 @@ class SessionLogWriter:
                 self.rejected[key] += 1
                 self._put(self._raw_channel(key, payload, "rejected"), payload, log_time_ns)
                 return
-            self._put(self._json_channel(key, topic), payload, log_time_ns)
+            self._put(self._json_channel(key, topic), payload, log_time_ns, self._happened(key, message.stamp_ns))
             if self.foxglove is not None and topic.model in FOXGLOVE_INPUTS:
                 self._write_foxglove(key, message, log_time_ns)
         self.counts[key] += 1
@@ -128,8 +131,9 @@ class SessionLogWriter:
         image_channel = self._channel(
             key, "frame_image", key, self._schema(schema[0], "ros2msg", schema[1].encode()), "cdr"
         )
-        self._put(header_channel, codec.encode(header), log_time_ns)
-        self._put(image_channel, image, log_time_ns)
+        happened = self._happened(key, header.stamp_ns)
+        self._put(header_channel, codec.encode(header), log_time_ns, happened)
+        self._put(image_channel, image, log_time_ns, happened)
 
     def _json_schema(self, topic: StreamTopic) -> int:
         return self._schema(f"pushlab.{topic.model.__name__}", "jsonschema", codec.json_schema(topic.model))
@@ -154,8 +158,15 @@ class SessionLogWriter:
             )
         return self._channels[ident]
 
-    def _put(self, channel_id: int, data: bytes, log_time_ns: int) -> None:
-        self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data, publish_time=log_time_ns)
+    def _happened(self, key: str, stamp_ns: int) -> int:
+        """A publisher's stamp on the hub's clock (its host's measured offset taken off)."""
+        parts = keys.split_key(key)
+        offset = self.clock_offsets_ns.get(parts.service, 0.0) if parts is not None else 0.0
+        return max(0, round(stamp_ns - offset))
+
+    def _put(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        publish = log_time_ns if publish_time_ns is None else publish_time_ns
+        self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data, publish_time=publish)
 
 
 def _is_json(payload: bytes) -> bool:
@@ -178,6 +189,8 @@ class LoggedMessage(NamedTuple):
     role: str
     schema_name: str = ""
     encoding: str = "json"
+    #: when it happened on the hub's clock: the publisher's stamp less its host's offset (log_time for raw ones)
+    publish_time_ns: int = 0
 
 
 @dataclass
@@ -259,9 +272,14 @@ def _logged(walk: McapWalk, report: ReadReport) -> Iterator[LoggedMessage]:
             except (ValueError, struct.error, codec.CodecError):
                 report.broken_frames += 1
                 continue
-            yield LoggedMessage(key, message.log_time_ns, payload, role, header_schema, "pushlab-frame")
+            yield LoggedMessage(
+                key, message.log_time_ns, payload, role, header_schema, "pushlab-frame", message.publish_time_ns
+            )
             continue
-        yield LoggedMessage(key, message.log_time_ns, message.data, role, schema_name, channel.message_encoding)
+        yield LoggedMessage(
+            key, message.log_time_ns, message.data, role, schema_name, channel.message_encoding,
+            message.publish_time_ns,
+        )  # fmt: skip
     report.broken_frames += len(pending_headers)
 
 

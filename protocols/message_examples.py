@@ -20,10 +20,12 @@ from protocols.messages import (
     FrameReply,
     FrameRequest,
     Heartbeat,
+    HostClock,
     HostReport,
     HubStatus,
     JoinReply,
     JoinRequest,
+    KeyLoss,
     LocalizeRequest,
     LogEvent,
     Message,
@@ -49,6 +51,7 @@ from protocols.messages import (
     ResetObjectRequest,
     SE2Pose,
     ServiceStatus,
+    TransitReport,
 )
 
 POSE = SE2Pose(x_m=0.12, y_m=-0.05, yaw_rad=1.2)
@@ -94,6 +97,13 @@ EXAMPLES: dict[type[Message], Message] = {
         reason="lab file differs",
         session_id="demo-20261221-1",
         services=("sim",),
+    ),
+    TransitReport: TransitReport(
+        received_count=120_431,
+        lost_count=37,
+        out_of_order_count=0,
+        keys=(KeyLoss(key="pushlab/demo/explorer/heartbeat", lost_count=20),),
+        hosts=(HostClock(host="cell", offset_ns=2.0e9, error_bound_ns=4.1e4),),
     ),
     ClockRequest: ClockRequest(sent_ns=1_766_000_000_000_000_000),
     ClockReply: ClockReply(

@@ -48,6 +48,7 @@ from protocols.messages import (
     ResetObjectReply,
     ResetObjectRequest,
     ServiceStatus,
+    TransitReport,
 )
 
 M = TypeVar("M", bound=Message)
@@ -123,6 +124,9 @@ JOIN_REPLY = StreamTopic("launcher", "join_reply", JoinReply, description="the l
 HUB_STATUS = StreamTopic(
     "launcher", "hub_status", HubStatus, description="the hub: access control, refused operations per role and key"
 )
+TRANSIT = StreamTopic(
+    "recorder", "transit", TransitReport, description="what the recorder never received; the clocks it corrected"
+)
 ARM_STATE = StreamTopic(
     "robot", "arm_state", ArmState, drop_when_congested=True, description="arm state read over RTDE"
 )
@@ -163,6 +167,7 @@ STREAMS: tuple[StreamTopic, ...] = (
     JOIN_REQUEST,
     JOIN_REPLY,
     HUB_STATUS,
+    TRANSIT,
     ARM_STATE,
     CAMERA_FRAME,
     OBJECT_POSE,

@@ -32,6 +32,7 @@ from protocols.messages.sim import (
     ResetObjectRequest,
 )
 from protocols.messages.status import DeniedOperation, Heartbeat, HubStatus, ServiceStatus
+from protocols.messages.transit import HostClock, KeyLoss, TransitReport
 
 __all__ = [
     "ArmState",
@@ -50,10 +51,12 @@ __all__ = [
     "FrameReply",
     "FrameRequest",
     "Heartbeat",
+    "HostClock",
     "HostReport",
     "HubStatus",
     "JoinReply",
     "JoinRequest",
+    "KeyLoss",
     "LocalizeRequest",
     "LogEvent",
     "Message",
@@ -79,5 +82,6 @@ __all__ = [
     "ResetObjectRequest",
     "SE2Pose",
     "ServiceStatus",
+    "TransitReport",
     "now_ns",
 ]

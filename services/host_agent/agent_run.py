@@ -98,6 +98,7 @@ def run_agent(
             lab, session, node.heartbeats, log.line, lambda svc, old: _state_change(log, svc, old),
             host=host, elsewhere=node.state_of, env=env,
         )  # fmt: skip
+        _measure_clock(node, lab, host, log)  # before any service of this host publishes: the log corrects them all
         clock_stop = threading.Event()
         clock = threading.Thread(target=_clock_loop, args=(node, lab, host, clock_stop, log), daemon=True)
         clock.start()
@@ -158,17 +159,19 @@ def _state_change(log: AgentLog, svc: Supervised, old: str) -> None:
     log.line("host agent", f"{svc.name}: {old} -> {svc.state} ({svc.detail})")
 
 
+def _measure_clock(node: HostAgentNode, lab: LabConfig, host: str, log: AgentLog, say_offset: bool = True) -> None:
+    try:
+        est = node.measure_clock(lab.hosts[host].clock_exchanges_count)
+    except (BusError, ValueError) as exc:
+        log.line(f"host {host}", f"clock measurement failed: {exc}")
+        return
+    if say_offset:
+        trusted = f"{est.trusted_count}/{est.exchanges_count} trusted"
+        bound = f"+/- {est.error_bound_ns / 1e3:.0f} us"
+        log.line(f"host {host}", f"clock offset to the hub {est.offset_ns / 1e6:+.3f} ms ({bound}, {trusted})")
+
+
 def _clock_loop(node: HostAgentNode, lab: LabConfig, host: str, stop: threading.Event, log: AgentLog) -> None:
-    block = lab.hosts[host]
-    first = True
-    while not stop.is_set():
-        try:
-            est = node.measure_clock(block.clock_exchanges_count)
-            if first:
-                trusted = f"{est.trusted_count}/{est.exchanges_count} trusted"
-                bound = f"+/- {est.error_bound_ns / 1e3:.0f} us"
-                log.line(f"host {host}", f"clock offset to the hub {est.offset_ns / 1e6:+.3f} ms ({bound}, {trusted})")
-                first = False
-        except (BusError, ValueError) as exc:
-            log.line(f"host {host}", f"clock measurement failed: {exc}")
-        stop.wait(block.clock_period_s)
+    """Measures again every clock_period_s (a drifting clock, a stepped one); says only failures."""
+    while not stop.wait(lab.hosts[host].clock_period_s):
+        _measure_clock(node, lab, host, log, say_offset=False)

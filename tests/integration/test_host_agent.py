@@ -5,6 +5,7 @@ agents with another lab file or another host's credentials are refused, the reas
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import time
@@ -13,6 +14,10 @@ from pathlib import Path
 import psutil
 
 from lab_config import load_lab_config
+from protocols import codec, topics
+from protocols.mcap_log import read_bus_messages
+from protocols.messages import Heartbeat, HostReport, TransitReport
+from protocols.messages.base import CLOCK_SKEW_ENV
 from services.runtime.python_process import start_python
 from tests.helpers import PYTHON, REPO, free_port, wait_for, write_lab_config
 from tests.integration.test_launcher import BeatLog, _alive, _listening, _start_launcher
@@ -36,11 +41,11 @@ host = "cell"
 """
 
 
-def _agent(cfg: Path, host: str, credentials: Path | None = None) -> subprocess.Popen:
+def _agent(cfg: Path, host: str, credentials: Path | None = None, env: dict | None = None) -> subprocess.Popen:
     extra = ["--credentials", str(credentials)] if credentials else []
     return start_python(
         "services.tools.cli", "host", "join", "--config", str(cfg), "--host", host, *extra,
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ, **(env or {})},
     )  # fmt: skip
 
 
@@ -128,3 +133,51 @@ def test_agents_with_another_lab_file_or_another_hosts_credentials_are_refused_s
         launcher.send_signal(signal.SIGINT)
         out, _ = launcher.communicate(timeout=60)
     assert launcher.returncode == 0, out
+
+
+SKEW_NS = 2_000_000_000  # the cell machine's clock 2 s ahead of the hub's
+
+
+def test_a_host_2_s_ahead_is_measured_within_5_ms_and_the_log_puts_its_messages_when_they_happened(lab_dir):
+    port = free_port()
+    cfg = write_lab_config(lab_dir, HOSTS.format(port=port) + SERVICES, port=port)
+    lab = load_lab_config(cfg)
+    log = BeatLog()
+    reports: list[HostReport] = []
+    launcher = _start_launcher(cfg)
+    agent = _agent(cfg, "cell", _export(cfg, "cell", lab_dir / "cell.json"), env={CLOCK_SKEW_ENV: str(SKEW_NS)})
+    try:
+        with _listening(lab, log) as bus:
+            bus.subscribe(topics.HOST_REPORT, lambda report, key: reports.append(report))
+            wait_for(lambda: log.status("ticker") and log.status("ticker").state == "running", 60, "the ticker")
+            measured = wait_for(lambda: [r for r in reports if r.clock_offset_ns is not None], 10, "an offset")[-1]
+            assert abs(measured.clock_offset_ns - SKEW_NS) <= 5e6, measured
+            assert measured.clock_error_bound_ns is not None and measured.clock_error_bound_ns <= 5e6
+            ticker_pid = log.pids("ticker")[0]
+            wait_for(lambda: len(log.pids("ticker")) >= 6, 10, "a few ticker heartbeats")
+    finally:
+        launcher.send_signal(signal.SIGINT)
+        out, _ = launcher.communicate(timeout=60)
+        agent.wait(timeout=30)
+    assert launcher.returncode == 0, out
+    beats, transit = [], None
+    for path in sorted((lab_dir / "runs").glob("*/*.mcap")):
+        for m in read_bus_messages(path):
+            if m.key.endswith("/ticker/heartbeat"):
+                beat = codec.decode(Heartbeat, m.payload)
+                if beat.pid == ticker_pid:
+                    beats.append((beat.stamp_ns, m.publish_time_ns, m.log_time_ns))
+            elif m.key.endswith("/recorder/transit"):
+                transit = codec.decode(TransitReport, m.payload)
+    assert len(beats) >= 6
+    for stamp_ns, happened_ns, logged_ns in beats:
+        assert abs(stamp_ns - logged_ns - SKEW_NS) < 0.5e9  # its own stamp: 2 s ahead of the recorder's clock
+        assert 0 <= logged_ns - happened_ns < 0.5e9  # corrected: it happened before it was logged, shortly
+    assert [h for _, h, _ in beats] == sorted(h for _, h, _ in beats)
+    assert transit is not None and [h.host for h in transit.hosts] == ["cell"]
+    assert abs(transit.hosts[0].offset_ns - SKEW_NS) <= 5e6
+    info = subprocess.run(
+        [PYTHON, "-m", "services.tools.cli", "logs", "info", str(next((lab_dir / "runs").glob("*/*.mcap")))],
+        cwd=REPO, capture_output=True, text=True, timeout=60, env={**os.environ, "COLUMNS": "200"},
+    )  # fmt: skip
+    assert "across hosts" in info.stdout and "+2000." in info.stdout, info.stdout

@@ -20,7 +20,7 @@ import pytest
 
 from protocols import codec, push_dataset
 from protocols.mcap_log import read_bus_messages
-from protocols.messages import PushSample
+from protocols.messages import PushSample, TransitReport
 from tests.helpers import PYTHON, REPO, needs, wait_for
 from tests.netns_hosts import NetnsHosts, unavailable
 
@@ -158,6 +158,8 @@ def test_three_hosts_explore_survive_a_partition_train_reach_a_goal_and_outlive_
         time.sleep(max(0.0, PARTITION_S - (time.monotonic() - down_at)))  # the partition itself lasts 10 s
         hosts.link("brain", up=True)
         wait_for(lambda: "host brain back after" in _launcher_log(tmp_path), 60, "brain back")
+        # what brain published into the partition never arrived: counted by the recorder, in the launcher's log
+        wait_for(lambda: "lost in transit so far" in _launcher_log(tmp_path), 30, "the recorder's count of losses")
         wait_for(lambda: _rows(dataset) >= PUSHES, 600, f"all {PUSHES} pushes explored after the partition")
         # none of brain's services was taken for hung: their silence was the link's
         assert not re.search(r"on brain: \w+ -> restarting", _launcher_log(tmp_path)), _launcher_log(tmp_path)
@@ -215,10 +217,15 @@ def test_three_hosts_explore_survive_a_partition_train_reach_a_goal_and_outlive_
     ids = [s.sample_id for s in rows]
     assert len(ids) == len(set(ids)) == PUSHES and ids == sorted(ids)
     logged: dict[str, PushSample] = {}
+    transit: TransitReport | None = None
     for path in sorted((tmp_path / "runs").glob("*/*.mcap")):
         for m in read_bus_messages(path):
             if m.key.endswith("/explorer/push_sample"):
                 sample = codec.decode(PushSample, m.payload)
                 logged[sample.sample_id] = sample
+            elif m.key.endswith("/recorder/transit"):
+                transit = codec.decode(TransitReport, m.payload)
     assert set(logged) <= set(ids)
+    assert transit is not None and transit.lost_count > 0 and {h.host for h in transit.hosts} == {"cell", "brain"}
+    assert any("/explorer/" in k.key for k in transit.keys), transit.keys
     assert {s.sample_id: s for s in rows if s.sample_id in logged} == logged

@@ -3,6 +3,7 @@ prints it: the table, and what it says about a damaged file (its exit codes)."""
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,7 +12,10 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from protocols import codec
 from protocols.mcap_log import LoggedMessage, ReadReport, read_bus_messages
+from protocols.messages import TransitReport
+from protocols.topics import TRANSIT, stream_for_key
 from services.runtime.commands import print_error, print_note
 
 
@@ -36,6 +40,8 @@ class LogSummary:
     keys: dict[str, KeyStats] = field(default_factory=dict)
     first_ns: int | None = None
     last_ns: int | None = None
+    #: the recorder's last word on what never arrived and the host clocks it corrected by
+    transit: TransitReport | None = None
 
     @property
     def message_count(self) -> int:
@@ -52,9 +58,15 @@ class LogSummary:
             stats = self.keys[ident] = KeyStats(ident, msg.role, _kind(msg), first_ns=msg.log_time_ns)
         stats.count += 1
         stats.bytes_total += len(msg.payload)
+        if msg.role == "message" and msg.key.endswith(_TRANSIT_END) and stream_for_key(msg.key) is TRANSIT:
+            with contextlib.suppress(codec.CodecError):
+                self.transit = codec.decode(TransitReport, msg.payload)
         stats.last_ns = msg.log_time_ns
         self.first_ns = msg.log_time_ns if self.first_ns is None else min(self.first_ns, msg.log_time_ns)
         self.last_ns = msg.log_time_ns if self.last_ns is None else max(self.last_ns, msg.log_time_ns)
+
+
+_TRANSIT_END = f"/{TRANSIT.service}/{TRANSIT.name}"
 
 
 def _kind(msg: LoggedMessage) -> str:
@@ -100,7 +112,25 @@ def print_file_summary(path: Path, console: Console) -> ReadReport:
     if not report.not_mcap:
         title = f"{path.name}: {summary.message_count} messages over {summary.duration_s:.1f} s"
         console.print(summary_table(escape(title), summary))
+        if summary.transit is not None:
+            console.print(transit_table(summary.transit))
     return report
+
+
+def transit_table(report: TransitReport) -> Table:
+    """The hosts whose clocks the log corrected by, and what never reached the recorder (the recorder's last
+    TransitReport in the file)."""
+    table = Table(
+        title=f"across hosts: {report.lost_count} message(s) lost in transit of {report.received_count:,} received"
+        + (f", {report.out_of_order_count} out of order" if report.out_of_order_count else "")
+    )
+    for col, justify in (("host or key", "left"), ("clock offset ms", "right"), ("+/- ms", "right"), ("lost", "right")):
+        table.add_column(col, justify=justify, overflow="fold")  # type: ignore[arg-type]
+    for h in report.hosts:
+        table.add_row(escape(h.host), f"{h.offset_ns / 1e6:+.3f}", f"{h.error_bound_ns / 1e6:.3f}", "")
+    for k in report.keys:
+        table.add_row(escape(k.key), "", "", str(k.lost_count))
+    return table
 
 
 #: exit codes of `pushlab logs`: the whole file read, read with something skipped, nothing readable
