@@ -32,6 +32,12 @@ class BusSection(ConfigBlock):
     secrets_dir: str = Field(
         default="runs/secrets", min_length=1, description="the lab's CA, certificates and passwords: <dir>/<lab_id>"
     )
+    tls_client_certificates: bool | None = Field(
+        default=None,
+        description="mTLS: a tls/ client must present a certificate the lab's CA signed (`pushlab keys --export` "
+        "writes one into every credential); unset: required when the lab has [hosts] (a stolen password alone "
+        "must not make a host)",
+    )
 
     @field_validator("hub_endpoint", "remote_listen_endpoint")
     @classmethod

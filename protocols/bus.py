@@ -77,6 +77,8 @@ class HubSecurity:
     access_control: dict[str, Any]
     tls_cert_file: str = ""
     tls_key_file: str = ""
+    #: mTLS: a tls/ client must present a certificate this CA signed (a stolen password alone is not enough)
+    client_ca_file: str = ""
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,9 @@ class BusEndpoints:
     multicast_scouting: bool = False
     login: tuple[str, str] | None = None
     root_ca_pem: str = ""
+    #: a tls/ client's own certificate and key (PEM), for a hub that requires them (mTLS)
+    client_cert_pem: str = ""
+    client_key_pem: str = ""
     hub: HubSecurity | None = None
 
     def zenoh_config(self) -> zenoh.Config:
@@ -105,12 +110,20 @@ class BusEndpoints:
         if self.root_ca_pem:
             ca = base64.b64encode(self.root_ca_pem.encode()).decode()
             conf.insert_json5("transport/link/tls/root_ca_certificate_base64", json.dumps(ca))
+        if self.client_cert_pem and self.client_key_pem:
+            # Zenoh's client sends its certificate only with enable_mtls set on its side too
+            conf.insert_json5("transport/link/tls/enable_mtls", "true")
+            for name, pem in (("certificate", self.client_cert_pem), ("private_key", self.client_key_pem)):
+                value = base64.b64encode(pem.encode()).decode()
+                conf.insert_json5(f"transport/link/tls/connect_{name}_base64", json.dumps(value))
         if self.hub is not None:
             hub = self.hub
             usrpwd = {"user": hub.user, "password": hub.password, "dictionary_file": hub.users_file}
             conf.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
             if hub.tls_cert_file:
-                tls = {"listen_certificate": hub.tls_cert_file, "listen_private_key": hub.tls_key_file}
+                tls: dict[str, Any] = {"listen_certificate": hub.tls_cert_file, "listen_private_key": hub.tls_key_file}
+                if hub.client_ca_file:
+                    tls |= {"enable_mtls": True, "root_ca_certificate": hub.client_ca_file}
                 conf.insert_json5("transport/link/tls", json.dumps(tls))
             conf.insert_json5("access_control", json.dumps(hub.access_control))
         return conf

@@ -23,13 +23,14 @@ from typing import IO
 from lab_config import load_lab_config
 from protocols import keys
 from protocols.bus import Bus, BusEndpoints, BusError, start_zenoh_log
-from services.launcher.hub_denials import TRACE_FILTER, DenialBook, TraceReader
+from services.launcher.hub_denials import TRACE_FILTER, DenialBook, TraceReader, tls_refusal
 from services.runtime.child_death import die_with_parent
 from services.runtime.lab_access import hub_endpoints
 from services.runtime.lab_secrets import SecretsError
 from services.runtime.stop_signals import stop_on_signals
 
 DENIED_PREFIX = "hub-denied "
+TLS_REFUSED_PREFIX = "hub-tls-refused "
 READY_LINE = "hub ready"
 REPORT_PERIOD_S = 1.0  # one line per refused (role, operation, key) a second at most
 
@@ -46,10 +47,16 @@ def _take_stdout() -> tuple[IO[str], IO[str]]:
 
 def _read_trace(pipe: IO[str], out: IO[str], book: DenialBook, lock: threading.Lock, raw: IO[str] | None) -> None:
     """Read Zenoh's stdout for as long as the hub lives: if this stopped, the pipe would fill and Zenoh's own
-    threads would block on their next log line, so no line may end it."""
+    threads would block on their next log line, so no line may end it. TLS refusals are counted like denials (a
+    client retrying its handshake would flood the log)."""
     reader = TraceReader()
     for line in pipe:
         try:
+            refused = tls_refusal(line)
+            if refused is not None:
+                with lock:
+                    book.tls_refused[refused] += 1
+                continue
             if not reader.is_trace(line):
                 out.write(line)
                 continue
@@ -67,9 +74,13 @@ def _read_trace(pipe: IO[str], out: IO[str], book: DenialBook, lock: threading.L
 def _report(book: DenialBook, lock: threading.Lock, out: IO[str], reported: dict[tuple[str, str, str], int]) -> None:
     with lock:
         changed = {k: n for k, n in book.denied.items() if reported.get(k) != n}
+        tls = {k: n for k, n in book.tls_refused.items() if reported.get(("tls", k, "")) != n}
     for (role, operation, key), total in changed.items():
         out.write(DENIED_PREFIX + json.dumps({"role": role, "operation": operation, "key": key, "total": total}) + "\n")
         reported[(role, operation, key)] = total
+    for reason, total in tls.items():
+        out.write(TLS_REFUSED_PREFIX + json.dumps({"reason": reason, "total": total}) + "\n")
+        reported[("tls", reason, "")] = total
 
 
 def _farm_uplink(hub: Bus, router_endpoint: str, lab_id: str) -> Bus:

@@ -17,8 +17,30 @@ _DECISION = re.compile(
 #: the operations a client makes (ingress); declarations are left out: Zenoh evaluates every message kind for a
 #: declared key at once (its permission cache), which would count refusals nobody attempted
 _OPERATIONS = ("Put", "Delete", "Query")
-#: the trace target the hub sets (RUST_LOG syntax): errors of everything, access-control decisions in full
-TRACE_FILTER = "error,zenoh::net::routing::interceptor::access_control=trace"
+#: the trace target the hub sets (RUST_LOG syntax): errors of everything, access-control decisions in full, the TLS
+#: link's warnings (a client refused for its certificate, mTLS, says why there)
+TRACE_FILTER = "error,zenoh_link_tls=warn,zenoh::net::routing::interceptor::access_control=trace"
+
+
+_TLS = re.compile(r"zenoh_link_tls::\w+: (?P<text>.*?)(?:\. Hint: .*)?$")
+#: what Zenoh's TLS link says when it refuses a client, in the lab's words (mTLS, `[bus].tls_client_certificates`)
+_TLS_MEANING = {
+    "peer sent no certificates": "it presented no client certificate (export its credential again: "
+    "`pushlab keys --export`)",
+    "BadSignature": "its certificate was not signed by this lab's CA",
+    "UnknownIssuer": "its certificate was not signed by this lab's CA",
+    "Expired": "its certificate has expired (`pushlab keys --export` a new one)",
+}
+
+
+def tls_refusal(line: str) -> str | None:
+    """Why the hub's TLS link refused a client, from one of Zenoh's log lines (None: not such a line)."""
+    m = _TLS.search(_ANSI.sub("", line).strip())
+    if m is None:
+        return None
+    text = m["text"].strip().rstrip(".")
+    meaning = next((v for k, v in _TLS_MEANING.items() if k in text), "")
+    return f"{text}: {meaning}" if meaning else text
 
 
 @dataclass(frozen=True)
@@ -68,6 +90,8 @@ class DenialBook:
     """Refused operations per (role, operation, key)."""
 
     denied: Counter[tuple[str, str, str]] = field(default_factory=Counter)
+    #: TLS handshakes the hub refused, per reason (`tls_refusal`)
+    tls_refused: Counter[str] = field(default_factory=Counter)
 
     def add(self, decision: Decision) -> bool:
         """Count `decision` if it is a refused operation; True if it was."""

@@ -4,7 +4,6 @@ addresses remote viewers use in the hub's certificate, and a role's credential e
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from rich.console import Console
@@ -26,19 +25,13 @@ def run_keys(args: argparse.Namespace, console: Console) -> int:
         if role.startswith(lab_secrets.HOST_EXPORT_PREFIX):
             host = role.removeprefix(lab_secrets.HOST_EXPORT_PREFIX)
             bundle = lab_secrets.host_credentials(lab, host)
-            _write_private(path, bundle.to_json())
+            lab_secrets.write_private(path, bundle.to_json())
             console.print(
                 f"host {host!r} credentials ({', '.join(bundle.passwords)}) written to {path} (0600): on that "
                 f"machine `pushlab host join --host {host} --credentials {path}`"
             )
             return 0
-        credential = lab_secrets.local_credential(lab, role)
-        _write_private(path, credential.to_json())
+        credential = lab_secrets.exported_credential(lab, role)
+        lab_secrets.write_private(path, credential.to_json())
         console.print(f"credential of {role!r} written to {path} (0600): `--credentials {path}` on the other machine")
     return 0
-
-
-def _write_private(path: Path, text: str) -> None:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)

@@ -26,7 +26,7 @@ from protocols.messages import (
     now_ns,
 )
 from services.launcher.host_book import HostBook
-from services.launcher.hub import DENIED_PREFIX, READY_LINE
+from services.launcher.hub import DENIED_PREFIX, READY_LINE, TLS_REFUSED_PREFIX
 from services.launcher.hub_denials import TRACE_FILTER
 from services.launcher.wiring import WIRING
 from services.runtime.bounded_wait import wait_until
@@ -54,6 +54,7 @@ class LauncherNode:
         self._hub_ready = threading.Event()
         self._hub_restarts = 0
         self._denied: dict[tuple[str, str, str], int] = {}
+        self._tls_refused: dict[str, int] = {}
         self._hub_tail: deque[str] = deque(maxlen=3)  # its last lines: why it did not start
         self._lock = threading.Lock()
         self._log: Callable[[str, str], None] = lambda service, text: None
@@ -98,6 +99,19 @@ class LauncherNode:
         self._logs_dir = logs_dir
 
     def _on_hub_line(self, name: str, line: str) -> None:
+        if line.startswith(TLS_REFUSED_PREFIX):
+            try:
+                raw = json.loads(line[len(TLS_REFUSED_PREFIX) :])
+                reason, total = str(raw["reason"]), int(raw["total"])
+            except (ValueError, KeyError, TypeError):
+                self._log(HUB_NAME, line)
+                return
+            with self._lock:
+                before = self._tls_refused.get(reason, 0)
+                self._tls_refused[reason] = total
+            if before < LOG_FIRST or total // LOG_EVERY > before // LOG_EVERY:
+                self._log(HUB_NAME, f"refused a TLS client: {reason} ({total} so far)")
+            return
         if line.startswith(DENIED_PREFIX):
             try:
                 raw = json.loads(line[len(DENIED_PREFIX) :])

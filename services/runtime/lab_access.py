@@ -47,11 +47,14 @@ def client_endpoints(
         credential = lab_secrets.local_credential(lab, role)
     if credential is None:
         return BusEndpoints(connect=(endpoint,), mode="client")
+    tls = endpoint.startswith("tls/")
     return BusEndpoints(
         connect=(endpoint,),
         mode="client",
         login=(credential.role, credential.password),
-        root_ca_pem=credential.ca_pem if endpoint.startswith("tls/") else "",
+        root_ca_pem=credential.ca_pem if tls else "",
+        client_cert_pem=credential.cert_pem if tls else "",
+        client_key_pem=credential.key_pem if tls else "",
     )
 
 
@@ -86,6 +89,12 @@ def hub_wirings(lab: LabConfig) -> dict[str, NodeWiring]:
     return {name: wiring_for(module) for name, module in modules.items()}
 
 
+def client_certificates_required(lab: LabConfig) -> bool:
+    """mTLS on the hub's tls/ endpoints: as `[bus].tls_client_certificates` says, else when the lab has hosts."""
+    wanted = lab.bus.tls_client_certificates
+    return bool(lab.hosts) if wanted is None else wanted
+
+
 def hub_endpoints(lab: LabConfig) -> BusEndpoints:
     """The hub: a router listening on the lab's endpoints; with access control, usrpwd logins against the lab's
     dictionary, TLS with the lab's certificate, and the allow-list of every role."""
@@ -104,5 +113,6 @@ def hub_endpoints(lab: LabConfig) -> BusEndpoints:
         access_control=access_control(lab.lab.lab_id, wirings),
         tls_cert_file=str((folder / lab_secrets.HUB_CERT).resolve()),
         tls_key_file=str((folder / lab_secrets.HUB_KEY).resolve()),
+        client_ca_file=str((folder / lab_secrets.CA_CERT).resolve()) if client_certificates_required(lab) else "",
     )
     return BusEndpoints(listen=listen, mode="router", hub=security)

@@ -43,15 +43,22 @@ class Credential:
     role: str
     password: str
     ca_pem: str = ""
+    #: its TLS client certificate and key (PEM), the lab's CA the signer: what a hub requiring mTLS checks
+    cert_pem: str = ""
+    key_pem: str = ""
 
     def to_json(self) -> str:
-        return json.dumps({"role": self.role, "password": self.password, "ca_pem": self.ca_pem}, indent=1)
+        raw = {"role": self.role, "password": self.password, "ca_pem": self.ca_pem}
+        return json.dumps(raw | {"cert_pem": self.cert_pem, "key_pem": self.key_pem}, indent=1)
 
     @staticmethod
     def from_file(path: Path) -> Credential:
         try:
             raw = json.loads(path.read_text())
-            return Credential(str(raw["role"]), str(raw["password"]), str(raw.get("ca_pem", "")))
+            return Credential(
+                str(raw["role"]), str(raw["password"]), str(raw.get("ca_pem", "")), str(raw.get("cert_pem", "")),
+                str(raw.get("key_pem", "")),
+            )  # fmt: skip
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise SecretsError(
                 f"credential file {path}: {exc} (make one with `pushlab keys --export ROLE FILE`)"
@@ -71,6 +78,9 @@ class HostCredentials:
     host: str
     passwords: dict[str, str]
     ca_pem: str
+    #: the host's TLS client certificate (CN host-<name>) and key: every session of the host presents it
+    cert_pem: str = ""
+    key_pem: str = ""
 
     def credential(self, role: str) -> Credential:
         if role not in self.passwords:
@@ -78,18 +88,21 @@ class HostCredentials:
                 f"host {self.host!r} holds no credential of {role!r} (it holds {', '.join(sorted(self.passwords))}): "
                 "the lab file places that service on another host"
             )
-        return Credential(role, self.passwords[role], self.ca_pem)
+        return Credential(role, self.passwords[role], self.ca_pem, self.cert_pem, self.key_pem)
 
     def to_json(self) -> str:
         raw = {"lab_id": self.lab_id, "host": self.host, "passwords": self.passwords, "ca_pem": self.ca_pem}
-        return json.dumps(raw, indent=1)
+        return json.dumps(raw | {"cert_pem": self.cert_pem, "key_pem": self.key_pem}, indent=1)
 
     @staticmethod
     def from_file(path: Path) -> HostCredentials:
         try:
             raw = json.loads(path.read_text())
             passwords = {str(k): str(v) for k, v in dict(raw["passwords"]).items()}
-            return HostCredentials(str(raw["lab_id"]), str(raw["host"]), passwords, str(raw["ca_pem"]))
+            return HostCredentials(
+                str(raw["lab_id"]), str(raw["host"]), passwords, str(raw["ca_pem"]), str(raw.get("cert_pem", "")),
+                str(raw.get("key_pem", "")),
+            )  # fmt: skip
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise SecretsError(
                 f"host credential file {path}: {exc} (make one with `pushlab keys --export host:NAME FILE`)"
@@ -104,7 +117,60 @@ def host_credentials(lab: LabConfig, host: str) -> HostCredentials:
     folder = ensure_lab_secrets(lab)
     users = read_users(folder)
     roles = [host_role(host), *lab.services_on(host)]
-    return HostCredentials(lab.lab.lab_id, host, {r: users[r] for r in roles}, (folder / CA_CERT).read_text())
+    cert, key = issue_client_certificate(folder, host_role(host))
+    return HostCredentials(
+        lab.lab.lab_id, host, {r: users[r] for r in roles}, (folder / CA_CERT).read_text(), cert, key
+    )
+
+
+def exported_credential(lab: LabConfig, role: str) -> Credential:
+    """`role`'s credential for another machine: its password, the CA, and a client certificate of its own."""
+    local = local_credential(lab, role)
+    cert, key = issue_client_certificate(secrets_folder(lab), role)
+    return Credential(local.role, local.password, local.ca_pem, cert, key)
+
+
+def issue_client_certificate(folder: Path, name: str) -> tuple[str, str]:
+    """A TLS client certificate for `name` (its CN), signed by the lab's CA, and its key (PEM): a new one per
+    export; valid as long as the CA."""
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+    try:
+        ca_key = serialization.load_pem_private_key((folder / CA_KEY).read_bytes(), None)
+        ca_cert = x509.load_pem_x509_certificate((folder / CA_CERT).read_bytes())
+    except (OSError, ValueError) as exc:
+        raise SecretsError(
+            f"{folder}: the lab's CA cannot sign a client certificate: {exc} (run `pushlab keys`)"
+        ) from None
+    if not isinstance(ca_key, ec.EllipticCurvePrivateKey):
+        raise SecretsError(f"{folder / CA_KEY}: not the EC key pushlab makes (run `pushlab keys --force`)")
+    key = ec.generate_private_key(ec.SECP256R1())
+    now = datetime.datetime.now(datetime.UTC)
+    cert = (
+        x509.CertificateBuilder()
+        .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)]))
+        .issuer_name(ca_cert.subject)
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(now - datetime.timedelta(minutes=5))
+        .not_valid_after(ca_cert.not_valid_after_utc)
+        .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+        .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.CLIENT_AUTH]), critical=False)
+        .sign(ca_key, hashes.SHA256())
+    )
+    pem = serialization.Encoding.PEM
+    key_pem = key.private_bytes(pem, serialization.PrivateFormat.PKCS8, serialization.NoEncryption())
+    return cert.public_bytes(pem).decode(), key_pem.decode()
+
+
+def write_private(path: Path, text: str) -> None:
+    """A secret file other users cannot read (0600), replaced if it exists."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
 
 
 def secrets_folder(lab: LabConfig) -> Path:

@@ -5,7 +5,9 @@ agents with another lab file or another host's credentials are refused, the reas
 
 from __future__ import annotations
 
+import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -180,4 +182,43 @@ def test_a_host_2_s_ahead_is_measured_within_5_ms_and_the_log_puts_its_messages_
         [PYTHON, "-m", "services.tools.cli", "logs", "info", str(next((lab_dir / "runs").glob("*/*.mcap")))],
         cwd=REPO, capture_output=True, text=True, timeout=60, env={**os.environ, "COLUMNS": "200"},
     )  # fmt: skip
-    assert "across hosts" in info.stdout and "+2000." in info.stdout, info.stdout
+    shown = re.search(r"cell\s*\S\s*\+(\d+\.\d+)", info.stdout)  # the offset column, in ms
+    assert "across hosts" in info.stdout and shown is not None, info.stdout
+    assert abs(float(shown.group(1)) - SKEW_NS / 1e6) <= 5.0, shown.group(0)
+
+
+def test_over_tls_a_host_needs_a_certificate_the_labs_ca_signed_not_only_its_passwords(lab_dir):
+    port, tls_port = free_port(), free_port()
+    hosts = f'[hosts.cell]\nhub_endpoint = "tls/127.0.0.1:{tls_port}"\njoin_timeout_s = 5.0\n'
+    cfg = write_lab_config(lab_dir, hosts + SERVICES, port=port)
+    cfg.write_text(cfg.read_text().replace("[bus]\n", f'[bus]\nremote_listen_endpoint = "tls/127.0.0.1:{tls_port}"\n'))
+    bundle = json.loads(_export(cfg, "cell", lab_dir / "cell.json").read_text())
+    other_dir = lab_dir / "other"
+    other_dir.mkdir()
+    other = write_lab_config(other_dir, hosts + SERVICES, port=free_port())
+    stranger = json.loads(_export(other, "cell", other_dir / "cell.json").read_text())
+    forged = lab_dir / "forged.json"  # cell's passwords, a certificate of another lab's CA
+    forged.write_text(json.dumps(bundle | {"cert_pem": stranger["cert_pem"], "key_pem": stranger["key_pem"]}))
+    bare = lab_dir / "bare.json"  # cell's passwords and no certificate
+    bare.write_text(json.dumps(bundle | {"cert_pem": "", "key_pem": ""}))
+    lab = load_lab_config(cfg)
+    log = BeatLog()
+    launcher = _start_launcher(cfg)
+    try:
+        with _listening(lab, log):
+            for credentials in (forged, bare):
+                refused = _agent(cfg, "cell", credentials)
+                out, _ = refused.communicate(timeout=60)
+                assert refused.returncode == 3 and "cannot reach the hub" in out, out
+            assert "host cell" not in _combined(lab_dir)  # it never got as far as a join
+            reasons = _combined(lab_dir)
+            not_ours = "invalid peer certificate: BadSignature: its certificate was not signed by this lab's CA"
+            assert f"refused a TLS client: {not_ours}" in reasons
+            assert "refused a TLS client: peer sent no certificates: it presented no client certificate" in reasons
+            good = _agent(cfg, "cell", lab_dir / "cell.json")
+            wait_for(lambda: log.status("ticker") and log.status("ticker").state == "running", 60, "the ticker")
+    finally:
+        launcher.send_signal(signal.SIGINT)
+        out, _ = launcher.communicate(timeout=60)
+    assert launcher.returncode == 0, out
+    assert good.wait(timeout=30) == 0

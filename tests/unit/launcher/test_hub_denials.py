@@ -71,3 +71,19 @@ def test_the_reader_knows_trace_lines_from_the_hubs_own() -> None:
     reader = TraceReader()
     assert reader.is_trace(_line("anything"))
     assert not reader.is_trace("hub ready: router on tcp/127.0.0.1:7447")
+
+
+def test_a_tls_refusal_is_read_in_the_labs_words_and_other_lines_are_not():
+    from services.launcher.hub_denials import tls_refusal
+
+    stamp = "\x1b[2m2026-12-21T20:50:29.053176Z\x1b[0m \x1b[33m WARN\x1b[0m acc-0 ThreadId(05) "
+    line = (
+        stamp + "\x1b[2mzenoh_link_tls::unicast\x1b[0m\x1b[2m:\x1b[0m invalid peer certificate: BadSignature. "
+        "Hint: increase the system open file limit."
+    )
+    not_ours = "invalid peer certificate: BadSignature: its certificate was not signed by this lab's CA"
+    assert tls_refusal(line) == not_ours
+    assert tls_refusal("WARN zenoh_link_tls::unicast: peer sent no certificates.").startswith(
+        "peer sent no certificates: it presented no client certificate"
+    )
+    assert tls_refusal("hub ready: router on tcp/127.0.0.1:7447") is None
