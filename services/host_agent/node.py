@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 
 from lab_config import LabConfig
 from lab_config.hosts_block import host_role
@@ -28,6 +29,7 @@ from services.runtime.supervisor import HeartbeatBook
 LAUNCHER = "launcher"
 JOIN_REPEAT_S = 1.0  # a join is a best-effort put: asked again until the verdict is heard
 CLOCK_QUERY_TIMEOUT_S = 2.0
+RECENT_ESTIMATES = 8
 
 
 class HostAgentNode:
@@ -44,7 +46,9 @@ class HostAgentNode:
         self._launcher_seen_s: float | None = None
         self._launcher_pid: int | None = None
         self.launcher_stopping = False
-        self.offset: OffsetEstimate | None = None
+        #: the recent measurements; the one reported is the one with the smallest error bound (NTP keeps the best of
+        #: its last eight too): a measurement made while the link queued is outweighed by a calm one
+        self._estimates: deque[OffsetEstimate] = deque(maxlen=RECENT_ESTIMATES)
         self._seq = 0
         self._lock = threading.Lock()
 
@@ -99,6 +103,11 @@ class HostAgentNode:
             return None if self._launcher_seen_s is None else now_s - self._launcher_seen_s
 
     # --- what it says ------------------------------------------------------------------------------------------
+    @property
+    def offset(self) -> OffsetEstimate | None:
+        with self._lock:
+            return min(self._estimates, key=lambda e: e.error_bound_ns) if self._estimates else None
+
     def report(self, statuses: list[ServiceStatus], silent_s: float, link_losses: int) -> None:
         offset = self.offset
         self.bus.publish(
@@ -122,5 +131,7 @@ class HostAgentNode:
                 raise BusError(f"clock reply for t0 {reply.sent_ns}, asked {sent_ns}")
             return reply.hub_received_ns, reply.hub_sent_ns
 
-        self.offset = measure_offset(ask_hub, exchanges_count, clock_ns=now_ns)
-        return self.offset
+        estimate = measure_offset(ask_hub, exchanges_count, clock_ns=now_ns)
+        with self._lock:
+            self._estimates.append(estimate)
+        return estimate

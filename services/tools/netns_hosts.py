@@ -1,7 +1,8 @@
-"""Test hosts as Linux network namespaces on this machine: one bridge, one namespace per host joined to it by a
-veth pair, addresses of the test's own choosing inside the namespaces (10.213.<n>.<i>/24, never on the
-machine's own interfaces). A host's link can be taken down and up (a partition), and commands run inside a host
-(`ip netns exec`). Needs root (CAP_NET_ADMIN) and iproute2: `unavailable()` says why not, so the test can skip.
+"""Hosts as Linux network namespaces on this machine (the multi-host tests, `pushlab bench hosts`): one bridge,
+one namespace per host joined to it by a veth pair, addresses of the caller's own choosing inside the namespaces
+(10.213.<n>.<i>/24, never on the machine's own interfaces). A host's link can be taken down and up (a
+partition), and commands run inside a host (`ip netns exec`). Needs root (CAP_NET_ADMIN) and iproute2:
+`unavailable()` says why not, so a test can skip and a bench can say so.
 
 Names carry a tag from the process id, so parallel test workers and a crashed earlier run do not collide;
 `close()` removes everything it made (deleting a namespace deletes its veth ends, and with them the pairs)."""

@@ -102,6 +102,19 @@ def test_bench_explore_prints_the_floor_one_robot_a_farm_and_a_verdict():
     assert _last(text).startswith("goal (one robot >= 1e+09 pushes/h") and "NOT met: one robot >= 1e+09" in _last(text)
 
 
+def test_bench_hosts_runs_a_pair_on_namespace_hosts_and_judges_the_cpu_ratio():
+    from services.tools.netns_hosts import unavailable
+    from tests.helpers import needs
+
+    needs(unavailable())
+    text = _bench("hosts", "--pushes", "10", "--farm-pushes", "10", "--sizes", "none", "--repeats", "1",
+                  "--goal", "cpu_ratio=0.01", expect=1, timeout_s=400)  # fmt: skip
+    assert "one robot, this machine, on one core" in text and "farm of 2 hosts, a core per cell" in text
+    assert "10 machines:" in text and "Assumes:" in text
+    failed = _last(text).split(": NOT met: ", 1)[1]
+    assert failed.startswith("a farm of 2 hosts, a core per cell, <= 0.01x") and "0 duplicate or lost" in failed
+
+
 #: half of the lab_config's translate_y (20 cm): every executor, half the pushes (each a render and a detection)
 SHORT_SCENARIO = """[[scenarios]]
 name = "short_y"

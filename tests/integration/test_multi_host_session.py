@@ -1,4 +1,4 @@
-"""One lab session across three hosts, each a network namespace of this machine (`tests/netns_hosts.py`): `ops`
+"""One lab session across three hosts, each a network namespace of this machine (`services/tools/netns_hosts.py`): `ops`
 runs the launcher, its hub and the recorder; `cell` the sim, robot and camera; `brain` the explorer, learner and
 planner, each host's part started by its own agent (`pushlab host join`) with its exported credentials, over TLS
 to the hub's address on the bridge. The lab explores; `brain`'s link goes down for 10 s and up again and the lab
@@ -9,6 +9,7 @@ sample in the dataset once, the session MCAP's samples are the dataset's."""
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import subprocess
@@ -21,8 +22,8 @@ import pytest
 from protocols import codec, push_dataset
 from protocols.mcap_log import read_bus_messages
 from protocols.messages import PushSample, TransitReport
+from services.tools.netns_hosts import NetnsHosts, unavailable
 from tests.helpers import PYTHON, REPO, needs, wait_for
-from tests.netns_hosts import NetnsHosts, unavailable
 
 pytestmark = pytest.mark.integration
 PUSHES = 24
@@ -228,4 +229,9 @@ def test_three_hosts_explore_survive_a_partition_train_reach_a_goal_and_outlive_
     assert set(logged) <= set(ids)
     assert transit is not None and transit.lost_count > 0 and {h.host for h in transit.hosts} == {"cell", "brain"}
     assert any("/explorer/" in k.key for k in transit.keys), transit.keys
+    mcap = sorted((tmp_path / "runs").glob("*/*.mcap"))[-1]  # the one the last transit report is in
+    info = subprocess.run(_cli("logs", "info", str(mcap)), cwd=REPO, capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "COLUMNS": "200"})  # fmt: skip
+    assert f"across hosts: {transit.lost_count} message(s) lost in transit" in info.stdout, info.stdout[-2000:]
+    assert "brain" in info.stdout and "cell" in info.stdout
     assert {s.sample_id: s for s in rows if s.sample_id in logged} == logged

@@ -1,4 +1,4 @@
-"""Three test hosts as network namespaces on one bridge (`tests/netns_hosts.py`): a Zenoh router in `ops`, a
+"""Three test hosts as network namespaces on one bridge (`services/tools/netns_hosts.py`): a Zenoh router in `ops`, a
 client publishing in `cell`, a client subscribing in `brain`, each its own process inside its own host, talking
 only over the bridge's 10.213.x.0/24 addresses. Then `brain`'s link goes down for 10 s and up again: nothing
 passes while it is down, traffic flows again after it without a restart, and the test prints what of the
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from services.tools.netns_hosts import NetnsHosts, unavailable
 from tests.helpers import wait_for
-from tests.netns_hosts import NetnsHosts, unavailable
 
 pytestmark = pytest.mark.integration
 PARTITION_S = 10.0  # the issue's partition

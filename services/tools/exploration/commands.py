@@ -21,6 +21,15 @@ EXPLORE_LIMITS = (
     Limit("farm_speedup", "a farm >= {limit}x one robot", 1.5, at_most=False),
 )
 
+HOSTS_LIMITS = (
+    Limit(
+        "cpu_ratio",
+        "a farm of 2 hosts, a core per cell, <= {limit}x the steady CPU-seconds per push of one robot on one core",
+        1.1,
+    ),
+    Limit("sample_faults", "{limit} duplicate or lost samples", 0),
+)
+
 
 def _explore_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
@@ -40,6 +49,7 @@ def _explore_arguments(p: argparse.ArgumentParser) -> None:
 def _explore(args: argparse.Namespace, console: Console) -> int:
     from protocols.push_dataset import DatasetFormatError
     from services.tools.exploration.exploration_run import plan_robot_labs, run_exploration
+    from services.tools.exploration.farm import export_host_joins
 
     lab = load_lab_config(args.config)
     robots = args.robots or lab.farm.robots_count
@@ -67,6 +77,8 @@ def _explore(args: argparse.Namespace, console: Console) -> int:
         + ", ".join(f"{r.robot_id} at {r.lab.services['robot'].arm_host}" for r in labs)  # type: ignore[attr-defined]
         + f"; lab files in {work}"
     )
+    for join in export_host_joins(labs):
+        console.print(f"robot {join.robot_id}'s cell is host {join.host}: there, run `{join.command()}`")
     outcome = run_exploration(labs, dataset, args.pushes, console)
     print_counts(outcome.counts, console)
     console.print(
@@ -114,9 +126,84 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
     return goal.exit_code
 
 
+def _hosts_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
+    p.add_argument("--pushes", type=whole_number(10, 100_000), default=120, help="one robot's pushes")
+    p.add_argument("--farm-pushes", type=whole_number(10, 100_000), default=120, help="each farm's pushes")
+    p.add_argument("--sizes", default="2,3", help="farm sizes sharing the cores, comma-separated, or none")
+    p.add_argument("--repeats", type=whole_number(1, 20), default=3, help="pairs one core / farm of 2, alternated")
+    goal_argument(p, HOSTS_LIMITS)
+
+
+def _hosts(args: argparse.Namespace, console: Console) -> int:
+    from services.tools.exploration import hosts_bench as hb
+
+    try:
+        sizes = () if args.sizes == "none" else tuple(int(v) for v in args.sizes.split(","))
+        if any(not 1 <= n <= 8 for n in sizes):
+            raise ValueError
+    except ValueError:
+        print_error(console, f"--sizes {args.sizes!r}: comma-separated host counts 1-8", "bench hosts")
+        return 2
+    try:
+        result = hb.run_hosts_bench(args.pushes, args.farm_pushes, sizes, args.repeats,
+                                    lambda t: console.print(f"[dim]{t}[/]"), Path(args.config))  # fmt: skip
+    except RuntimeError as exc:
+        print_error(console, str(exc), "bench hosts")
+        return 1
+    table = Table(title=f"exploration across hosts: CPU-seconds per push ({result.cores} cores here, all runs)")
+    cols = ("run", "pushes", "wall s", "pushes/h", "CPU-s/push all", "steady", "steady by machine", "hub us/msg",
+            "msgs/push")  # fmt: skip
+    for col in cols:
+        table.add_column(col, justify="right")
+    for p in result.phases:
+        machines = ", ".join(f"{m} {v:.3f}" for m, v in p.steady_cpu_per_push_s.items())
+        table.add_row(
+            p.name, str(p.pushes), f"{p.wall_s:.0f}", f"{p.rate_per_hour:,.0f}", f"{p.cpu_per_push_s:.3f}",
+            f"{p.steady_per_push_s:.3f}", machines, f"{p.hub_cpu_per_message_s * 1e6:.0f}",
+            f"{p.messages / p.pushes:.0f}" if p.pushes else "-",
+        )  # fmt: skip
+    console.print(table)
+    for farm in result.farms:
+        shared = result.farm_ratio(farm.robots)
+        console.print(
+            f"{farm.name}: steady CPU per push {shared:.2f}x one robot's with the whole machine (each robot at "
+            f"{farm.rate_per_hour / farm.robots:,.0f}/h against {result.one.rate_per_hour:,.0f}/h alone)"
+            if shared
+            else f"{farm.name}: no steady part measured"
+        )
+    projected = Table(title="projected: N robot machines and one hub machine, each like this one")
+    for col in ("machines", "pushes/h", "limited by"):
+        projected.add_column(col, justify="right")
+    for n in (1, 2, 3, 5, 10, 20):
+        rate, hub = result.projection(n)
+        robots_rate = n * result.one.rate_per_hour
+        projected.add_row(str(n), f"{rate:,.0f}", "the robots" if rate >= robots_rate - 1 else hub)
+    console.print(projected)
+    ten, hub = result.projection(10)
+    console.print(
+        f"10 machines: {ten:,.0f} pushes/h. Assumes: each robot machine runs one robot at the rate one robot reached "
+        f"alone here ({result.one.rate_per_hour:,.0f}/h, its pipeline's latency, not this machine's cores, the "
+        f"limit); the hub machine ({result.cores} cores) carries every robot's launcher, hub, recorder and explorer "
+        f"at the CPU per push the 2-host farm measured on ops, growing linearly ({hub}); the network is not the "
+        "limit (a push's messages are a few hundred kB, frames included)"
+    )
+    goal = goal_of(args, HOSTS_LIMITS)
+    result.judge(goal)
+    console.print(goal.line(goal.text()), soft_wrap=True)
+    return goal.exit_code
+
+
 COMMANDS = (
     Command(
         "explore", "autonomous push exploration into a dataset (one robot or a farm)", _explore, _explore_arguments
+    ),
+    Command(
+        "hosts",
+        "exploration with each robot's cell on a host of its own (network namespaces): CPU per push, projection",
+        _hosts,
+        _hosts_arguments,
+        group="bench",
     ),
     Command(
         "explore",

@@ -29,6 +29,22 @@ class RobotLab:
         return int(self.lab.services["explorer"].pushes_count)  # type: ignore[attr-defined]
 
 
+#: what runs on a robot's own machine in a farm of hosts; the explorer and the recorder stay with the launcher
+CELL_SERVICES = ("sim", "robot", "camera")
+
+
+def _cell_host(lab: LabConfig, index: int, robots: int) -> str | None:
+    """Robot i's machine: the i-th `[hosts]` block of the lab file (file order), None when it has none."""
+    if not lab.hosts:
+        return None
+    names = list(lab.hosts)
+    if robots > len(names):
+        raise ValueError(
+            f"{lab.source}: {robots} robots but {len(names)} [hosts] ({', '.join(names)}): one host per robot's cell"
+        )
+    return names[index]
+
+
 def shares(total: int, robots: int) -> list[int]:
     """`total` pushes split over `robots` as evenly as whole pushes allow (the first ones take the rest)."""
     base, rest = divmod(total, robots)
@@ -60,12 +76,32 @@ def robot_raw_config(
     if runs_dir is not None:
         out["lab"]["runs_dir"] = str(runs_dir)
     out.setdefault("bus", {})["hub_endpoint"] = _with_port_offset(lab.bus.hub_endpoint, index)
-    if index:  # one remote endpoint per machine: robot 0's hub offers it
+    cell_host = _cell_host(lab, index, robots)
+    if cell_host is not None:  # every robot's hub takes its own host on its own port
+        remote = lab.bus.remote_listen_endpoint
+        if remote is None:
+            raise ValueError(f"{lab.source}: a farm of hosts needs [bus].remote_listen_endpoint (the hosts' way in)")
+        out["bus"]["remote_listen_endpoint"] = _with_port_offset(remote, index)
+        block = dict(raw["hosts"][cell_host])
+        block["hub_endpoint"] = _with_port_offset(lab.hosts[cell_host].hub_endpoint, index)
+        out["hosts"] = {cell_host: block}
+    elif index:  # one remote endpoint per machine: robot 0's hub offers it
         out["bus"].pop("remote_listen_endpoint", None)
     services = out.setdefault("services", {})
     for name in ("sim", "robot", "camera"):
         if name not in services or not services[name].get("enabled", True):
             raise ValueError(f"{lab.source}: exploring needs [services.{name}] enabled")
+    for name, block in services.items():
+        placed = block.get("host")
+        if placed is not None and placed != lab.launcher.host_name and name not in CELL_SERVICES:
+            raise ValueError(
+                f"{lab.source}: services.{name}.host: a farm of hosts places each robot's cell (sim, robot, camera) "
+                f"on its host; {name} stays with the launcher"
+            )
+        if name in CELL_SERVICES:
+            block.pop("host", None)
+            if cell_host is not None:
+                block["host"] = cell_host
     services["sim"].setdefault("rtde", {})["host"] = address
     services["robot"]["arm_host"] = address
     if real_time_factor is not None:
@@ -115,3 +151,29 @@ def write_robot_labs(
         path.write_text(tomli_w.dumps(derived))
         labs.append(RobotLab(f"r{i}", load_lab_config(path), path))
     return labs
+
+
+@dataclass(frozen=True)
+class HostJoin:
+    """What to run on a robot's machine in a farm of hosts: its agent, with the robot's lab file and its bundle."""
+
+    robot_id: str
+    host: str
+    lab_file: Path
+    credentials: Path
+
+    def command(self) -> str:
+        return f"pushlab host join --config {self.lab_file} --host {self.host} --credentials {self.credentials}"
+
+
+def export_host_joins(labs: list[RobotLab]) -> list[HostJoin]:
+    """Each robot lab's host bundle (`pushlab keys --export host:NAME`), beside its lab file; none without hosts."""
+    from services.runtime import lab_secrets
+
+    joins = []
+    for robot in labs:
+        for host in robot.lab.hosts:
+            bundle = robot.path.with_name(f"{robot.path.stem}-{host}.json")
+            lab_secrets.write_private(bundle, lab_secrets.host_credentials(robot.lab, host).to_json())
+            joins.append(HostJoin(robot.robot_id, host, robot.path.resolve(), bundle.resolve()))
+    return joins
