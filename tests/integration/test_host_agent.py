@@ -189,7 +189,7 @@ def test_a_host_2_s_ahead_is_measured_within_5_ms_and_the_log_puts_its_messages_
 
 def test_over_tls_a_host_needs_a_certificate_the_labs_ca_signed_not_only_its_passwords(lab_dir):
     port, tls_port = free_port(), free_port()
-    hosts = f'[hosts.cell]\nhub_endpoint = "tls/127.0.0.1:{tls_port}"\njoin_timeout_s = 5.0\n'
+    hosts = f'[hosts.cell]\nhub_endpoint = "tls/127.0.0.1:{tls_port}"\njoin_timeout_s = 2.0\n'
     cfg = write_lab_config(lab_dir, hosts + SERVICES, port=port)
     cfg.write_text(cfg.read_text().replace("[bus]\n", f'[bus]\nremote_listen_endpoint = "tls/127.0.0.1:{tls_port}"\n'))
     bundle = json.loads(_export(cfg, "cell", lab_dir / "cell.json").read_text())

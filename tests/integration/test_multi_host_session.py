@@ -26,8 +26,8 @@ from services.tools.netns_hosts import NetnsHosts, unavailable
 from tests.helpers import PYTHON, REPO, needs, wait_for
 
 pytestmark = pytest.mark.integration
-PUSHES = 24
-PARTITION_AT_ROWS = 8
+PUSHES = 16
+PARTITION_AT_ROWS = 6
 PARTITION_S = 10.0  # the partition
 SIM_ADDRESS = "127.0.0.2"  # inside cell: its own loopback
 

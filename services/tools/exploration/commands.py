@@ -168,7 +168,7 @@ def _hosts(args: argparse.Namespace, console: Console) -> int:
         shared = result.farm_ratio(farm.robots)
         console.print(
             f"{farm.name}: steady CPU per push {shared:.2f}x one robot's with the whole machine (each robot at "
-            f"{farm.rate_per_hour / farm.robots:,.0f}/h against {result.one.rate_per_hour:,.0f}/h alone)"
+            f"{farm.rate_per_hour / farm.robots:,.0f}/h against {result.robot_rate_per_hour:,.0f}/h alone)"
             if shared
             else f"{farm.name}: no steady part measured"
         )
@@ -177,16 +177,17 @@ def _hosts(args: argparse.Namespace, console: Console) -> int:
         projected.add_column(col, justify="right")
     for n in (1, 2, 3, 5, 10, 20):
         rate, hub = result.projection(n)
-        robots_rate = n * result.one.rate_per_hour
+        robots_rate = n * result.robot_rate_per_hour
         projected.add_row(str(n), f"{rate:,.0f}", "the robots" if rate >= robots_rate - 1 else hub)
     console.print(projected)
     ten, hub = result.projection(10)
+    alone = f"{result.robot_rate_per_hour:,.0f}/h" + ("" if result.one else ", on one core")
     console.print(
         f"10 machines: {ten:,.0f} pushes/h. Assumes: each robot machine runs one robot at the rate one robot reached "
-        f"alone here ({result.one.rate_per_hour:,.0f}/h, its pipeline's latency, not this machine's cores, the "
-        f"limit); the hub machine ({result.cores} cores) carries every robot's launcher, hub, recorder and explorer "
-        f"at the CPU per push the 2-host farm measured on ops, growing linearly ({hub}); the network is not the "
-        "limit (a push's messages are a few hundred kB, frames included)"
+        f"alone here ({alone}: its pipeline's latency, not this machine's cores, is the limit); the hub machine "
+        f"({result.cores} cores) carries every robot's launcher, hub, recorder and explorer at the CPU per push the "
+        f"2-host farm measured on ops, growing linearly ({hub}); the network is not the limit (a push's messages "
+        "are a few hundred kB, frames included)"
     )
     goal = goal_of(args, HOSTS_LIMITS)
     result.judge(goal)

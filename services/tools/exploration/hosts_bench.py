@@ -316,18 +316,25 @@ class HostsBench:
     comparison of what a farm of machines costs per push; alternated because this machine's speed drifts (a
     shared VM: the same run measured 0.44 and 0.94 CPU-s per push an hour apart)."""
 
-    one: Phase
+    one: Phase | None  # run only with farms sharing the cores (their baseline)
     farms: list[Phase]
     pairs: list[tuple[Phase, Phase]]
     cores: int
 
     @property
     def phases(self) -> list[Phase]:
-        return [self.one, *self.farms, *(p for pair in self.pairs for p in pair)]
+        return [*([self.one] if self.one else []), *self.farms, *(p for pair in self.pairs for p in pair)]
+
+    @property
+    def robot_rate_per_hour(self) -> float:
+        """One robot alone: with the whole machine when measured, else on one core (a smaller machine)."""
+        if self.one is not None:
+            return self.one.rate_per_hour
+        return statistics.median(o.rate_per_hour for o, _ in self.pairs) if self.pairs else 0.0
 
     def farm_ratio(self, robots: int) -> float | None:
         farm = next((f for f in self.farms if f.robots == robots), None)
-        if farm is None or not self.one.steady_per_push_s > 0:
+        if farm is None or self.one is None or not self.one.steady_per_push_s > 0:
             return None
         return farm.steady_per_push_s / self.one.steady_per_push_s
 
@@ -336,7 +343,7 @@ class HostsBench:
 
     def projection(self, machines: int) -> tuple[float, str]:
         """Pushes per hour of `machines` robot machines and one hub machine, each with this machine's cores."""
-        robot_rate = self.one.rate_per_hour  # one robot alone on a machine like this one
+        robot_rate = self.robot_rate_per_hour
         farms = [f for _, f in self.pairs] or self.farms
         ops = [f.steady_cpu_per_push_s.get("ops", f.cpu_per_push_on("ops")) for f in farms]
         if not ops:
@@ -384,7 +391,9 @@ def run_hosts_bench(
             log(f"pair {r + 1}/{repeats}: one robot on one core, {pushes} pushes")
             alone = run_phase(config, work / f"one-core-{r}", 1, pushes, None, log, pin=True)
             pairs.append((alone, farm(2, True, f"farm2-pinned-{r}")))
-        log(f"one robot, everything on this machine: {pushes} pushes")
-        one = run_phase(config, work / "one", 1, pushes, None, log)
+        one = None
+        if sizes:
+            log(f"one robot, everything on this machine: {pushes} pushes")
+            one = run_phase(config, work / "one", 1, pushes, None, log)
         farms = [farm(robots, False, f"farm{robots}") for robots in sizes]
     return HostsBench(one, farms, pairs, cores)
