@@ -132,6 +132,9 @@ def _hosts_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--farm-pushes", type=whole_number(10, 100_000), default=120, help="each farm's pushes")
     p.add_argument("--sizes", default="2,3", help="farm sizes sharing the cores, comma-separated, or none")
     p.add_argument("--repeats", type=whole_number(1, 20), default=3, help="pairs one core / farm of 2, alternated")
+    p.add_argument(
+        "--transport", choices=("tls", "tcp"), default="tls", help="the hosts' link to the hub (tcp: what TLS costs)"
+    )
     goal_argument(p, HOSTS_LIMITS)
 
 
@@ -147,7 +150,8 @@ def _hosts(args: argparse.Namespace, console: Console) -> int:
         return 2
     try:
         result = hb.run_hosts_bench(args.pushes, args.farm_pushes, sizes, args.repeats,
-                                    lambda t: console.print(f"[dim]{t}[/]"), Path(args.config))  # fmt: skip
+                                    lambda t: console.print(f"[dim]{t}[/]"), Path(args.config),
+                                    args.transport)  # fmt: skip
     except RuntimeError as exc:
         print_error(console, str(exc), "bench hosts")
         return 1

@@ -179,7 +179,7 @@ def wait_with_usage(proc: subprocess.Popen, timeout_s: float) -> tuple[int, floa
         time.sleep(0.1)
 
 
-def _lab_file(base: Path, work: Path, hosts: NetnsHosts | None, robots: int) -> Path:
+def _lab_file(base: Path, work: Path, hosts: NetnsHosts | None, robots: int, transport: str = "tls") -> Path:
     """The bench's lab: the base file with its runs and secrets in `work`; with hosts, the hub's way in on ops's
     address and one `[hosts.cell<i>]` per robot."""
     raw = tomllib.loads(base.read_text())
@@ -189,9 +189,9 @@ def _lab_file(base: Path, work: Path, hosts: NetnsHosts | None, robots: int) -> 
     bus["hub_endpoint"] = f"tcp/127.0.0.1:{HUB_PORT}"
     if hosts is not None:
         ops = hosts.address["ops"]
-        bus["remote_listen_endpoint"] = f"tls/{ops}:{REMOTE_PORT}"
+        bus["remote_listen_endpoint"] = f"{transport}/{ops}:{REMOTE_PORT}"
         raw.setdefault("launcher", {})["host_name"] = "ops"
-        raw["hosts"] = {f"cell{i}": {"hub_endpoint": f"tls/{ops}:{REMOTE_PORT}"} for i in range(robots)}
+        raw["hosts"] = {f"cell{i}": {"hub_endpoint": f"{transport}/{ops}:{REMOTE_PORT}"} for i in range(robots)}
     path = work / "lab.toml"
     path.write_text(tomli_w.dumps(raw))
     return path
@@ -245,6 +245,7 @@ def run_phase(
     hosts: NetnsHosts | None,
     log: Callable[[str], None],
     pin: bool = False,
+    transport: str = "tls",
 ) -> Phase:
     """`pushlab explore` of `pushes` with `robots` robots: on this machine, or with the launcher in host `ops`
     and robot i's cell in host `cell<i>` (its agent started with the files the explore command exports). `pin`:
@@ -252,7 +253,7 @@ def run_phase(
     as on a machine of its own; ops shares them all)."""
     cores = os.cpu_count() or 1
     work.mkdir(parents=True)
-    lab_file = _lab_file(base, work, hosts, robots)
+    lab_file = _lab_file(base, work, hosts, robots, transport)
     dataset = work / "dataset"
     argv = _cli("explore", str(lab_file), "--pushes", str(pushes), "--out", str(dataset), "--robots", str(robots))
     timeout_s = 120.0 + pushes * 6.0
@@ -371,7 +372,9 @@ def run_hosts_bench(
     repeats: int,
     log: Callable[[str], None],
     config: Path = DEFAULT_CONFIG,
+    transport: str = "tls",
 ) -> HostsBench:
+    """`transport`: how the hosts reach the hub, tls (the lab's way: mTLS) or tcp (no encryption: what TLS costs)."""
     why = unavailable()
     if why is not None:
         raise RuntimeError(f"bench hosts: {why}")
@@ -384,7 +387,7 @@ def run_hosts_bench(
             where = ", cell i on core i" if pin else ", sharing the cores"
             log(f"a farm of {robots} hosts (ops + cell0..cell{robots - 1}{where}): {farm_pushes} pushes")
             with NetnsHosts(("ops", *(f"cell{i}" for i in range(robots)))) as hosts:
-                return run_phase(config, work / name, robots, farm_pushes, hosts, log, pin=pin)
+                return run_phase(config, work / name, robots, farm_pushes, hosts, log, pin=pin, transport=transport)
 
         pairs = []
         for r in range(repeats if cores >= 2 else 0):
