@@ -22,19 +22,19 @@ def _join_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _join(args: argparse.Namespace, console: Console) -> int:
+    import threading
     from pathlib import Path
 
     from lab_config import load_lab_config
     from services.host_agent.agent_run import run_agent
+    from services.runtime.commands import print_error
     from services.runtime.stop_signals import stop_on_signals
 
     lab = load_lab_config(args.config)
     if args.host not in lab.hosts:
         known = ", ".join(lab.hosts) or "none"
-        console.print(f"[red]{args.config} has no [hosts.{args.host}] block[/] (hosts: {known})")
+        print_error(console, f"{args.config} has no [hosts.{args.host}] block (hosts: {known})", "host join")
         return 2
-    import threading
-
     stop = threading.Event()
     restore = stop_on_signals(stop)
     try:
