@@ -12,6 +12,8 @@ from protocols.values import MAX_STAMP_NS, Value
 #: a simulated machine whose wall clock is off by this many nanoseconds (a host agent's test of the lab's time
 #: across hosts sets it on that host's processes; unset on real machines, whose clocks are off by themselves)
 CLOCK_SKEW_ENV = "PUSHLAB_CLOCK_SKEW_NS"
+#: no lab clock is a day off: a larger offset (measured or set) is bad input
+MAX_CLOCK_OFFSET_NS = 86_400 * 10**9
 
 
 def _clock_skew_ns() -> int:
@@ -22,7 +24,7 @@ def _clock_skew_ns() -> int:
         skew = int(text)
     except ValueError:
         raise ValueError(f"{CLOCK_SKEW_ENV}={text!r}: not an integer number of nanoseconds") from None
-    if abs(skew) > 10**9 * 86400:
+    if abs(skew) > MAX_CLOCK_OFFSET_NS:
         raise ValueError(f"{CLOCK_SKEW_ENV}={skew}: more than a day off; a lab clock is never that wrong")
     return skew
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pydantic import Field
 
 from protocols.keys import _NAME as _KEY_NAME
-from protocols.messages.base import Message
+from protocols.messages.base import MAX_CLOCK_OFFSET_NS, Message
 from protocols.messages.status import ServiceStatus
 
 _NAME = _KEY_NAME.pattern
@@ -39,8 +39,13 @@ class HostReport(Message):
     agent_pid: int = Field(ge=0, le=2**22)
     seq: int = Field(ge=0, description="increments by one per report of this agent")
     statuses: tuple[ServiceStatus, ...] = Field(default=(), max_length=64)
-    clock_offset_ns: float | None = Field(default=None, description="its wall clock minus the hub's (NTP estimate)")
-    clock_error_bound_ns: float | None = Field(default=None, ge=0, description="the true offset lies within this")
+    clock_offset_ns: float | None = Field(
+        default=None, ge=-MAX_CLOCK_OFFSET_NS, le=MAX_CLOCK_OFFSET_NS,
+        description="its wall clock minus the hub's (NTP estimate)",
+    )  # fmt: skip
+    clock_error_bound_ns: float | None = Field(
+        default=None, ge=0, le=MAX_CLOCK_OFFSET_NS, description="the true offset lies within this"
+    )
     hub_silent_s: float = Field(default=0.0, ge=0, description="how long it has not heard the launcher")
     link_losses: int = Field(default=0, ge=0, description="times it lost the launcher and found it again")
 

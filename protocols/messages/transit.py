@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from protocols.messages.base import Message
+from protocols.messages.base import MAX_CLOCK_OFFSET_NS, Message
 from protocols.values import Value
 
 
@@ -16,8 +16,11 @@ class KeyLoss(Value):
 
 class HostClock(Value):
     host: str = Field(min_length=1, max_length=63)
-    offset_ns: float = Field(description="the host's wall clock minus the hub's (its agent's NTP-style estimate)")
-    error_bound_ns: float = Field(ge=0)
+    offset_ns: float = Field(
+        ge=-MAX_CLOCK_OFFSET_NS, le=MAX_CLOCK_OFFSET_NS,
+        description="the host's wall clock minus the hub's (its agent's NTP-style estimate)",
+    )  # fmt: skip
+    error_bound_ns: float = Field(ge=0, le=MAX_CLOCK_OFFSET_NS)
 
 
 class TransitReport(Message):

@@ -10,6 +10,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from lab_config import LabConfig
 from protocols import keys, topics
@@ -99,32 +100,17 @@ class LauncherNode:
         self._logs_dir = logs_dir
 
     def _on_hub_line(self, name: str, line: str) -> None:
-        if line.startswith(TLS_REFUSED_PREFIX):
-            try:
-                raw = json.loads(line[len(TLS_REFUSED_PREFIX) :])
-                reason, total = str(raw["reason"]), int(raw["total"])
-            except (ValueError, KeyError, TypeError):
-                self._log(HUB_NAME, line)
-                return
-            with self._lock:
-                before = self._tls_refused.get(reason, 0)
-                self._tls_refused[reason] = total
-            if before < LOG_FIRST or total // LOG_EVERY > before // LOG_EVERY:
+        refused = _hub_report(line, TLS_REFUSED_PREFIX, ("reason",))
+        if refused is not None:
+            (reason,), total = refused
+            if self._counted(self._tls_refused, reason, total):
                 self._log(HUB_NAME, f"refused a TLS client: {reason} ({total} so far)")
             return
-        if line.startswith(DENIED_PREFIX):
-            try:
-                raw = json.loads(line[len(DENIED_PREFIX) :])
-                key = (str(raw["role"]), str(raw["operation"]), str(raw["key"]))
-                total = int(raw["total"])
-            except (ValueError, KeyError, TypeError):
-                self._log(HUB_NAME, line)
-                return
-            with self._lock:
-                before = self._denied.get(key, 0)
-                self._denied[key] = total
-            if before < LOG_FIRST or total // LOG_EVERY > before // LOG_EVERY:
-                self._log(HUB_NAME, f"denied: {key[0]} {key[1]} on {key[2]} ({total} so far)")
+        denied = _hub_report(line, DENIED_PREFIX, ("role", "operation", "key"))
+        if denied is not None:
+            (role, operation, key), total = denied
+            if self._counted(self._denied, (role, operation, key), total):
+                self._log(HUB_NAME, f"denied: {role} {operation} on {key} ({total} so far)")
             return
         if line.startswith(READY_LINE):
             # clients reconnect from now, each with hub_reconnect_timeout_s for its first beat through this hub
@@ -132,6 +118,14 @@ class LauncherNode:
             self._hub_ready.set()
         self._hub_tail.append(line.strip()[:300])
         self._log(HUB_NAME, line)
+
+    def _counted(self, book: dict[Any, int], key: Any, total: int) -> bool:
+        """Take the hub's running total for `key`; True when it is worth a line (the first few, then one in
+        LOG_EVERY: a hostile client must not fill the log)."""
+        with self._lock:
+            before = book.get(key, 0)
+            book[key] = total
+        return before < LOG_FIRST or total // LOG_EVERY > before // LOG_EVERY
 
     def keep_hub(self) -> None:
         """A hub that exited is started again (clients reconnect and declare again within a second). Until it
@@ -187,6 +181,18 @@ class LauncherNode:
         )  # fmt: skip
         self.bus.publish(topics.HEARTBEAT, beat)
         self._seq += 1
+
+
+def _hub_report(line: str, prefix: str, fields: tuple[str, ...]) -> tuple[tuple[str, ...], int] | None:
+    """The named fields and running total of one of the hub's counted lines (`hub-denied {...}`), else None; a
+    line with the prefix that does not parse is None too, and logged as it is."""
+    if not line.startswith(prefix):
+        return None
+    try:
+        raw = json.loads(line[len(prefix) :])
+        return tuple(str(raw[f]) for f in fields), int(raw["total"])
+    except (ValueError, KeyError, TypeError):
+        return None
 
 
 def _owner(key: str) -> str:

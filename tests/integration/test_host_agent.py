@@ -222,3 +222,28 @@ def test_over_tls_a_host_needs_a_certificate_the_labs_ca_signed_not_only_its_pas
         out, _ = launcher.communicate(timeout=60)
     assert launcher.returncode == 0, out
     assert good.wait(timeout=30) == 0
+
+
+def test_a_launcher_killed_9_leaves_the_agent_waiting_then_stopping_its_services_without_orphans(lab_dir):
+    port = free_port()
+    patience = "clock_period_s = 1.0\nlauncher_lost_timeout_s = 4.0"
+    hosts = HOSTS.format(port=port).replace("clock_period_s = 1.0", patience)
+    cfg = write_lab_config(lab_dir, hosts + SERVICES, port=port)
+    lab = load_lab_config(cfg)
+    log = BeatLog()
+    launcher = _start_launcher(cfg)
+    agent = _agent(cfg, "cell", _export(cfg, "cell", lab_dir / "cell.json"))
+    try:
+        with _listening(lab, log):
+            wait_for(lambda: log.status("ticker") and log.status("ticker").state == "running", 60, "the ticker")
+            ticker = log.pids("ticker")[0]
+        launcher.send_signal(signal.SIGKILL)
+        launcher.wait(timeout=10)
+        out, _ = agent.communicate(timeout=60)  # it waits launcher_lost_timeout_s, then gives up
+    finally:
+        for proc in (launcher, agent):
+            if proc.poll() is None:
+                proc.kill()
+    assert agent.returncode == 3, out
+    assert "lost the launcher" in out and "giving up" in out and "its services stopped" in out
+    wait_for(lambda: not _alive(ticker), 10, "the ticker to be stopped with the agent")
