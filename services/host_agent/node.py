@@ -44,7 +44,6 @@ class HostAgentNode:
         self._verdict: JoinReply | None = None
         self._verdict_heard = threading.Event()
         self._launcher_seen_s: float | None = None
-        self._launcher_pid: int | None = None
         self.launcher_stopping = False
         #: the recent measurements; the one reported is the one with the smallest error bound (NTP keeps the best of
         #: its last eight too): a measurement made while the link queued is outweighed by a calm one
@@ -82,7 +81,6 @@ class HostAgentNode:
         if beat.service == LAUNCHER:
             with self._lock:
                 self._launcher_seen_s = time.monotonic()
-                self._launcher_pid = beat.pid
                 self.launcher_stopping = self.launcher_stopping or beat.state == "stopping"
         elif beat.state != "stopping":
             self.heartbeats.record(beat.service, beat.pid, beat.state, detail=beat.detail)

@@ -52,6 +52,10 @@ class HostBook:
             else:
                 again = f" (its agent restarted: was pid {old.agent_pid})" if old is not None else ""
                 self._hosts[request.host] = _Host(request.agent_pid, now_s, now_s)
+                if old is not None:  # the host's record of losses outlives its agent
+                    ongoing = now_s - old.lost_since_s if old.lost_since_s is not None else 0.0
+                    self._hosts[request.host].losses = old.losses
+                    self._hosts[request.host].down_total_s = old.down_total_s + ongoing
                 line = f"host {request.host} joined: agent pid {request.agent_pid}, runs {', '.join(placed)}{again}"
         what = f"joined session {self.session_id}: runs {', '.join(placed) or 'nothing'}"
         reply = JoinReply(
@@ -150,15 +154,6 @@ class HostBook:
                 for service in self.lab.services_on(name):
                     out[service] = _status(service, name, host, now_s)
         return out
-
-    def offsets(self) -> dict[str, tuple[float, float]]:
-        """Each host's clock offset to the hub (ns) and its error bound, as its agent last measured."""
-        with self._lock:
-            return {
-                name: (h.report.clock_offset_ns, h.report.clock_error_bound_ns or 0.0)
-                for name, h in self._hosts.items()
-                if h.report is not None and h.report.clock_offset_ns is not None
-            }
 
     def reachable_hosts(self) -> list[str]:
         with self._lock:

@@ -151,6 +151,9 @@ def _stop_hosts(lab: LabConfig, node: LauncherNode, supervisor: Supervisor, comb
     left = [h for h in hosts if not node.hosts.all_stopped(h)]
     if left:
         combined.line("launcher", f"hosts {', '.join(left)} did not report their services stopped in time")
+    for host, (times, lost_s) in node.hosts.losses().items():
+        if times:
+            combined.line("launcher", f"host {host} was lost {times} time(s) in this session, {lost_s:.1f} s in all")
 
 
 def run_lab_driven(lab: LabConfig, drive: Callable[[threading.Event], None]) -> tuple[LabSession, int]:

@@ -213,6 +213,7 @@ def test_three_hosts_explore_survive_a_partition_train_reach_a_goal_and_outlive_
         assert proc.returncode == 0, text[-3000:]
         assert "the launcher stops the lab" in text
     assert not _netns_pids(hosts, "cell") and not _netns_pids(hosts, "brain")
+    assert "host brain was lost" in _launcher_log(tmp_path) and "host cell was lost" in _launcher_log(tmp_path)
 
     rows = push_dataset.read_samples(dataset)
     ids = [s.sample_id for s in rows]

@@ -28,6 +28,7 @@ from protocols.mcap_log import read_bus_messages
 from protocols.messages import TransitReport
 from services.runtime.bounded_wait import wait_until
 from services.runtime.goal_line import Goal
+from services.tools.exploration.farm import shares
 from services.tools.netns_hosts import NetnsHosts, unavailable
 
 HUB_PORT = 7447
@@ -291,9 +292,7 @@ def run_phase(
         codes = {"explore": code}
         for host, agent in agents.items():
             codes[host], cpu[host] = wait_with_usage(agent, 120.0)
-    quotas = dict.fromkeys((f"r{i}" for i in range(robots)), 0)
-    for i, share in enumerate(_shares(pushes, robots)):
-        quotas[f"r{i}"] = share
+    quotas = {f"r{i}": share for i, share in enumerate(shares(pushes, robots))}
     n, duplicates, missing, rate = _samples(dataset, quotas)
     where = ", a core per cell" if pin and hosts else (", on one core" if pin else "")
     return Phase(
@@ -301,12 +300,6 @@ def run_phase(
         wall_s=wall, cpu_s=cpu, hub_cpu_s=hubs.total_s, messages=_messages(work / "runs"), rate_per_hour=rate,
         duplicates=duplicates, missing=missing, exit_codes=codes, steady_cpu_per_push_s=steady.per_push_s(),
     )  # fmt: skip
-
-
-def _shares(total: int, robots: int) -> list[int]:
-    from services.tools.exploration.farm import shares
-
-    return shares(total, robots)
 
 
 @dataclass

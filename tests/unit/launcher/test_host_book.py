@@ -83,6 +83,9 @@ def test_a_joined_host_is_lost_when_its_reports_stop_and_back_when_they_resume()
     (back,) = book.report(_report(seq=1), "host-cell", 13.0)
     assert back.startswith("host cell back after 10.0 s")
     assert book.state_of("robot") == "running" and book.losses()["cell"] == (1, 10.0)
+    book.check(20.0, timeout_s=2.0)  # lost again at 15 s; a new agent joins at 25 s: the losses stay the host's
+    book.judge(_join(pid=101), "host-cell", 25.0)
+    assert book.losses()["cell"] == (2, 20.0)
 
 
 def test_reports_from_another_key_or_an_old_agent_change_nothing():
