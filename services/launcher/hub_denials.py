@@ -17,6 +17,9 @@ _DECISION = re.compile(
 #: the operations a client makes (ingress); declarations are left out: Zenoh evaluates every message kind for a
 #: declared key at once (its permission cache), which would count refusals nobody attempted
 _OPERATIONS = ("Put", "Delete", "Query")
+#: an operation Zenoh allowed from its cache: counts nothing, names no role (a full line does); it only ends a
+#: cache fill on its thread
+_FROM_CACHE, _ALLOWED = "Using cached result: ", " is authorized to "
 #: the trace target the hub sets (RUST_LOG syntax): errors of everything, access-control decisions in full, the TLS
 #: link's warnings (a client refused for its certificate, mTLS, says why there)
 TRACE_FILTER = "error,zenoh_link_tls=warn,zenoh::net::routing::interceptor::access_control=trace"
@@ -35,6 +38,8 @@ _TLS_MEANING = {
 
 def tls_refusal(line: str) -> str | None:
     """Why the hub's TLS link refused a client, from one of Zenoh's log lines (None: not such a line)."""
+    if "zenoh_link_tls" not in line:  # every routed message passes here: the cheap test first
+        return None
     m = _TLS.search(_ANSI.sub("", line).strip())
     if m is None:
         return None
@@ -65,6 +70,8 @@ class TraceReader:
         return "zenoh::net::routing::interceptor::access_control" in line
 
     def read(self, line: str) -> Decision | None:
+        if not self._caching and _FROM_CACHE in line and _ALLOWED in line:
+            return None  # most lines by far (each routed message, each way): nothing to count and no state to end
         trace = _TRACE.search(_ANSI.sub("", line))
         if trace is None:
             return None

@@ -9,6 +9,7 @@ Names carry a tag from the process id, so parallel test workers and a crashed ea
 
 from __future__ import annotations
 
+import itertools
 import os
 import shutil
 import subprocess
@@ -40,13 +41,18 @@ def unavailable() -> str | None:
     return None
 
 
+_SETS = itertools.count()
+
+
 @dataclass
 class NetnsHosts:
     """Hosts `names` on one bridge; `address[name]` is each one's, `namespace[name]` its namespace."""
 
     names: Sequence[str]
     subnet: int = field(default_factory=lambda: 1 + os.getpid() % 250)
-    tag: str = field(default_factory=lambda: f"{os.getpid() % 1000000:06d}")
+    #: names this set's links and namespaces: the process and a count of its sets (a set made right after another
+    #: must not meet the links the kernel is still tearing down)
+    tag: str = field(default_factory=lambda: f"{os.getpid() % 10000:04d}{next(_SETS) % 100:02d}")
     address: dict[str, str] = field(default_factory=dict)
     namespace: dict[str, str] = field(default_factory=dict)
     _ports: dict[str, str] = field(default_factory=dict)  # the bridge side of each host's veth pair
@@ -85,6 +91,10 @@ class NetnsHosts:
         return ["ip", "netns", "exec", self.namespace[name], *argv]
 
     def close(self) -> None:
+        # the bridge's ends first: deleting one deletes its pair at once, where a deleted namespace's links go
+        # with it only when the kernel gets round to it
+        for port in self._ports.values():
+            subprocess.run(["ip", "link", "del", port], capture_output=True, timeout=IP_TIMEOUT_S, check=False)
         for ns in self.namespace.values():
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=IP_TIMEOUT_S, check=False)
         subprocess.run(["ip", "link", "del", self.bridge], capture_output=True, timeout=IP_TIMEOUT_S, check=False)

@@ -131,7 +131,9 @@ def _hosts_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pushes", type=whole_number(10, 100_000), default=120, help="one robot's pushes")
     p.add_argument("--farm-pushes", type=whole_number(10, 100_000), default=120, help="each farm's pushes")
     p.add_argument("--sizes", default="2,3", help="farm sizes sharing the cores, comma-separated, or none")
-    p.add_argument("--repeats", type=whole_number(1, 20), default=3, help="pairs one core / farm of 2, alternated")
+    p.add_argument(
+        "--repeats", type=whole_number(1, 20), default=5, help="pairs one core / farm of 2, in ABBA order; the median"
+    )
     p.add_argument(
         "--transport", choices=("tls", "tcp"), default="tls", help="the hosts' link to the hub (tcp: what TLS costs)"
     )

@@ -295,11 +295,14 @@ def run_phase(
     quotas = {f"r{i}": share for i, share in enumerate(shares(pushes, robots))}
     n, duplicates, missing, rate = _samples(dataset, quotas)
     where = ", a core per cell" if pin and hosts else (", on one core" if pin else "")
-    return Phase(
+    phase = Phase(
         name=(f"farm of {robots} hosts" if hosts else "one robot, this machine") + where, robots=robots, pushes=n,
         wall_s=wall, cpu_s=cpu, hub_cpu_s=hubs.total_s, messages=_messages(work / "runs"), rate_per_hour=rate,
         duplicates=duplicates, missing=missing, exit_codes=codes, steady_cpu_per_push_s=steady.per_push_s(),
     )  # fmt: skip
+    # said as it ends: a bench of many phases that fails late still shows what it measured
+    log(f"  {phase.pushes} pushes in {wall:.0f} s, {rate:,.0f}/h, steady {phase.steady_per_push_s:.3f} CPU-s a push")
+    return phase
 
 
 @dataclass
@@ -382,11 +385,20 @@ def run_hosts_bench(
             with NetnsHosts(("ops", *(f"cell{i}" for i in range(robots)))) as hosts:
                 return run_phase(config, work / name, robots, farm_pushes, hosts, log, pin=pin, transport=transport)
 
+        def alone(r: int) -> Phase:
+            log(f"pair {r + 1}/{repeats}: one robot on one core, {pushes} pushes")
+            return run_phase(config, work / f"one-core-{r}", 1, pushes, None, log, pin=True)
+
         pairs = []
         for r in range(repeats if cores >= 2 else 0):
-            log(f"pair {r + 1}/{repeats}: one robot on one core, {pushes} pushes")
-            alone = run_phase(config, work / f"one-core-{r}", 1, pushes, None, log, pin=True)
-            pairs.append((alone, farm(2, True, f"farm2-pinned-{r}")))
+            # ABBA: which runs first alternates, so a machine that speeds up or slows down over the bench weighs on
+            # both sides alike
+            if r % 2 == 0:
+                one_core = alone(r)
+                pairs.append((one_core, farm(2, True, f"farm2-pinned-{r}")))
+            else:
+                farmed = farm(2, True, f"farm2-pinned-{r}")
+                pairs.append((alone(r), farmed))
         one = None
         if sizes:
             log(f"one robot, everything on this machine: {pushes} pushes")

@@ -67,6 +67,21 @@ def test_a_refusal_after_the_cache_burst_on_another_key_counts() -> None:
     }
 
 
+def test_allowed_operations_from_the_cache_are_passed_over_without_losing_what_follows() -> None:
+    allowed = _line(f"Using cached result: {ZID} is authorized to Put (ingress) on pushlab/demo/sim/heartbeat")
+    lines = [
+        _line(f"{VIEWER} is authorized to Declare/Undeclare Subscriber (ingress) on pushlab/demo/**"),
+        *[allowed] * 50,
+        _line(f"ACL (ingress): caching permissions for `{KEY}` ..."),
+        _line(f"{VIEWER} is unauthorized to Put (ingress) on {KEY}"),  # the cache burst
+        allowed,  # ends the burst (read in full: a fill is under way)
+        _line(f"{VIEWER} is unauthorized to Put (ingress) on {KEY}"),  # an operation
+        *[allowed] * 50,
+        _line(f"Using cached result: {ZID} is unauthorized to Put (ingress) on {KEY}"),
+    ]
+    assert _count(lines).denied == {("viewer", "Put", KEY): 2}
+
+
 def test_the_reader_knows_trace_lines_from_the_hubs_own() -> None:
     reader = TraceReader()
     assert reader.is_trace(_line("anything"))
