@@ -140,6 +140,12 @@ class BoxConfig(_Block):
     def footprint(self) -> Footprint:
         return Footprint(self.length_m, self.width_m)
 
+    @property
+    def yaw_period_rad(self) -> float:
+        """The turn after which the box is the same box again: half a turn for the empty rectangle (A), a whole
+        one when an insert makes its ends differ (B, C; the tag on top is a marking, not a difference)."""
+        return math.pi if not self.inserts() else 2 * math.pi
+
     def inserts(self) -> tuple[BoxInsert, ...]:
         return {"A": (), "B": self.inserts_b, "C": self.inserts_c}[self.variant]
 

@@ -31,12 +31,13 @@ def _report(args: argparse.Namespace, console: Console) -> int:
     from services.explorer.report import write_explore_report
 
     try:
-        figures, counts = write_explore_report(Path(args.dataset), Path(args.out) if args.out else None)
+        report = write_explore_report(Path(args.dataset), Path(args.out) if args.out else None)
     except DatasetFormatError as exc:
         print_error(console, str(exc), "report explore")
         return 2
-    print_counts(counts, console)
-    for f in figures:
+    print_counts(report.counts, console)
+    console.print(f"coverage of the table: {report.coverage.text()}", soft_wrap=True)
+    for f in report.figures:
         console.print(f"wrote {f}")
     return 0
 

@@ -4,7 +4,7 @@ many pushes this robot makes, and how hard it tries when a localisation or a pus
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, field_validator
 
@@ -39,12 +39,37 @@ class ExplorerConfig(ServiceConfig):
         default=10_000, ge=1, description="draws per push in the safety zone before giving up (about 1 in 9 passes)"
     )
     recover_period_s: float = Field(default=1.0, gt=0, le=60, description="wait before retrying a lost service")
+    strategy: Literal["random", "coverage"] = Field(
+        default="coverage",
+        description="random: thesis table 3.1, each push as drawn; coverage: of candidates_count draws, the one "
+        "that leaves the box where starts are scarcest (`coverage.py`, `push_choice.py`)",
+    )
+    candidates_count: int = Field(default=16, ge=2, le=256, description="draws the coverage strategy chooses among")
+    coverage_cell_m: float = Field(
+        default=0.05, gt=0, le=0.5, description="grid pitch coverage is counted on (issue 26: 5 cm cells)"
+    )
+    coverage_yaw_bin_deg: float = Field(
+        default=30.0, gt=0, le=180, description="yaw histogram bins, over the box's symmetry (issue 26: 30 deg)"
+    )
+    choice_temperature: float = Field(
+        default=0.02,
+        ge=0,
+        le=100,
+        description="0: always the scarcest candidate; larger: closer to random (a cell pitch of way weighs 0.3)",
+    )
 
     @field_validator("robot_id")
     @classmethod
     def _robot(cls, value: str) -> str:
         if not WRITER_NAME.match(value):
             raise ValueError(f"{value!r}: lower-case letters, digits and _ only (it names files)")
+        return value
+
+    @field_validator("coverage_yaw_bin_deg")
+    @classmethod
+    def _bins(cls, value: float) -> float:
+        if not (180.0 / value).is_integer():
+            raise ValueError(f"{value} deg does not divide 180 deg into whole bins")
         return value
 
     def problems_with_cell(self, cell: CellConfig) -> list[tuple[str, str]]:

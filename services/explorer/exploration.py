@@ -7,18 +7,19 @@ sample is on disk drops it, and the next attempt starts from a fresh localisatio
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from lab_config.cell import CellConfig
-from protocols.messages import ObjectPose, PushRequest, PushResult, PushSample
+from protocols.messages import ObjectPose, PushRequest, PushResult, PushSample, SE2Pose
 from protocols.messages.push import SNAPSHOT_MOMENTS
 from protocols.push_dataset import DatasetWriter
 from services.explorer.config import ExplorerConfig
-from services.explorer.push_sampler import NoAcceptablePush, draw_push
+from services.explorer.push_choice import coverage_of, next_push
+from services.explorer.push_sampler import NoAcceptablePush
 from services.runtime.link_error import LinkError
 
 log = logging.getLogger("pushlab.explorer")
@@ -61,8 +62,11 @@ class PushExplorer:
         writer: DatasetWriter,
         session: str,
         on_event: Callable[[str, str, str], None] = lambda level, event, message: None,
+        starts: Sequence[SE2Pose] = (),
     ) -> None:
+        """`starts`: where this robot's samples already in the dataset started (a restart steers on)."""
         self.cfg, self.cell, self.link, self.writer = cfg, cell, link, writer
+        self.coverage = coverage_of(cfg, cell).add_all(starts)
         self.session = session
         self.on_event = on_event
         self.dataset = writer.folder.name
@@ -90,14 +94,7 @@ class PushExplorer:
         start = self.last_pose if self.last_pose is not None else self._localize()
         self.last_pose = None  # reused only straight after a written sample
         try:
-            zoned = draw_push(
-                rng,
-                self.cell.box.footprint,
-                self.cfg.protocol,
-                self.cell.zones,
-                start.pose,
-                self.cfg.max_rejections_count,
-            )
+            zoned = next_push(rng, self.cfg, self.cell, start.pose, self.coverage)
         except NoAcceptablePush as exc:
             self.pending.rejections += self.cfg.max_rejections_count
             self._intervene(str(exc))
@@ -125,7 +122,18 @@ class PushExplorer:
             return None
         result_pose = self._localize()
         # snapshot 3 is the frame P' was measured on: after the push, the arm clear of the view
-        files = self._store_snapshots(sample_id, result, result_pose.stamp_ns) if self.cfg.snapshots else ()
+        frames = self._snapshot_frames(result, result_pose.stamp_ns) if self.cfg.snapshots else []
+        missing = [moment for moment, frame in zip(SNAPSHOT_MOMENTS, frames, strict=True) if frame is None]
+        if missing:  # a camera restarted mid-push took none: the sample would not be whole, so it is not written
+            self.failed_pushes += 1
+            self.on_event(
+                "warning",
+                "snapshot_missing",
+                f"{request.request_id}: no {' or '.join(missing)} frame; the push is not written, the next starts "
+                "from a fresh localisation",
+            )
+            return None
+        files = tuple(self._store(sample_id, moment, f) for moment, f in zip(SNAPSHOT_MOMENTS, frames, strict=True))
         sample = PushSample(
             stamp_ns=result_pose.stamp_ns,
             sample_id=sample_id,
@@ -148,6 +156,7 @@ class PushExplorer:
             snapshot_files=files,
         )
         self.writer.add(sample)  # on disk from here on
+        self.coverage.add(start.pose)
         self.pending = PendingCounts()
         self.last_pose = result_pose
         self._attempt = 0
@@ -176,17 +185,16 @@ class PushExplorer:
         self.pending.interventions += 1
         self.on_event("warning", "intervention", f"box put back: {reason}"[:300])
 
-    def _store_snapshots(self, sample_id: str, result: PushResult, after_stamp_ns: int) -> tuple[str, ...]:
+    def _snapshot_frames(self, result: PushResult, after_stamp_ns: int) -> list[tuple[bytes, str] | None]:
+        """The frames of the snapshot moments (None where the camera has none): at Start and at contact by the
+        robot's trigger, after: the frame P' was measured on."""
         seqs = list(result.snapshot_seqs)
         if len(seqs) != len(SNAPSHOT_MOMENTS) - 1:  # the robot took none (it was not asked, or cannot)
             seqs = [-1] * (len(SNAPSHOT_MOMENTS) - 1)
         frames = [self.link.fetch_frame(seq, result.started_ns) if seq >= 0 else None for seq in seqs]
-        frames.append(self.link.frame_at(after_stamp_ns))
-        files = []
-        for moment, frame in zip(SNAPSHOT_MOMENTS, frames, strict=True):
-            if frame is None:
-                self.on_event("warning", "snapshot_missing", f"{sample_id}: no {moment} frame")
-                continue
-            data, suffix = frame
-            files.append(self.writer.write_snapshot(sample_id, moment, data, suffix))
-        return tuple(files)
+        return [*frames, self.link.frame_at(after_stamp_ns)]
+
+    def _store(self, sample_id: str, moment: str, frame: tuple[bytes, str] | None) -> str:
+        assert frame is not None
+        data, suffix = frame
+        return self.writer.write_snapshot(sample_id, moment, data, suffix)

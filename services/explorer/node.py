@@ -147,13 +147,10 @@ def open_dataset(config: ExplorerConfig, node: ServiceNode) -> push_dataset.Data
     return push_dataset.DatasetWriter(folder, config.robot_id, config.part_size_count)
 
 
-def republish_last_sample(writer: push_dataset.DatasetWriter, robot_id: str, link: BusLink) -> None:
+def republish_last_sample(mine: list[PushSample], link: BusLink) -> None:
     """This robot's newest written sample once more: a kill between writing a sample and publishing it would
     otherwise leave it out of the session log (the log's readers take the last copy of an id)."""
-    mine = sorted(s for s in writer.sample_ids if s.startswith(f"{robot_id}-"))
-    if not mine:
-        return
-    last = next((s for s in push_dataset.read_samples(writer.folder) if s.sample_id == mine[-1]), None)
+    last = max(mine, key=lambda s: s.sample_id, default=None)
     if last is not None:
         try:
             link.publish(last)
@@ -170,11 +167,15 @@ def run(node: ServiceNode) -> None:
     def on_event(level: str, event: str, message: str) -> None:
         node.event("warning" if level == "warning" else "info", event, message)
 
-    explorer = PushExplorer(config, node.lab.cell, link, writer, node.session.session_id, on_event)
+    mine = (
+        [s for s in push_dataset.read_samples(writer.folder) if s.robot == config.robot_id] if writer.sample_ids else []
+    )
+    starts = [s.start_pose for s in mine]
+    explorer = PushExplorer(config, node.lab.cell, link, writer, node.session.session_id, on_event, starts)
     node.ready(f"{explorer.written}/{config.pushes_count} samples in {config.dataset_dir}")
     parts = 0
     try:
-        republish_last_sample(writer, config.robot_id, link)
+        republish_last_sample(mine, link)
         if not explorer.done:
             link.park("explorer starting: wait for any push of a previous explorer, then clear the view")
         while not node.stop.is_set() and not explorer.done:

@@ -5,6 +5,7 @@ the dataset's card (what the data was collected with)."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -14,9 +15,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from lab_config.cell import BoxConfig, ZonesConfig
+from lab_config.cell import BoxConfig, CellConfig, ZonesConfig
 from protocols import push_dataset
+from protocols.messages import SE2Pose
 from protocols.se2 import wrap_angle
+from services.explorer.config import ExplorerConfig
+from services.explorer.coverage import MIN_CELL_SHARE, MIN_YAW_BIN_RATIO, Coverage, CoverageSummary
+from services.explorer.push_choice import coverage_of
 
 #: the box's sides by their inward normal (object frame, thesis 3.1)
 SIDES = {"-y side": math.pi / 2, "+x side": math.pi, "+y side": -math.pi / 2, "-x side": 0.0}
@@ -26,7 +31,21 @@ def side_of(normal_rad: float) -> str:
     return min(SIDES, key=lambda s: abs(wrap_angle(normal_rad - SIDES[s])))
 
 
-def write_explore_report(dataset: Path, out: Path | None = None) -> tuple[list[Path], dict[str, int]]:
+@dataclass(frozen=True)
+class ExploreReport:
+    figures: list[Path]
+    counts: dict[str, int]
+    coverage: CoverageSummary  # of the start poses, on the explorer's default grid (issue 26)
+
+
+def start_coverage(col: dict[str, np.ndarray], box: BoxConfig, zones: ZonesConfig) -> Coverage:
+    """The start poses' coverage on the explorer's default grid and yaw bins."""
+    starts = zip(col["start_x_m"], col["start_y_m"], col["start_yaw_rad"], strict=True)
+    cell = CellConfig(box=box, zones=zones)
+    return coverage_of(ExplorerConfig(), cell).add_all(SE2Pose.of(x, y, yaw) for x, y, yaw in starts)
+
+
+def write_explore_report(dataset: Path, out: Path | None = None) -> ExploreReport:
     card = push_dataset.read_card(dataset)
     table = push_dataset.read_table(dataset)
     if table.num_rows == 0:
@@ -42,10 +61,45 @@ def write_explore_report(dataset: Path, out: Path | None = None) -> tuple[list[P
         _positions_and_orientations(col, zones, title, out / "fig5_2_box_positions.png"),
         _direction_vs_distance(col, title, out / "fig5_3_push_direction_distance.png"),
     ]
+    coverage = start_coverage(col, box, zones)
+    figures.append(_coverage_figure(coverage, title, out / "coverage_of_the_table.png"))
     counts = push_dataset.sample_counts(table)
     for side in SIDES:
         counts[f"side {side}"] = int(sum(side_of(a) == side for a in col["approach_normal_rad"]))
-    return figures, counts
+    return ExploreReport(figures, counts, coverage.summary())
+
+
+def _coverage_figure(cov: Coverage, title: str, path: Path) -> Path:
+    """Each inner cell's share of the pushes that started in it, and the yaw histogram over the box's symmetry,
+    against issue 26's marks (2 % a cell; half the mean bin)."""
+    fig, (ax, hist) = plt.subplots(1, 2, figsize=(11, 4.5), dpi=110)
+    inner = cov.inner_cells()
+    n = max(cov.total, 1)
+    for i, j in inner:
+        share = cov.cells[(i, j)] / n
+        x0, y0 = i * cov.cell_m, j * cov.cell_m
+        colour = plt.cm.viridis(min(share / (4 * MIN_CELL_SHARE), 1.0))
+        ax.add_patch(plt.Rectangle((x0, y0), cov.cell_m, cov.cell_m, facecolor=colour, edgecolor="white"))
+        ax.text(x0 + cov.cell_m / 2, y0 + cov.cell_m / 2, f"{share:.1%}", ha="center", va="center", fontsize=7,
+                color="red" if share < MIN_CELL_SHARE else "white")  # fmt: skip
+    a = np.linspace(0, 2 * math.pi, 200)
+    ax.plot(cov.inner_radius_m * np.cos(a), cov.inner_radius_m * np.sin(a), "g--", lw=1)
+    lim = cov.inner_radius_m * 1.15
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m] (table frame)")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"share of pushes starting in each {cov.cell_m * 100:.0f} cm cell (red: < {MIN_CELL_SHARE:.0%})",
+                 fontsize=9)  # fmt: skip
+    width = math.degrees(cov.yaw_period_rad) / cov.yaw_bins
+    hist.bar([k * width for k in range(cov.yaw_bins)], cov.yaw_counts, width=width * 0.9, align="edge")
+    hist.axhline(MIN_YAW_BIN_RATIO * cov.total / cov.yaw_bins, color="red", ls="--", lw=1, label="half the mean")
+    hist.set_xlabel(f"box yaw before the push, modulo {math.degrees(cov.yaw_period_rad):.0f} deg [deg]")
+    hist.set_ylabel("pushes")
+    hist.legend(fontsize=8)
+    hist.set_title(cov.summary().text(), fontsize=7, wrap=True)
+    return _save(fig, title, path)
 
 
 def _save(fig: Figure, title: str, path: Path) -> Path:

@@ -182,5 +182,6 @@ def test_two_robots_fill_one_dataset_pandas_reads_whose_rows_are_the_logs_and_me
     assert card.counts["robot_r0"] == card.counts["robot_r1"] == 4
     from services.explorer.report import write_explore_report
 
-    figures, counts = write_explore_report(dataset)
-    assert all(f.stat().st_size > 10_000 for f in figures) and counts["samples"] == 8
+    report = write_explore_report(dataset)
+    assert all(f.stat().st_size > 10_000 for f in report.figures) and report.counts["samples"] == 8
+    assert report.coverage.pushes == 8 and report.coverage.inner_cells == 16

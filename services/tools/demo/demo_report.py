@@ -261,7 +261,7 @@ def write_demo_report(outcome: DemoOutcome, paths: DemoPaths, session: Path, lab
     summary = summary_of(outcome, paths, session, lab)
     figures: list[Path] = []
     if summary["dataset_rows"]:
-        figures += write_explore_report(paths.dataset, paths.figures / "explore")[0]
+        figures += write_explore_report(paths.dataset, paths.figures / "explore").figures
     if summary["models"]:
         figures.append(_models_figure(summary, paths.figures / "models.png"))
     figures += _plan_figures(outcome, lab, paths.figures)

@@ -1,7 +1,8 @@
 """The floor of `pushlab bench explore`: the exploration cycle of thesis 4.1.2 stepped, rendered and detected in
-one process, without the bus, RTDE or other processes: the same sampler and zones, the robot's waypoints and
-view-clear rest point, the sim's physics, controller and renderer, the camera's tag localiser with its settle
-rule, and the same dataset writer. What the full pipeline costs beyond this is the price of the lab's processes."""
+one process, without the bus, RTDE or other processes: the same push choice and zones
+(`services/explorer/push_choice.py`), the robot's waypoints and view-clear rest point, the sim's physics,
+controller and renderer, the camera's tag localiser with its settle rule, and the same dataset writer. What the
+full pipeline costs beyond this is the price of the lab's processes."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from lab_config import LabConfig
 from protocols import push_dataset
 from protocols.messages import PushSample, now_ns
 from services.explorer.config import ExplorerConfig
-from services.explorer.push_sampler import draw_push
+from services.explorer.push_choice import coverage_of, next_push
 from services.sim.config import SimConfig
 
 
@@ -55,11 +56,10 @@ def run_floor(
         pose, _ = rc.localize()
         n = 0
         rng = np.random.default_rng(explorer.seed)
+        coverage = coverage_of(explorer, cell)
         t0 = time.perf_counter()
         while n < samples:
-            zoned = draw_push(
-                rng, cell.box.footprint, explorer.protocol, cell.zones, pose.pose, explorer.max_rejections_count
-            )
+            zoned = next_push(rng, explorer, cell, pose.pose, coverage)
             if zoned is None:
                 rc.reset_box(cell.box.start_pose)
                 result.interventions += 1
@@ -83,6 +83,7 @@ def run_floor(
                     result_pose=after.pose, snapshot_files=files,
                 )
             )  # fmt: skip
+            coverage.add(pose.pose)
             pose = after
             n += 1
             t1 = time.perf_counter()

@@ -157,3 +157,31 @@ def test_a_restarted_explorer_continues_the_dataset_and_stops_at_its_quota(tmp_p
     assert again.done
     ids = [s.sample_id for s in ds.read_samples(tmp_path / "d")]
     assert ids == [f"r0-{i:06d}" for i in range(5)]
+
+
+def test_a_push_whose_snapshot_the_camera_missed_is_not_written_and_the_next_starts_afresh(tmp_path) -> None:
+    lab = FakeLab()
+    events: list[tuple[str, str]] = []
+    explorer = _explorer(tmp_path, lab)
+    explorer.on_event = lambda level, event, message: events.append((event, message))
+    real_fetch = lab.fetch_frame
+    lab.fetch_frame = lambda seq, after_ns: None if seq == 6 else real_fetch(seq, after_ns)  # type: ignore[method-assign]
+    assert explorer.step() is None and explorer.written == 0 and explorer.last_pose is None
+    assert events[-1][0] == "snapshot_missing" and "no contact frame" in events[-1][1]
+    assert not list((tmp_path / "d" / ds.SNAPSHOTS_DIR).iterdir())  # no frame of it left behind either
+    lab.fetch_frame = real_fetch  # type: ignore[method-assign]
+    sample = explorer.step()
+    assert sample is not None and len(sample.snapshot_files) == 3 and explorer.failed_pushes == 1
+
+
+def test_a_restarted_explorer_steers_by_the_starts_already_in_the_dataset(tmp_path) -> None:
+    lab = FakeLab()
+    first = _explorer(tmp_path, lab)
+    written = [first.step() for _ in range(4)]
+    first.writer.close()
+    starts = [s.start_pose for s in written if s is not None]
+    again = PushExplorer(
+        first.cfg, CELL, lab, ds.DatasetWriter(first.writer.folder, "r0", 3), "session-2", starts=starts
+    )
+    assert again.coverage.total == len(starts) == 4
+    assert again.coverage.cells == first.coverage.cells

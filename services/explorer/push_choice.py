@@ -1,0 +1,109 @@
+"""Choosing the next exploration push among candidates drawn from the protocol's distribution (thesis table 3.1;
+the zones have already ruled on each): where each would leave the box, by the analytic quasi-static model
+(`protocols/limit_surface.py` with nominal parameters: a push's direction and its turn, roughly, are all the
+choice needs), and how scarce the start poses there are (`coverage.py`). The choice is soft: a candidate is
+picked with a probability falling with its scarcity score (`temperature`: 0 picks the scarcest, large is the
+random draw), so the pushes stay the protocol's, only their order of arrival at each part of the table changes.
+Pure: candidates, a generator and the counts in; one candidate's index out."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from lab_config.cell import CellConfig
+from protocols.limit_surface import predict_transforms
+from protocols.messages import PushSpec, SE2Pose
+from protocols.push_geometry import Footprint
+from protocols.se2 import compose_arrays
+from services.explorer.config import ExplorerConfig
+from services.explorer.coverage import Coverage
+from services.explorer.push_sampler import ZonedPush, draw_push
+
+#: c = m_max / f_max of a box on uniform support, as a fraction of its half diagonal (a uniform square's mean
+#: distance from its centre is 0.54 of it); the explorer's guess before any model is fitted
+NOMINAL_C_RATIO = 0.54
+#: pusher-box friction for the guess: cardboard on a plastic pusher (the learner fits the real one)
+NOMINAL_PUSHER_FRICTION = 0.3
+STEPS = 20  # the guess needs no finer integration
+
+
+def push_inputs(pushes: Sequence[PushSpec]) -> np.ndarray:
+    """(n, 5) thesis inputs (x_A, y_A, alpha, beta, d) of `pushes`."""
+    return np.array(
+        [(p.approach_x_m, p.approach_y_m, p.approach_normal_rad, p.push_angle_rad, p.distance_m) for p in pushes],
+        dtype=float,
+    )
+
+
+def predicted_ends(start: SE2Pose, pushes: Sequence[PushSpec], footprint: Footprint) -> np.ndarray:
+    """(n, 3) table poses the box would have after each push from `start`, by the nominal analytic model."""
+    half_diag = float(np.hypot(footprint.length_m, footprint.width_m)) / 2
+    moves = predict_transforms(
+        push_inputs(pushes),
+        footprint.length_m,
+        footprint.width_m,
+        NOMINAL_C_RATIO * half_diag,
+        NOMINAL_PUSHER_FRICTION,
+        STEPS,
+    )
+    return compose_arrays(np.tile(start.as_tuple(), (len(pushes), 1)), moves)
+
+
+def choose(rng: np.random.Generator, scores: np.ndarray, temperature: float) -> int:
+    """An index drawn with probability proportional to exp(-score / temperature); the lowest at 0."""
+    if len(scores) == 0:
+        raise ValueError("no candidate to choose from")
+    if not np.all(np.isfinite(scores)):
+        raise ValueError(f"candidate scores must be finite, got {scores.tolist()}")
+    if temperature <= 0:
+        best = np.flatnonzero(scores == scores.min())
+        return int(rng.choice(best))
+    weights = np.exp(-(scores - scores.min()) / temperature)
+    return int(rng.choice(len(scores), p=weights / weights.sum()))
+
+
+def coverage_choice(
+    rng: np.random.Generator,
+    start: SE2Pose,
+    pushes: Sequence[PushSpec],
+    footprint: Footprint,
+    coverage: Coverage,
+    temperature: float,
+) -> int:
+    """The index of the push to make: the one leaving the box where starts are scarcest, softly."""
+    ends = predicted_ends(start, pushes, footprint)
+    scores = np.array([coverage.scarcity(SE2Pose.of(*end)) for end in ends])
+    return choose(rng, scores, temperature)
+
+
+def coverage_of(cfg: ExplorerConfig, cell: CellConfig) -> Coverage:
+    """An empty count on the explorer's grid, for the cell's zones and box."""
+    period = cell.box.yaw_period_rad
+    return Coverage(
+        cell_m=cfg.coverage_cell_m,
+        inner_radius_m=cell.zones.inner_radius_m,
+        yaw_period_rad=period,
+        yaw_bins=round(np.degrees(period) / cfg.coverage_yaw_bin_deg),
+    )
+
+
+def next_push(
+    rng: np.random.Generator, cfg: ExplorerConfig, cell: CellConfig, pose: SE2Pose, coverage: Coverage
+) -> ZonedPush | None:
+    """The explorer's next push for a box at `pose` by its strategy; None in the emergency zone. Random: the
+    protocol's draw, as thesis table 3.1 has it. Coverage: `candidates_count` draws (the zone rules on each; the
+    refused draws of all of them are counted), then `coverage_choice`. `NoAcceptablePush` as `draw_push`."""
+    footprint = cell.box.footprint
+    draws = 1 if cfg.strategy == "random" else cfg.candidates_count
+    drawn: list[ZonedPush] = []
+    for _ in range(draws):
+        zoned = draw_push(rng, footprint, cfg.protocol, cell.zones, pose, cfg.max_rejections_count)
+        if zoned is None:
+            return None
+        drawn.append(zoned)
+    if len(drawn) == 1:
+        return drawn[0]
+    pick = drawn[coverage_choice(rng, pose, [z.push for z in drawn], footprint, coverage, cfg.choice_temperature)]
+    return ZonedPush(pick.push, pick.zone, sum(z.rejections for z in drawn))
