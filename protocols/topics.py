@@ -28,6 +28,7 @@ from protocols.messages import (
     HubStatus,
     JoinReply,
     JoinRequest,
+    LearningProgress,
     LocalizeRequest,
     LogEvent,
     Message,
@@ -148,6 +149,9 @@ EXECUTION_PROGRESS = StreamTopic(
     "planner", "execution_progress", ExecutionProgress, description="where a plan execution is, per plan and push"
 )
 MODEL = StreamTopic("learner", "model", ModelAnnouncement, description="trained model artifacts")
+LEARNER_PROGRESS = StreamTopic(
+    "learner", "progress", LearningProgress, description="the online learning curve: each version trained"
+)
 CONTACT_REPORT = StreamTopic("sim", "contact", ContactReport, description="evaluation only: pusher/arm contacts")
 BENCH_PING = StreamTopic("bench", "ping", BusProbe, description="bus benchmark: ping")
 BENCH_PONG = StreamTopic("bench_echo", "pong", BusProbe, description="bus benchmark: echo of each ping")
@@ -176,6 +180,7 @@ STREAMS: tuple[StreamTopic, ...] = (
     PLAN,
     EXECUTION_PROGRESS,
     MODEL,
+    LEARNER_PROGRESS,
     CONTACT_REPORT,
     BENCH_PING,
     BENCH_PONG,

@@ -7,7 +7,7 @@ from protocols.messages.camera import CameraFrameHeader, CameraIntrinsics
 from protocols.messages.event import LogEvent
 from protocols.messages.geometry import Pose3D, SE2Pose
 from protocols.messages.host import ClockReply, ClockRequest, HostReport, JoinReply, JoinRequest
-from protocols.messages.model import ModelAnnouncement, PredictReply, PredictRequest
+from protocols.messages.model import LearningProgress, ModelAnnouncement, PredictReply, PredictRequest
 from protocols.messages.plan import (
     ExecuteReply,
     ExecuteRequest,
@@ -57,6 +57,7 @@ __all__ = [
     "JoinReply",
     "JoinRequest",
     "KeyLoss",
+    "LearningProgress",
     "LocalizeRequest",
     "LogEvent",
     "Message",

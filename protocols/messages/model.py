@@ -21,6 +21,30 @@ class ModelAnnouncement(Message):
     validation_loss_se2: float = Field(ge=0)
 
 
+class LearningProgress(Message):
+    """One point of the learner's live learning curve: a model trained online on the pushes the explorer has written
+    so far, its errors on the dataset's fixed validation and test pushes (each push's part is fixed by its id), and
+    whether it became the announced model."""
+
+    model_id: str = Field(min_length=1, max_length=200)
+    architecture: str = Field(min_length=1, max_length=40)
+    pushes_seen: int = Field(ge=0, description="samples in the dataset when this version's training began")
+    train_count: int = Field(ge=0)
+    validation_count: int = Field(ge=0)
+    test_count: int = Field(ge=0)
+    validation_se2_m: float = Field(ge=0, description="mean SE(2) error on the validation pushes")
+    test_se2_m: float = Field(ge=0, description="mean SE(2) error on the held-out test pushes (reported only)")
+    best_validation_se2_m: float = Field(
+        ge=0, description="the announced model's error on the same validation pushes (this one's if it is that model)"
+    )
+    probe_spread_m: float | None = Field(
+        default=None, ge=0, description="mean predicted SE(2) spread (1 sigma) on fixed probe pushes; None: point model"
+    )
+    accepted: bool = Field(description="this version was written and announced")
+    reason: str = Field(default="", max_length=300, description="why it was or was not")
+    training_s: float = Field(ge=0)
+
+
 class PredictRequest(Message):
     """Predict the transforms P -> P' (P's frame) of pushes given as thesis inputs (x_A, y_A, alpha, beta, d)."""
 

@@ -71,6 +71,30 @@ class UncertaintyConfig(BaseModel):
     )
 
 
+class OnlineConfig(BaseModel):
+    """Learning while the lab explores (issue 26; thesis 6 names it): the node follows a dataset the explorer is
+    writing and trains a model on it again as it grows (services/learner/online_learning.py)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    dataset_dir: str | None = Field(default=None, min_length=1, description="the dataset to follow; unset: off")
+    model: Literal["analytic", "hybrid", "B0", "N1", "N2", "ensemble", "hetero", "GP"] = Field(
+        default="ensemble", description="what is trained (ensemble: its members' disagreement says where it is unsure)"
+    )
+    first_after_count: int = Field(default=50, ge=10, le=1_000_000, description="pushes before the first version")
+    every_count: int = Field(default=100, ge=1, le=1_000_000, description="new pushes that call for a new version")
+    every_s: float = Field(
+        default=600.0, gt=0, le=86_400, description="or this long since the last version, if any push is new"
+    )
+    replace_worse: bool = Field(
+        default=False, description="announce a version that validates worse than the announced one (off: kept back)"
+    )
+    probe_count: int = Field(default=64, ge=1, le=4096, description="fixed protocol pushes the spread is followed on")
+    nice_increment: int = Field(
+        default=10, ge=0, le=19, description="the training thread's lower priority: the lab's pushes come first"
+    )
+
+
 class LearnerConfig(ServiceConfig):
     models_dir: str = Field(default=DEFAULT_MODELS_DIR, min_length=1, description="model artifacts, one folder each")
     rotation_weight_m_per_rad: float = Field(
@@ -88,6 +112,7 @@ class LearnerConfig(ServiceConfig):
     protocol: TrainingProtocol = TrainingProtocol()
     search: SearchConfig = SearchConfig()
     uncertainty: UncertaintyConfig = UncertaintyConfig()
+    online: OnlineConfig = OnlineConfig()
 
 
 CONFIG_MODEL = LearnerConfig

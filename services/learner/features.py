@@ -4,6 +4,7 @@ attempts' filter of thesis 3.3.4; a seeded split. Pure: tables in, arrays out.""
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,4 +102,27 @@ def split(data: PushData, test_ratio: float, validation_ratio: float, seed: int)
         train=data.subset(order[n_test + n_val :]),
         validation=data.subset(order[n_test : n_test + n_val]),
         test=data.subset(order[:n_test]),
+    )
+
+
+def stable_parts(sample_ids: tuple[str, ...], test_ratio: float, validation_ratio: float, seed: int) -> np.ndarray:
+    """0 test, 1 validation, 2 training for each sample, by a hash of its id and the seed alone: a push keeps its
+    part however many pushes the dataset grows by (online learning never moves a test push into training)."""
+    u = np.array(
+        [int.from_bytes(hashlib.sha256(f"{seed}:{i}".encode()).digest()[:8], "big") / 2.0**64 for i in sample_ids]
+    )
+    validation_edge = test_ratio + (1.0 - test_ratio) * validation_ratio
+    return np.where(u < test_ratio, 0, np.where(u < validation_edge, 1, 2))
+
+
+def split_by_id(data: PushData, test_ratio: float, validation_ratio: float, seed: int) -> Split:
+    """`split`'s parts chosen by `stable_parts` instead of a shuffle."""
+    part = stable_parts(data.sample_ids, test_ratio, validation_ratio, seed)
+    counts = [int((part == k).sum()) for k in (0, 1, 2)]
+    if counts[2] < 2 or counts[1] < 1 or counts[0] < 1:
+        raise FeatureError(f"{len(data)} samples are too few to split into training, validation and test sets")
+    return Split(
+        train=data.subset(np.flatnonzero(part == 2)),
+        validation=data.subset(np.flatnonzero(part == 1)),
+        test=data.subset(np.flatnonzero(part == 0)),
     )

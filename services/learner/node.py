@@ -1,20 +1,32 @@
 """Learner bus wiring: announce each model artifact that appears under models_dir (written by `pushlab train` or
-`pushlab search`, here or on shared storage), and answer prediction queries with any announced model."""
+`pushlab search`, here or on shared storage), and answer prediction queries with any announced model. With
+`[online] dataset_dir`, also train versions on that growing dataset in a background thread
+(`online_learning.py`) and publish each on `learner/progress`; the kept ones land in models_dir and are
+announced like any other."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import threading
+import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from protocols import topics
+from protocols import push_dataset, topics
 from protocols.messages import ModelAnnouncement, PredictReply, PredictRequest
 from protocols.messages.model import Covariance
 from protocols.model_artifact import pose_inputs
 from protocols.model_shelf import ModelShelf, ShelvedModel
 from services.learner.config import LearnerConfig
+from services.learner.features import FeatureError
 from services.runtime.service_node import ServiceNode
+
+if TYPE_CHECKING:
+    from services.learner.online_learning import OnlineLearner
 
 log = logging.getLogger("pushlab.learner")
 
@@ -54,13 +66,59 @@ def predict(shelf: ModelShelf, request: PredictRequest) -> PredictReply:
     )
 
 
+def dataset_size(folder: Path) -> int:
+    """Samples the dataset holds now (0 before the explorer has made it)."""
+    if not (folder / push_dataset.CARD_FILE).exists():
+        return 0
+    return push_dataset.read_table(folder).num_rows
+
+
+def learn_online(node: ServiceNode, config: LearnerConfig, learner: OnlineLearner) -> None:
+    """Follow the dataset until the node stops: a version when one is due, its progress on the bus. Runs in its
+    own thread at a lower priority (Linux sets a thread's nice value on its own), so the lab's pushes come first."""
+    import torch
+
+    torch.set_num_threads(1)
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), config.online.nice_increment)
+    progress = node.bus.publisher(topics.LEARNER_PROGRESS)
+    while not node.stop.wait(config.scan_period_s):
+        try:
+            pushes = dataset_size(learner.dataset)
+            if not learner.due(pushes, time.monotonic()):
+                continue
+            version = learner.train_version(time.monotonic())
+        except (FeatureError, push_dataset.DatasetFormatError, ValueError, OSError) as exc:
+            learner.last_count, learner.last_s = dataset_size_or(learner), time.monotonic()
+            node.event("warning", "online_training_failed", f"{learner.dataset}: {exc}"[:500])
+            continue
+        p = version.progress
+        progress.put(p)
+        node.event("info", "online_version", f"{p.model_id} on {p.pushes_seen} pushes: validation "
+                   f"{p.validation_se2_m:.4f} m, test {p.test_se2_m:.4f} m; {p.reason}"[:500])  # fmt: skip
+
+
+def dataset_size_or(learner: OnlineLearner) -> int:
+    """The dataset's size, or the last known one when it cannot be read (a retry waits for new pushes)."""
+    try:
+        return dataset_size(learner.dataset)
+    except (push_dataset.DatasetFormatError, OSError, ValueError):
+        return learner.last_count or 0
+
+
 def run(node: ServiceNode) -> None:
     config = node.config
     assert isinstance(config, LearnerConfig)
     shelf = ModelShelf(Path(config.models_dir))
     node.bus.serve(topics.PREDICT, lambda request: predict(shelf, request), workers=2)
     publisher = node.bus.publisher(topics.MODEL)
-    node.ready(f"watching {config.models_dir}")
+    if config.online.dataset_dir:
+        from services.learner.online_learning import OnlineLearner  # torch: only a learner that trains loads it
+
+        learner = OnlineLearner(config, Path(config.online.dataset_dir), Path(config.models_dir))
+        threading.Thread(target=learn_online, args=(node, config, learner), name="online", daemon=True).start()
+    node.ready(f"watching {config.models_dir}" + (f"; learning online from {config.online.dataset_dir}"
+                                                   if config.online.dataset_dir else ""))  # fmt: skip
     reported: set[Path] = set()
     while not node.stop.is_set():
         for model in shelf.scan():

@@ -14,7 +14,7 @@ from protocols import model_artifact as ma
 from protocols import push_dataset
 from protocols.push_geometry import Footprint
 from services.learner.config import LearnerConfig
-from services.learner.features import FeatureError, PushData, Split, moved, push_data, split
+from services.learner.features import FeatureError, PushData, Split, moved, push_data, split, split_by_id
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,10 @@ class TrainingData:
         }
 
 
-def load_training_data(datasets: list[Path], cfg: LearnerConfig, filtered: bool) -> TrainingData:
+def load_training_data(
+    datasets: list[Path], cfg: LearnerConfig, filtered: bool, stable_split: bool = False
+) -> TrainingData:
+    """`stable_split`: each push's part by its id (`split_by_id`), for a dataset that grows (online learning)."""
     if not datasets:
         raise FeatureError("no dataset given")
     parts, names, hashes, footprints = [], [], [], set()
@@ -74,7 +77,7 @@ def load_training_data(datasets: list[Path], cfg: LearnerConfig, filtered: bool)
     )
     # the split first, over every push: the test set is the same pushes filtered or not (figure 5.7's two
     # columns compare like with like); the filter then drops failed attempts from training and validation only
-    parts_split = split(data, cfg.test_ratio, cfg.validation_ratio, cfg.seed)
+    parts_split = (split_by_id if stable_split else split)(data, cfg.test_ratio, cfg.validation_ratio, cfg.seed)
     dropped = 0
     if filtered:
         w = cfg.rotation_weight_m_per_rad

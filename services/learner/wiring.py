@@ -8,7 +8,17 @@ WIRING = NodeWiring(
     summary="announces push-model artifacts and answers predictions with them (thesis 3.3, 4.3)",
     publishes=(
         Stream(topics.MODEL, "per new model", "each artifact folder that appears under `models_dir`"),
-        Stream(topics.EVENT, "when it happens", "`model_announced`, `model_unreadable`"),
+        Stream(
+            topics.LEARNER_PROGRESS,
+            "per online version",
+            "with `[online] dataset_dir`: each version trained on the growing dataset, its validation and test "
+            "errors, the probe pushes' spread, kept or not and why",
+        ),
+        Stream(
+            topics.EVENT,
+            "when it happens",
+            "`model_announced`, `model_unreadable`, `online_version`, `online_training_failed`",
+        ),
     ),
     serves=(
         Query(
@@ -21,5 +31,7 @@ WIRING = NodeWiring(
     ),
     external=(
         External("reads", "`models_dir`", "model artifacts", "`protocols/model_artifact.py`, from `pushlab train`"),
+        External("reads", "`[online] dataset_dir`", "Parquet + JSON", "the dataset the explorer writes (online)"),
+        External("writes", "`models_dir`", "model artifacts", "online versions that validate better"),
     ),
 )

@@ -85,7 +85,7 @@ def test_bench_fuzz_judges_every_input_and_keeps_a_running_lab_up():
     text = _bench("fuzz", "--per-key", "40", "--rtde-packets", "1500", "--dashboard-lines", "50",
                   "--goal", "arm_state_ratio=1000", expect=1)  # fmt: skip
     last = _last(text)  # one line, whatever width the tables above took
-    assert "1,640/1,640 payloads kept as rejected" in last, last  # 40 x 41 stream keys
+    assert "1,680/1,680 payloads kept as rejected" in last, last  # 40 x 42 stream keys
     assert "440/440 requests refused" in last, last  # 40 x 11 queryables (the learner's, the planner's, the hub clock)
     assert "push after: ok" in last, last
     assert "problem:" not in text, text[-6000:]

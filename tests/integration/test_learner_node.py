@@ -85,3 +85,44 @@ def test_models_are_announced_and_answer_predictions(tmp_path: Path) -> None:
             assert np.array(reply.transforms) == pytest.approx(expected, abs=1e-9)
             with pytest.raises(BusError, match=f"model {posed_id} takes the box's pose: give box_poses"):
                 bus.query(topics.PREDICT, PredictRequest(model_id=posed_id, pushes=rows), timeout_s=10)
+
+
+def test_online_learning_follows_a_growing_dataset_and_announces_the_versions_it_keeps(tmp_path: Path) -> None:
+    import shutil
+
+    from protocols import push_dataset
+    from protocols.messages import LearningProgress
+
+    models, dataset = tmp_path / "models", tmp_path / "growing"
+    dataset.mkdir()
+    shutil.copy(FIXTURE / push_dataset.CARD_FILE, dataset / push_dataset.CARD_FILE)
+    samples = push_dataset.read_samples(FIXTURE)
+    sections = (
+        f'[services.learner]\nmodels_dir = "{models}"\nscan_period_s = 0.2\n'
+        "[services.learner.protocol]\nepochs_count = 2\ntrain_steps_count = 40\n"
+        f'[services.learner.online]\ndataset_dir = "{dataset}"\nmodel = "N1"\nfirst_after_count = 100\n'
+        "every_count = 100\n"
+    )
+    progress: list[LearningProgress] = []
+    announced: list[ModelAnnouncement] = []
+    lock = threading.Lock()
+    with throwaway_lab("onlinetest", sections, tmp_path) as (_lab, bus, path):
+        bus.subscribe(topics.LEARNER_PROGRESS, lambda m, k: (lock.acquire(), progress.append(m), lock.release()))
+        bus.subscribe(topics.MODEL, lambda m, k: (lock.acquire(), announced.append(m), lock.release()))
+        with service_process(path, bus, "learner", tmp_path / "learner.log"):
+            push_dataset.append_samples(dataset, samples[:60], writer="r0")  # below first_after_count
+            push_dataset.append_samples(dataset, samples[60:120], writer="r0")
+            wait_for(lambda: len(progress) >= 1, 90, "the first online version's progress")
+            first = progress[0]
+            assert first.accepted and first.pushes_seen == 120 and first.architecture == "N1"
+            wait_for(lambda: [a for a in announced if a.model_id == first.model_id], 20, "its announcement")
+            push_dataset.append_samples(dataset, samples[120:230], writer="r0")
+            wait_for(lambda: len(progress) >= 2, 90, "the second version's progress")
+            second = progress[1]
+            assert second.pushes_seen == 230 and second.model_id != first.model_id
+            if second.accepted:
+                wait_for(lambda: [a for a in announced if a.model_id == second.model_id], 20, "its announcement")
+            else:  # kept back: written nowhere, so never announced
+                assert second.model_id not in {a.model_id for a in announced}, second.reason
+                assert not (models / second.model_id).exists()
+    assert len({a.model_id for a in announced}) == len(announced), "a version announced twice"

@@ -1,0 +1,91 @@
+"""Online learning on a growing dataset (the fixture's pushes appended a hundred at a time): each push's part is
+fixed by its id, a version is trained when due, kept only when it validates better, and a learner started again
+goes on from the versions on disk."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from protocols import push_dataset
+from services.learner.config import LearnerConfig, OnlineConfig, TrainingProtocol, UncertaintyConfig
+from services.learner.features import stable_parts
+from services.learner.online_learning import ONLINE_PUSHES, OnlineLearner
+
+FIXTURE = Path(__file__).parents[3] / "datasets" / "fixtures" / "protocol2-400"
+
+
+def _growing(tmp_path: Path) -> tuple[Path, list]:
+    folder = tmp_path / "growing"
+    folder.mkdir()
+    shutil.copy(FIXTURE / push_dataset.CARD_FILE, folder / push_dataset.CARD_FILE)
+    return folder, push_dataset.read_samples(FIXTURE)
+
+
+def _cfg(tmp_path: Path, model: str = "N1", **online: object) -> LearnerConfig:
+    return LearnerConfig(
+        models_dir=str(tmp_path / "models"),
+        protocol=TrainingProtocol(epochs_count=2, train_steps_count=40),
+        uncertainty=UncertaintyConfig(ensemble_members_count=2),
+        online=OnlineConfig(dataset_dir=str(tmp_path / "growing"), model=model, first_after_count=100,
+                            every_count=100, **online),  # type: ignore[arg-type]
+    )  # fmt: skip
+
+
+def test_a_pushs_part_is_fixed_by_its_id_however_the_dataset_grows() -> None:
+    ids = tuple(f"r0-{n:06d}" for n in range(2000))
+    parts = stable_parts(ids, 0.2, 0.2, seed=0)
+    assert (stable_parts(ids[:300], 0.2, 0.2, seed=0) == parts[:300]).all()
+    shares = [float((parts == k).mean()) for k in (0, 1, 2)]
+    assert np.allclose(shares, [0.2, 0.16, 0.64], atol=0.03)
+    assert (stable_parts(ids, 0.2, 0.2, seed=1) != parts).any()  # the seed still chooses
+
+
+def test_versions_come_when_due_are_kept_only_when_better_and_a_restart_goes_on(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    folder, samples = _growing(tmp_path)
+    cfg = _cfg(tmp_path)
+    learner = OnlineLearner(cfg, folder, Path(cfg.models_dir))
+    push_dataset.append_samples(folder, samples[:60], writer="r0")
+    assert not learner.due(60, 0.0)  # first_after_count
+    push_dataset.append_samples(folder, samples[60:150], writer="r0")
+    assert learner.due(150, 0.0)
+    first = learner.train_version(0.0)
+    p = first.progress
+    assert p.accepted and first.folder is not None and p.pushes_seen == 150 and p.reason == "the first version"
+    assert p.train_count + p.validation_count + p.test_count == 150 and p.probe_spread_m is None  # a point model
+    assert not learner.due(200, 1.0) and learner.due(250, 1.0)
+    assert learner.due(151, 1.0 + cfg.online.every_s)  # or enough time with a new push
+    push_dataset.append_samples(folder, samples[150:260], writer="r0")
+    second = learner.train_version(2.0)
+    q = second.progress
+    assert q.pushes_seen == 260 and (second.folder is not None) == q.accepted
+    if q.accepted:
+        assert q.best_validation_se2_m == q.validation_se2_m and "better" in q.reason
+    else:
+        assert q.best_validation_se2_m <= q.validation_se2_m and "kept back" in q.reason
+    written = sorted(Path(cfg.models_dir).glob("*/model.json"))
+    assert len(written) == 1 + int(q.accepted)
+
+    again = OnlineLearner(cfg, folder, Path(cfg.models_dir))  # a learner started again
+    assert again.last_count == (260 if q.accepted else 150) and again.best is not None
+    assert again.best.model_id == (second.progress.model_id if q.accepted else p.model_id)
+    metrics = again.best.artifact.manifest.metrics
+    assert metrics[ONLINE_PUSHES] == again.last_count and metrics["test_se2_m"] > 0
+
+
+def test_replace_worse_keeps_every_version_and_an_ensemble_reports_its_spread(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    folder, samples = _growing(tmp_path)
+    cfg = _cfg(tmp_path, model="ensemble", replace_worse=True)
+    learner = OnlineLearner(cfg, folder, Path(cfg.models_dir))
+    push_dataset.append_samples(folder, samples[:120], writer="r0")
+    first = learner.train_version(0.0).progress
+    push_dataset.append_samples(folder, samples[120:240], writer="r0")
+    second = learner.train_version(1.0).progress
+    assert first.accepted and second.accepted
+    assert first.probe_spread_m is not None and first.probe_spread_m > 0 and second.probe_spread_m is not None
+    assert len(list(Path(cfg.models_dir).glob("*/model.json"))) == 2
