@@ -141,6 +141,16 @@ def check_covariance(cov: Vec, what: str) -> None:
         raise UncertaintyError(f"{what}: the covariance is not positive definite") from None
 
 
+def se2_spreads(cov: Vec, rotation_weight_m_per_rad: float) -> Vec:
+    """Each push's predicted SE(2) spread (1 sigma, m) from (n, 3, 3) covariances of (x, y, yaw): the
+    translation's sqrt(var x + var y) plus w times yaw's sigma, the SE(2) distance's weighting (thesis 3.3.2)."""
+    cov = np.asarray(cov, dtype=float)
+    if cov.ndim != 3 or cov.shape[1:] != (3, 3):
+        raise ValueError(f"covariances must be (n, 3, 3), got {cov.shape}")
+    var = np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None)
+    return np.sqrt(var[:, 0] + var[:, 1]) + rotation_weight_m_per_rad * np.sqrt(var[:, 2])
+
+
 def cholesky_covariance(raw: Vec, span: Vec) -> Vec:
     """(n, 6) covariance-head outputs -> (n, 3, 3) covariances in physical units: L L^T in normalised units,
     scaled by the outputs' spans."""

@@ -165,6 +165,26 @@ def journal_file(folder: Path, writer: str) -> Path:
     return folder / SAMPLES_DIR / f"journal-{_check_writer(writer)}.jsonl"
 
 
+def stop_note_file(folder: Path, writer: str) -> Path:
+    """Where `writer` says it ended before its quota, and why (one line of text; absent: it did not)."""
+    return folder / SAMPLES_DIR / f"stopped-{_check_writer(writer)}.txt"
+
+
+def write_stop_note(folder: Path, writer: str, reason: str) -> Path:
+    """`writer` ended before its quota (e.g. the learner's stopping rule): say so beside its parts, atomically."""
+    path = stop_note_file(folder, writer)
+    _atomic_write(path, reason.replace("\n", " ").encode() + b"\n")
+    return path
+
+
+def read_stop_note(folder: Path, writer: str) -> str | None:
+    path = stop_note_file(folder, writer)
+    try:
+        return path.read_text(errors="replace").strip()
+    except FileNotFoundError:
+        return None
+
+
 def _check_writer(writer: str) -> str:
     if not WRITER_NAME.match(writer):
         raise ValueError(f"writer name {writer!r}: lower-case letters, digits and _ only")

@@ -43,6 +43,11 @@ class LearningProgress(Message):
     accepted: bool = Field(description="this version was written and announced")
     reason: str = Field(default="", max_length=300, description="why it was or was not")
     training_s: float = Field(ge=0)
+    validation_noise_m: float = Field(
+        default=0.0, ge=0, description="the validation error's standard error: what an improvement must exceed"
+    )
+    stale_count: int = Field(default=0, ge=0, description="versions in a row not better by more than the noise")
+    learning_stopped: bool = Field(default=False, description="the stopping rule holds: exploring more teaches little")
 
 
 class PredictRequest(Message):

@@ -39,10 +39,20 @@ class ExplorerConfig(ServiceConfig):
         default=10_000, ge=1, description="draws per push in the safety zone before giving up (about 1 in 9 passes)"
     )
     recover_period_s: float = Field(default=1.0, gt=0, le=60, description="wait before retrying a lost service")
-    strategy: Literal["random", "coverage"] = Field(
+    strategy: Literal["random", "coverage", "uncertainty"] = Field(
         default="coverage",
         description="random: thesis table 3.1, each push as drawn; coverage: of candidates_count draws, the one "
-        "that leaves the box where starts are scarcest (`coverage.py`, `push_choice.py`)",
+        "that leaves the box where starts are scarcest (`coverage.py`, `push_choice.py`); uncertainty: the same "
+        "with the learner's predicted spread of each draw weighing for it (coverage when no model answers)",
+    )
+    uncertainty_weight: float = Field(
+        default=1.0, ge=0, le=100, description="a draw's spread over the draws' mean spread, against scarcity"
+    )
+    stop_when_learned: bool = Field(
+        default=False, description="end the exploration when the learner's stopping rule holds (thesis 6)"
+    )
+    predict_timeout_s: float = Field(
+        default=0.5, gt=0, le=10, description="the learner's deadline: later, the push is chosen by coverage"
     )
     candidates_count: int = Field(default=16, ge=2, le=256, description="draws the coverage strategy chooses among")
     coverage_cell_m: float = Field(

@@ -7,6 +7,7 @@ sample is on disk drops it, and the next attempt starts from a fresh localisatio
 from __future__ import annotations
 
 import logging
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -18,8 +19,8 @@ from protocols.messages import ObjectPose, PushRequest, PushResult, PushSample, 
 from protocols.messages.push import SNAPSHOT_MOMENTS
 from protocols.push_dataset import DatasetWriter
 from services.explorer.config import ExplorerConfig
-from services.explorer.push_choice import coverage_of, next_push
-from services.explorer.push_sampler import NoAcceptablePush
+from services.explorer.push_choice import coverage_of, draw_candidates, pick, push_inputs
+from services.explorer.push_sampler import NoAcceptablePush, ZonedPush
 from services.runtime.link_error import LinkError
 
 log = logging.getLogger("pushlab.explorer")
@@ -34,6 +35,10 @@ class ExplorationLink(Protocol):
 
     def park(self, reason: str) -> bool: ...
 
+    def predict_spreads(self, pushes: np.ndarray, box_pose: SE2Pose, timeout_s: float) -> np.ndarray:
+        """The announced model's predicted SE(2) spread (1 sigma, m) of each of (n, 5) thesis inputs for a box at
+        `box_pose`; LinkError when no model with uncertainty answers within `timeout_s`."""
+
     def fetch_frame(self, seq: int, after_ns: int) -> tuple[bytes, str] | None:
         """The encoded image of frame `seq` stamped at or after `after_ns`, with its file suffix."""
 
@@ -41,6 +46,12 @@ class ExplorationLink(Protocol):
         """The encoded image of the frame stamped `stamp_ns` (the one a pose was measured on)."""
 
     def publish(self, sample: PushSample) -> None: ...
+
+
+def _fallback_reason(text: str) -> str:
+    """What kind of answer the learner failed with, for counting: its words without the figures or the key."""
+    words = text.rsplit(": ", 1)[-1]
+    return re.sub(r"[0-9.]+", "N", words)[:60]
 
 
 @dataclass
@@ -73,6 +84,8 @@ class PushExplorer:
         self.pending = PendingCounts()
         self.last_pose: ObjectPose | None = None
         self.failed_pushes = 0
+        #: draws chosen by coverage alone because the learner did not answer (strategy "uncertainty"), by reason
+        self.fallbacks: dict[str, int] = {}
         self._attempt = 0
 
     @property
@@ -94,11 +107,13 @@ class PushExplorer:
         start = self.last_pose if self.last_pose is not None else self._localize()
         self.last_pose = None  # reused only straight after a written sample
         try:
-            zoned = next_push(rng, self.cfg, self.cell, start.pose, self.coverage)
+            drawn = draw_candidates(rng, self.cfg, self.cell, start.pose)
         except NoAcceptablePush as exc:
             self.pending.rejections += self.cfg.max_rejections_count
             self._intervene(str(exc))
             return None
+        spreads = self._spreads(drawn, start.pose) if drawn and len(drawn) > 1 else None
+        zoned = None if drawn is None else pick(rng, self.cfg, self.cell, start.pose, drawn, self.coverage, spreads)
         if zoned is None:
             p = start.pose
             self._intervene(f"box in the emergency zone at ({p.x_m:.3f}, {p.y_m:.3f}) m")
@@ -179,6 +194,21 @@ class PushExplorer:
                 self.on_event("warning", "localize_retry", f"{exc}; parking the arm and trying again"[:300])
                 self.link.park(f"localisation failed: {exc}"[:200])
         raise AssertionError("unreachable")
+
+    def _spreads(self, drawn: list[ZonedPush], pose: SE2Pose) -> np.ndarray | None:
+        """The learner's spreads of the draws (strategy "uncertainty"); None, counted, when it cannot say in time:
+        a slow or absent learner never holds exploration up."""
+        if self.cfg.strategy != "uncertainty":
+            return None
+        try:
+            return self.link.predict_spreads(push_inputs([z.push for z in drawn]), pose, self.cfg.predict_timeout_s)
+        except LinkError as exc:
+            reason = _fallback_reason(str(exc))
+            self.fallbacks[reason] = self.fallbacks.get(reason, 0) + 1
+            n = self.fallbacks[reason]
+            if n == 1 or n % 100 == 0:
+                self.on_event("warning", "uncertainty_fallback", f"chosen by coverage ({n} so far): {exc}"[:300])
+            return None
 
     def _intervene(self, reason: str) -> None:
         self.link.reset_box(reason)

@@ -7,7 +7,7 @@ import importlib.metadata
 import logging
 import threading
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
@@ -19,15 +19,20 @@ from protocols import push_dataset, topics
 from protocols.bus import Bus, BusError
 from protocols.messages import (
     CameraFrameHeader,
+    LearningProgress,
     LocalizeRequest,
     ObjectPose,
     ParkRequest,
+    PredictRequest,
     PushRequest,
     PushResult,
     PushSample,
     ResetObjectRequest,
+    SE2Pose,
     now_ns,
 )
+from protocols.model_uncertainty import se2_spreads
+from protocols.se2 import THESIS_ROTATION_WEIGHT_M_PER_RAD
 from services.explorer.config import ExplorerConfig
 from services.explorer.exploration import PushExplorer
 from services.runtime.link_error import LinkError
@@ -36,6 +41,7 @@ from services.runtime.service_node import ServiceNode
 log = logging.getLogger("pushlab.explorer")
 FRAME_WAIT_S = 1.0
 FRAMES_KEPT = 32
+CURVE_KEPT = 12  # learning progress points the stop's line shows
 SUFFIX = {"jpeg": "jpg", "png": "png"}
 T = TypeVar("T")
 
@@ -50,6 +56,15 @@ class BusLink:
         self._arrived = threading.Condition()
         bus.subscribe_frames(topics.CAMERA_FRAME, self._on_frame)
         self._samples = bus.publisher(topics.PUSH_SAMPLE)
+        #: the learner's online versions as they come (the newest few); `learned`: the first that said stop
+        self.curve: deque[LearningProgress] = deque(maxlen=CURVE_KEPT)
+        self.learned: LearningProgress | None = None
+        bus.subscribe(topics.LEARNER_PROGRESS, self._on_progress)
+
+    def _on_progress(self, progress: LearningProgress, key: str) -> None:
+        self.curve.append(progress)
+        if progress.learning_stopped and self.learned is None:
+            self.learned = progress
 
     def _on_frame(self, header: CameraFrameHeader, data: bytes, key: str) -> None:
         with self._arrived:
@@ -82,6 +97,18 @@ class BusLink:
         except BusError as exc:
             log.warning("park: %s", exc)
             return False
+
+    def predict_spreads(self, pushes: np.ndarray, box_pose: SE2Pose, timeout_s: float) -> np.ndarray:
+        request = PredictRequest(
+            pushes=tuple(tuple(float(v) for v in row) for row in pushes),  # type: ignore[misc]
+            with_covariance=True,
+            box_poses=(box_pose.as_tuple(),) * len(pushes),
+        )
+        reply = self._query("predict", lambda: self.bus.query(topics.PREDICT, request, timeout_s=timeout_s))
+        cov = np.array(reply.covariances, dtype=float).reshape(-1, 3, 3)
+        if len(cov) != len(pushes):
+            raise LinkError(f"predict: {reply.model_id} gave {len(cov)} covariances for {len(pushes)} pushes")
+        return se2_spreads(cov, THESIS_ROTATION_WEIGHT_M_PER_RAD)
 
     def fetch_frame(self, seq: int, after_ns: int) -> tuple[bytes, str] | None:
         return self._wait_for(lambda h: h.seq == seq and h.stamp_ns >= after_ns)
@@ -158,11 +185,26 @@ def republish_last_sample(mine: list[PushSample], link: BusLink) -> None:
             log.warning("could not publish %s again: %s", last.sample_id, exc)
 
 
+def stopped_by_learning(written: int, curve: list[LearningProgress]) -> str:
+    """The exploration_done line of a stop by the learner's stopping rule, with the curve that made it."""
+    last = curve[-1] if curve else None
+    points = ", ".join(f"{p.pushes_seen}: {p.validation_se2_m * 1000:.1f}" for p in curve)
+    why = (
+        f"{last.stale_count} versions without beating the announced one by more than "
+        f"{last.validation_noise_m * 1000:.2f} mm (one standard error)"
+        if last
+        else "the learner said so"
+    )
+    return f"learning stopped at {written} samples: {why}; validation error (mm) by pushes: {points}"
+
+
 def run(node: ServiceNode) -> None:
     config = node.config
     assert isinstance(config, ExplorerConfig)
     link = BusLink(node.bus, park_timeout_s=config.push_timeout_s + 10.0)
     writer = open_dataset(config, node)
+    # an earlier exploration's early end does not end this one: it goes on until its own rule or quota
+    push_dataset.stop_note_file(writer.folder, config.robot_id).unlink(missing_ok=True)
 
     def on_event(level: str, event: str, message: str) -> None:
         node.event("warning" if level == "warning" else "info", event, message)
@@ -178,7 +220,11 @@ def run(node: ServiceNode) -> None:
         republish_last_sample(mine, link)
         if not explorer.done:
             link.park("explorer starting: wait for any push of a previous explorer, then clear the view")
-        while not node.stop.is_set() and not explorer.done:
+
+        def learned() -> bool:
+            return config.stop_when_learned and link.learned is not None
+
+        while not node.stop.is_set() and not explorer.done and not learned():
             try:
                 explorer.step()
             except (LinkError, ValueError) as exc:
@@ -188,11 +234,22 @@ def run(node: ServiceNode) -> None:
                 if not node.stop.wait(config.recover_period_s):
                     link.park(f"recovering: {exc}"[:200])  # waits for a robot that came back, clears the view
                 continue
-            node.set_health("ok", f"{explorer.written}/{config.pushes_count} samples, {explorer.failed_pushes} failed")
+            fallbacks = sum(explorer.fallbacks.values())
+            chosen = f", {fallbacks} chosen by coverage (no model in time)" if fallbacks else ""
+            node.set_health("ok", f"{explorer.written}/{config.pushes_count} samples, {explorer.failed_pushes} failed"
+                            f"{chosen}")  # fmt: skip
             if writer.parts_written != parts:  # a new part: the card's counts follow
                 parts = writer.parts_written
                 push_dataset.refresh_card_counts(writer.folder)
-        if explorer.done:
+        if learned() and not explorer.done:
+            writer.flush_part()
+            push_dataset.refresh_card_counts(writer.folder)
+            why = stopped_by_learning(explorer.written, list(link.curve))
+            push_dataset.write_stop_note(writer.folder, config.robot_id, why)  # `pushlab explore` ends on it
+            node.event("info", "exploration_done", why[:500])
+            node.set_health("ok", f"done: the learning curve stopped it at {explorer.written} samples")
+            node.stop.wait()
+        elif explorer.done:
             writer.flush_part()
             push_dataset.refresh_card_counts(writer.folder)
             node.event("info", "exploration_done", f"{explorer.written} samples in {config.dataset_dir}")

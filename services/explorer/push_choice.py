@@ -71,10 +71,21 @@ def coverage_choice(
     footprint: Footprint,
     coverage: Coverage,
     temperature: float,
+    spreads: np.ndarray | None = None,
+    uncertainty_weight: float = 0.0,
 ) -> int:
-    """The index of the push to make: the one leaving the box where starts are scarcest, softly."""
+    """The index of the push to make: the one leaving the box where starts are scarcest, softly. With `spreads`
+    (the model's predicted spread of each push, m), a push the model is less sure of scores lower by
+    `uncertainty_weight` times its spread over the candidates' mean spread: where the model is unsure comes first,
+    coverage still weighs."""
     ends = predicted_ends(start, pushes, footprint)
     scores = np.array([coverage.scarcity(SE2Pose.of(*end)) for end in ends])
+    if spreads is not None:
+        if spreads.shape != (len(pushes),) or not np.all(np.isfinite(spreads)) or np.any(spreads < 0):
+            raise ValueError(f"spreads must be {len(pushes)} finite values >= 0, got {spreads.tolist()}")
+        mean = float(spreads.mean())
+        if mean > 0:
+            scores = scores - uncertainty_weight * spreads / mean
     return choose(rng, scores, temperature)
 
 
@@ -89,21 +100,44 @@ def coverage_of(cfg: ExplorerConfig, cell: CellConfig) -> Coverage:
     )
 
 
-def next_push(
-    rng: np.random.Generator, cfg: ExplorerConfig, cell: CellConfig, pose: SE2Pose, coverage: Coverage
-) -> ZonedPush | None:
-    """The explorer's next push for a box at `pose` by its strategy; None in the emergency zone. Random: the
-    protocol's draw, as thesis table 3.1 has it. Coverage: `candidates_count` draws (the zone rules on each; the
-    refused draws of all of them are counted), then `coverage_choice`. `NoAcceptablePush` as `draw_push`."""
-    footprint = cell.box.footprint
+def draw_candidates(
+    rng: np.random.Generator, cfg: ExplorerConfig, cell: CellConfig, pose: SE2Pose
+) -> list[ZonedPush] | None:
+    """The draws the strategy chooses among (one for random), each ruled on by the zone; None in the emergency
+    zone. `NoAcceptablePush` as `draw_push`."""
     draws = 1 if cfg.strategy == "random" else cfg.candidates_count
     drawn: list[ZonedPush] = []
     for _ in range(draws):
-        zoned = draw_push(rng, footprint, cfg.protocol, cell.zones, pose, cfg.max_rejections_count)
+        zoned = draw_push(rng, cell.box.footprint, cfg.protocol, cell.zones, pose, cfg.max_rejections_count)
         if zoned is None:
             return None
         drawn.append(zoned)
+    return drawn
+
+
+def pick(
+    rng: np.random.Generator,
+    cfg: ExplorerConfig,
+    cell: CellConfig,
+    pose: SE2Pose,
+    drawn: list[ZonedPush],
+    coverage: Coverage,
+    spreads: np.ndarray | None = None,
+) -> ZonedPush:
+    """The candidate to push (`coverage_choice`, with the model's spreads when the strategy has them), counting
+    the refused draws of all of them."""
     if len(drawn) == 1:
         return drawn[0]
-    pick = drawn[coverage_choice(rng, pose, [z.push for z in drawn], footprint, coverage, cfg.choice_temperature)]
-    return ZonedPush(pick.push, pick.zone, sum(z.rejections for z in drawn))
+    pushes = [z.push for z in drawn]
+    i = coverage_choice(rng, pose, pushes, cell.box.footprint, coverage, cfg.choice_temperature, spreads,
+                        cfg.uncertainty_weight)  # fmt: skip
+    return ZonedPush(drawn[i].push, drawn[i].zone, sum(z.rejections for z in drawn))
+
+
+def next_push(
+    rng: np.random.Generator, cfg: ExplorerConfig, cell: CellConfig, pose: SE2Pose, coverage: Coverage
+) -> ZonedPush | None:
+    """The explorer's next push for a box at `pose` without a model: random, the protocol's draw as thesis table
+    3.1 has it; otherwise `candidates_count` draws and `pick` by coverage. None in the emergency zone."""
+    drawn = draw_candidates(rng, cfg, cell, pose)
+    return None if drawn is None else pick(rng, cfg, cell, pose, drawn, coverage)

@@ -90,6 +90,18 @@ class OnlineConfig(BaseModel):
         default=False, description="announce a version that validates worse than the announced one (off: kept back)"
     )
     probe_count: int = Field(default=64, ge=1, le=4096, description="fixed protocol pushes the spread is followed on")
+    stop_after_versions_count: int = Field(
+        default=3,
+        ge=0,
+        le=1000,
+        description="versions in a row without a real improvement that stop learning (0: never)",
+    )
+    stop_margin_se: float = Field(
+        default=1.0,
+        ge=0,
+        le=100,
+        description="a real improvement beats the announced model by this many standard errors",
+    )
     nice_increment: int = Field(
         default=10, ge=0, le=19, description="the training thread's lower priority: the lab's pushes come first"
     )

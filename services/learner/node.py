@@ -6,11 +6,12 @@ announced like any other."""
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import os
+import multiprocessing
 import threading
 import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -74,28 +75,40 @@ def dataset_size(folder: Path) -> int:
 
 
 def learn_online(node: ServiceNode, config: LearnerConfig, learner: OnlineLearner) -> None:
-    """Follow the dataset until the node stops: a version when one is due, its progress on the bus. Runs in its
-    own thread at a lower priority (Linux sets a thread's nice value on its own), so the lab's pushes come first."""
-    import torch
+    """Follow the dataset until the node stops: a version when one is due, its progress on the bus. Each version
+    trains in a process of its own at a lower priority (`online_learning.worker_init`): this process's threads
+    keep answering predictions without waiting for the trainer's hold on the interpreter."""
+    from services.learner.online_learning import worker_init
 
-    torch.set_num_threads(1)
-    with contextlib.suppress(OSError):
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), config.online.nice_increment)
     progress = node.bus.publisher(topics.LEARNER_PROGRESS)
-    while not node.stop.wait(config.scan_period_s):
-        try:
-            pushes = dataset_size(learner.dataset)
-            if not learner.due(pushes, time.monotonic()):
+    spawn = multiprocessing.get_context("spawn")
+
+    def trainer() -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(
+            1, mp_context=spawn, initializer=worker_init, initargs=(config.online.nice_increment,)
+        )
+
+    pool = trainer()
+    try:
+        while not node.stop.wait(config.scan_period_s):
+            try:
+                pushes = dataset_size(learner.dataset)
+                if not learner.due(pushes, time.monotonic()):
+                    continue
+                version = learner.train_version(time.monotonic(), pool)
+            except (FeatureError, push_dataset.DatasetFormatError, ValueError, OSError, BrokenProcessPool) as exc:
+                if isinstance(exc, BrokenProcessPool):  # the trainer died (killed, out of memory): a new one
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    pool = trainer()
+                learner.last_count, learner.last_s = dataset_size_or(learner), time.monotonic()
+                node.event("warning", "online_training_failed", f"{learner.dataset}: {exc!r}"[:500])
                 continue
-            version = learner.train_version(time.monotonic())
-        except (FeatureError, push_dataset.DatasetFormatError, ValueError, OSError) as exc:
-            learner.last_count, learner.last_s = dataset_size_or(learner), time.monotonic()
-            node.event("warning", "online_training_failed", f"{learner.dataset}: {exc}"[:500])
-            continue
-        p = version.progress
-        progress.put(p)
-        node.event("info", "online_version", f"{p.model_id} on {p.pushes_seen} pushes: validation "
-                   f"{p.validation_se2_m:.4f} m, test {p.test_se2_m:.4f} m; {p.reason}"[:500])  # fmt: skip
+            p = version.progress
+            progress.put(p)
+            node.event("info", "online_version", f"{p.model_id} on {p.pushes_seen} pushes: validation "
+                       f"{p.validation_se2_m:.4f} m, test {p.test_se2_m:.4f} m; {p.reason}"[:500])  # fmt: skip
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 def dataset_size_or(learner: OnlineLearner) -> int:

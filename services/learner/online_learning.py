@@ -12,11 +12,17 @@ or enough time has passed with some (`every_s`), and keep a version only when it
   `online_pushes` metric) and goes on from there: it is not trained or announced again.
 - Every version, kept or not, is one `LearningProgress`: the learning curve, with the mean predicted spread on a
   fixed set of protocol pushes for a model with uncertainty.
+- Stopping (thesis 6: learning "could be ... even stopped"): a version improves only when it beats the announced
+  one by more than `stop_margin_se` standard errors of its own validation error (the noise of that number); after
+  `stop_after_versions_count` versions in a row that do not, the progress says `learning_stopped` (an explorer with
+  `stop_when_learned` ends there). The count starts again with a restarted learner.
 No bus here: `node.py` calls `due` and `train_version` and publishes what comes back."""
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,8 +31,10 @@ import numpy as np
 from protocols import model_artifact as ma
 from protocols import push_dataset
 from protocols.messages import LearningProgress
+from protocols.model_uncertainty import se2_spreads
 from protocols.push_geometry import Footprint, sample_protocol_push
 from protocols.push_predictor import PushPredictor
+from protocols.se2 import se2_distance_arrays
 from services.learner.config import LearnerConfig
 from services.learner.evaluation import evaluate
 from services.learner.model_runs import save_model, train_model
@@ -57,8 +65,23 @@ def mean_spread_m(predictor: PushPredictor, inputs: np.ndarray, rotation_weight:
     if predictor.artifact.manifest.uncertainty is None:
         return None
     _, cov = predictor.predict_distribution(inputs)
-    spread = np.sqrt(cov[:, 0, 0] + cov[:, 1, 1]) + rotation_weight * np.sqrt(cov[:, 2, 2])
-    return float(spread.mean())
+    return float(se2_spreads(cov, rotation_weight).mean())
+
+
+def worker_init(nice_increment: int) -> None:
+    """The training process: it runs only on a core nothing else wants (Linux SCHED_IDLE; else nice
+    +`nice_increment`), so the lab's pushes come first; one torch thread; and it ends with the learner (a learner
+    killed -9 leaves no trainer behind to write a version nobody asked for)."""
+    import torch
+
+    from services.runtime.child_death import die_with_parent
+
+    die_with_parent()
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(nice_increment)
+    torch.set_num_threads(1)
 
 
 class OnlineLearner:
@@ -66,7 +89,9 @@ class OnlineLearner:
         self.cfg, self.online = cfg, cfg.online
         self.dataset, self.models_dir = dataset, models_dir
         self.best: PushPredictor | None = None
+        self.best_folder: Path | None = None
         self.last_count: int | None = None  # pushes the last version (kept or not) was trained on
+        self.stale = 0  # versions in a row that did not beat the announced one by more than the noise
         self.last_s = 0.0
         self._resume()
 
@@ -83,7 +108,7 @@ class OnlineLearner:
                 continue
             if newest is None or pushes > newest[0]:
                 newest = (int(pushes), manifest.parent)
-                self.best = PushPredictor(artifact)
+                self.best, self.best_folder = PushPredictor(artifact), manifest.parent
         if newest is not None:
             self.last_count = newest[0]
 
@@ -96,52 +121,77 @@ class OnlineLearner:
         new = pushes - self.last_count
         return new >= self.online.every_count or (new > 0 and now_s - self.last_s >= self.online.every_s)
 
-    def train_version(self, now_s: float) -> OnlineVersion:
-        """Train on the dataset as it is, judge, keep or not. Raises FeatureError / DatasetFormatError on data
-        that cannot be trained on (too few pushes, a corrupt part), naming it."""
-        started = time.monotonic()
-        w = self.cfg.rotation_weight_m_per_rad
-        data = load_training_data([self.dataset], self.cfg, filtered=False, stable_split=True)
-        pushes = data.ref.rows
-        trained = train_model(self.online.model, data, self.cfg, self.cfg.seed)
-        predictor = PushPredictor(trained.artifact)
-        s = data.split
-        validation = evaluate(predictor, s.validation, w).se2_m
-        test = evaluate(predictor, s.test, w).se2_m
-        best = evaluate(self.best, s.validation, w).se2_m if self.best is not None else None
-        model_id = trained.artifact.manifest.model_id
-        if best is None:
-            accepted, reason = True, "the first version"
-        elif validation < best:
-            accepted, reason = True, f"better on these validation pushes ({validation:.4f} < {best:.4f} m)"
-        elif self.online.replace_worse:
-            accepted, reason = True, f"worse ({validation:.4f} >= {best:.4f} m), kept as replace_worse says"
-        else:
-            accepted, reason = (
-                False,
-                f"kept back: not better on these validation pushes ({validation:.4f} >= {best:.4f} m)",
-            )
-        folder = None
-        if accepted:
-            metrics = {"validation_se2_m": validation, "test_se2_m": test, ONLINE_PUSHES: float(pushes)}
-            folder = save_model(trained, self.models_dir, metrics)
-            self.best = PushPredictor(ma.load_artifact(folder))
-        self.last_count, self.last_s = pushes, now_s
-        card = push_dataset.read_card(self.dataset)
-        probe = probe_inputs(data.footprint, card.protocol, self.online.probe_count, self.cfg.seed)
-        progress = LearningProgress(
-            model_id=model_id,
-            architecture=self.online.model,
-            pushes_seen=pushes,
-            train_count=len(s.train),
-            validation_count=len(s.validation),
-            test_count=len(s.test),
-            validation_se2_m=validation,
-            test_se2_m=test,
-            best_validation_se2_m=validation if accepted or best is None else best,
-            probe_spread_m=mean_spread_m(predictor, probe, w),
-            accepted=accepted,
-            reason=reason[:300],
-            training_s=time.monotonic() - started,
+    def train_version(self, now_s: float, executor: Executor | None = None) -> OnlineVersion:
+        """Train on the dataset as it is, judge, keep or not (`train_one`; in `executor`'s process when given:
+        the node's own threads keep answering predictions). Raises FeatureError / DatasetFormatError on data that
+        cannot be trained on (too few pushes, a corrupt part), naming it."""
+        args = (self.cfg, self.dataset, self.models_dir, self.best_folder, self.stale)
+        version, self.stale = executor.submit(train_one, *args).result() if executor else train_one(*args)
+        if version.folder is not None:
+            self.best, self.best_folder = PushPredictor(ma.load_artifact(version.folder)), version.folder
+        self.last_count, self.last_s = version.progress.pushes_seen, now_s
+        return version
+
+
+def train_one(
+    cfg: LearnerConfig, dataset: Path, models_dir: Path, best_folder: Path | None, stale: int
+) -> tuple[OnlineVersion, int]:
+    """One version on `dataset` as it is now, judged against the announced one (`best_folder`) on the same
+    validation pushes and written into `models_dir` when kept; with the count of versions in a row without a
+    real improvement, `stale` before it."""
+    online = cfg.online
+    best_model = PushPredictor(ma.load_artifact(best_folder)) if best_folder is not None else None
+    started = time.monotonic()
+    w = cfg.rotation_weight_m_per_rad
+    data = load_training_data([dataset], cfg, filtered=False, stable_split=True)
+    pushes = data.ref.rows
+    trained = train_model(online.model, data, cfg, cfg.seed)
+    predictor = PushPredictor(trained.artifact)
+    s = data.split
+    per_push = se2_distance_arrays(predictor.predict(s.validation.x), s.validation.y, w)
+    validation = float(per_push.mean())
+    noise = float(per_push.std(ddof=1) / np.sqrt(len(per_push))) if len(per_push) > 1 else 0.0
+    test = evaluate(predictor, s.test, w).se2_m
+    best = evaluate(best_model, s.validation, w).se2_m if best_model is not None else None
+    # learning has stopped (thesis 6) when no version beats the announced one by more than the noise of the
+    # validation error itself (its standard error, times the margin) for stop_after_versions_count in a row
+    improved = best is None or best - validation > online.stop_margin_se * noise
+    stale = 0 if improved else stale + 1
+    stop_after = online.stop_after_versions_count
+    model_id = trained.artifact.manifest.model_id
+    if best is None:
+        accepted, reason = True, "the first version"
+    elif validation < best:
+        accepted, reason = True, f"better on these validation pushes ({validation:.4f} < {best:.4f} m)"
+    elif online.replace_worse:
+        accepted, reason = True, f"worse ({validation:.4f} >= {best:.4f} m), kept as replace_worse says"
+    else:
+        accepted, reason = (
+            False,
+            f"kept back: not better on these validation pushes ({validation:.4f} >= {best:.4f} m)",
         )
-        return OnlineVersion(progress, folder)
+    folder = None
+    if accepted:
+        metrics = {"validation_se2_m": validation, "test_se2_m": test, ONLINE_PUSHES: float(pushes)}
+        folder = save_model(trained, models_dir, metrics)
+    card = push_dataset.read_card(dataset)
+    probe = probe_inputs(data.footprint, card.protocol, online.probe_count, cfg.seed)
+    progress = LearningProgress(
+        model_id=model_id,
+        architecture=online.model,
+        pushes_seen=pushes,
+        train_count=len(s.train),
+        validation_count=len(s.validation),
+        test_count=len(s.test),
+        validation_se2_m=validation,
+        test_se2_m=test,
+        best_validation_se2_m=validation if accepted or best is None else best,
+        probe_spread_m=mean_spread_m(predictor, probe, w),
+        accepted=accepted,
+        reason=reason[:300],
+        training_s=time.monotonic() - started,
+        validation_noise_m=noise,
+        stale_count=stale,
+        learning_stopped=stop_after > 0 and stale >= stop_after,
+    )
+    return OnlineVersion(progress, folder), stale

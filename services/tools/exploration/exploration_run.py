@@ -79,11 +79,13 @@ class DatasetProgress:
 
 
 def explorer_finished(folder: Path, robot: RobotLab, counts: dict[str, int]) -> bool:
-    """The robot's explorer is done: its quota is in the dataset and its journal is flushed into a part, which it
-    does only after publishing its last sample (so the session log holds every row)."""
+    """The robot's explorer is done: its quota is in the dataset (or it left a stop note: it ended early by the
+    learner's stopping rule) and its journal is flushed into a part, which it does only after publishing its last
+    sample (so the session log holds every row)."""
     journal = push_dataset.journal_file(folder, robot.robot_id)
     flushed = not journal.exists() or journal.stat().st_size == 0
-    return counts.get(f"robot_{robot.robot_id}", 0) >= robot.quota and flushed
+    stopped = push_dataset.read_stop_note(folder, robot.robot_id) is not None  # ended early, by its rule
+    return (counts.get(f"robot_{robot.robot_id}", 0) >= robot.quota or stopped) and flushed
 
 
 def _journal(path: Path) -> list[PushSample]:
@@ -204,7 +206,7 @@ def run_exploration(
                     f"interventions {counts.get('interventions', 0)} rejections {counts.get('rejections', 0)}"
                 )
                 progress.update(task, completed=n, rate=rate, zones=zones)
-                if n >= pushes:
+                if n >= pushes or all(explorer_finished(dataset, r, counts) for r in labs):
                     finished_by = finished_by or now + FINISH_TIMEOUT_S
                     if now >= finished_by or all(explorer_finished(dataset, r, counts) for r in labs):
                         break

@@ -115,6 +115,12 @@ def robot_raw_config(
     )
     if protocol is not None:
         explorer["protocol"] = protocol
+    learner = services.get("learner", {})
+    if learner.get("enabled") and "online" in learner:
+        if index == 0:  # the learner learns from what this exploration writes: one learner for the farm
+            learner["online"]["dataset_dir"] = str(dataset_dir)
+        else:  # robot i > 0 would train the same versions again on the same cores; its explorer uses coverage
+            learner["enabled"] = False
     return out
 
 

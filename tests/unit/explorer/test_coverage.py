@@ -124,3 +124,17 @@ def test_yaw_bins_must_divide_half_a_turn() -> None:
 
     with pytest.raises(ValidationError, match="whole bins"):
         ExplorerConfig(coverage_yaw_bin_deg=35.0)
+
+
+def test_where_the_model_is_unsure_weighs_for_a_draw_and_bad_spreads_are_refused() -> None:
+    fp = CELL.box.footprint
+    rng = np.random.default_rng(5)
+    start = SE2Pose.of(0.0, 0.0, 0.0)
+    pushes = [draw_push(rng, fp, 2, CELL.zones, start, 100).push for _ in range(6)]  # type: ignore[union-attr]
+    cov = _coverage()
+    spreads = np.array([0.001, 0.001, 0.05, 0.001, 0.001, 0.001])
+    assert coverage_choice(rng, start, pushes, fp, cov, 0.0, spreads, uncertainty_weight=100.0) == 2
+    with pytest.raises(ValueError, match="finite"):
+        coverage_choice(rng, start, pushes, fp, cov, 0.0, np.array([0.01, math.nan, 0, 0, 0, 0]), 1.0)
+    with pytest.raises(ValueError, match="6 finite"):
+        coverage_choice(rng, start, pushes, fp, cov, 0.0, np.array([0.01]), 1.0)

@@ -185,3 +185,25 @@ def test_a_restarted_explorer_steers_by_the_starts_already_in_the_dataset(tmp_pa
     )
     assert again.coverage.total == len(starts) == 4
     assert again.coverage.cells == first.coverage.cells
+
+
+def test_the_uncertainty_strategy_asks_for_spreads_and_falls_back_to_coverage_when_the_learner_is_silent(
+    tmp_path,
+) -> None:
+    import numpy as np
+
+    lab = FakeLab()
+    asked: list[int] = []
+    events: list[str] = []
+
+    def silent(pushes, box_pose, timeout_s):  # type: ignore[no-untyped-def]
+        asked.append(len(pushes))
+        raise LinkError("predict: no reply on pushlab/test/learner/predict within 0.5 s")
+
+    lab.predict_spreads = silent  # type: ignore[attr-defined]
+    explorer = _explorer(tmp_path, lab, strategy="uncertainty", candidates_count=8)
+    explorer.on_event = lambda level, event, message: events.append(event)
+    assert explorer.step() is not None and explorer.step() is not None  # exploration goes on
+    assert asked == [8, 8] and sum(explorer.fallbacks.values()) == 2 and events.count("uncertainty_fallback") == 1
+    lab.predict_spreads = lambda pushes, box_pose, timeout_s: np.full(len(pushes), 0.01)  # type: ignore[attr-defined]
+    assert explorer.step() is not None and sum(explorer.fallbacks.values()) == 2

@@ -109,3 +109,13 @@ def test_explore_names_a_corrupt_dataset_it_was_asked_to_continue(tmp_path, caps
     path.write_text(lab_file_text(tmp_path, "farmtest", SECTIONS))
     assert main(["explore", str(path), "--pushes", "5", "--out", str(tmp_path / "d")]) == 2
     assert "card.json" in capsys.readouterr().out
+
+
+def test_robot_0s_learner_learns_online_from_the_dataset_the_farm_writes_and_no_other_robot_runs_one(tmp_path):
+    path = tmp_path / "lab.toml"
+    online = SECTIONS + '[services.learner]\nenabled = true\n[services.learner.online]\nmodel = "N1"\n'
+    path.write_text(lab_file_text(tmp_path, "farmtest", online, hub_port=17000))
+    labs = write_robot_labs(load_lab_config(path), tmp_path / "labs", [3, 2], dataset_dir=tmp_path / "d", seed=5)
+    first, second = (r.lab.services["learner"] for r in labs)
+    assert first.enabled and first.online.dataset_dir == str(tmp_path / "d")  # type: ignore[attr-defined]
+    assert not second.enabled

@@ -89,3 +89,31 @@ def test_replace_worse_keeps_every_version_and_an_ensemble_reports_its_spread(tm
     assert first.accepted and second.accepted
     assert first.probe_spread_m is not None and first.probe_spread_m > 0 and second.probe_spread_m is not None
     assert len(list(Path(cfg.models_dir).glob("*/model.json"))) == 2
+
+
+def test_learning_stops_after_versions_that_do_not_beat_the_announced_one_by_more_than_the_noise(
+    tmp_path: Path,
+) -> None:
+    torch.set_num_threads(1)
+    folder, samples = _growing(tmp_path)
+    cfg = _cfg(tmp_path, stop_after_versions_count=2, stop_margin_se=1.0)
+    learner = OnlineLearner(cfg, folder, Path(cfg.models_dir))
+    push_dataset.append_samples(folder, samples[:200], writer="r0")
+    curve = [learner.train_version(0.0).progress]
+    for n in (201, 202):  # one push more each: nothing a model could learn from
+        push_dataset.append_samples(folder, samples[n - 1 : n], writer="r0")
+        curve.append(learner.train_version(float(n)).progress)
+    assert [p.stale_count for p in curve] == [0, 1, 2]
+    assert [p.learning_stopped for p in curve] == [False, False, True]
+    assert all(p.validation_noise_m > 0 for p in curve)
+
+
+def test_the_se2_spread_of_a_covariance_weighs_yaw_as_the_se2_distance_does() -> None:
+    import pytest
+
+    from protocols.model_uncertainty import se2_spreads
+
+    cov = np.diag([0.003**2, 0.004**2, 0.02**2])[None]
+    assert se2_spreads(cov, 0.5) == pytest.approx([0.005 + 0.5 * 0.02])
+    with pytest.raises(ValueError, match=r"\(n, 3, 3\)"):
+        se2_spreads(np.zeros((2, 3)), 0.5)
