@@ -11,6 +11,8 @@ from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from protocols.messages import SE2Pose
 
 Cell = tuple[int, int]
@@ -102,33 +104,34 @@ class Coverage:
 
     # --- judging -------------------------------------------------------------------------------------------
     def scarcity(self, pose: SE2Pose) -> float:
-        """How far a start at `pose` is from where starts are wanted (lower: more wanted), as a potential that
-        falls toward scarce places all the way there, so pushes shorter than a cell still tell their ends apart:
-        over the inner cells, the least of (the cell's count over the mean cell's + `TRAVEL_COST` per cell pitch
-        from the pose to its centre); plus the same over the yaw bins (per bin width, round the circle). A pose
-        beyond the inner zone adds one (only pushes toward the centre are allowed there: a detour, not a goal)."""
+        """`scarcities` of one pose."""
+        return float(self.scarcities(np.array([pose.as_tuple()]))[0])
+
+    def scarcities(self, poses: np.ndarray) -> np.ndarray:
+        """How far a start at each of (n, 3) table poses is from where starts are wanted (lower: more wanted), as a
+        potential that falls toward scarce places all the way there, so pushes shorter than a cell still tell
+        their ends apart: over the inner cells, the least of (the cell's count over the mean cell's +
+        `TRAVEL_COST` per cell pitch from the pose to its centre); plus the same over the yaw bins (per bin
+        width, round the circle). A pose beyond the inner zone adds one (only pushes toward the centre are
+        allowed there: a detour, not a goal)."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
         n = max(self.total, 1)
         inner = self.inner_cells()
-        per_cell = n / len(inner) if inner else float(n)
-        place = min(
-            (
-                self.cells.get((i, j), 0) / per_cell
-                + TRAVEL_COST
-                * math.hypot((i + 0.5) * self.cell_m - pose.x_m, (j + 0.5) * self.cell_m - pose.y_m)
-                / self.cell_m
-                for i, j in inner
-            ),
-            default=0.0,
-        )
-        if math.hypot(pose.x_m, pose.y_m) >= self.inner_radius_m:
-            place += 1.0
+        if inner:
+            centres = (np.array(inner, dtype=float) + 0.5) * self.cell_m
+            counts = np.array([self.cells.get(c, 0) for c in inner], dtype=float) / (n / len(inner))
+            way = np.hypot(poses[:, None, 0] - centres[None, :, 0], poses[:, None, 1] - centres[None, :, 1])
+            place = (counts[None, :] + TRAVEL_COST * way / self.cell_m).min(axis=1)
+        else:
+            place = np.zeros(len(poses))
+        place = place + (np.hypot(poses[:, 0], poses[:, 1]) >= self.inner_radius_m)
         width = self.yaw_period_rad / self.yaw_bins
-        at = (pose.yaw_rad % self.yaw_period_rad) / width  # in bin widths
-        per_bin = n / self.yaw_bins
-        turn = min(
-            self.yaw_counts[b] / per_bin + TRAVEL_COST * min(abs(b + 0.5 - at), self.yaw_bins - abs(b + 0.5 - at))
-            for b in range(self.yaw_bins)
-        )
+        at = np.mod(poses[:, 2], self.yaw_period_rad) / width  # in bin widths
+        bins = np.arange(self.yaw_bins) + 0.5
+        apart = np.abs(at[:, None] - bins[None, :])
+        apart = np.minimum(apart, self.yaw_bins - apart)
+        yaw_counts = np.array(self.yaw_counts, dtype=float) / (n / self.yaw_bins)
+        turn = (yaw_counts[None, :] + TRAVEL_COST * apart).min(axis=1)
         return place + turn
 
     def summary(self) -> CoverageSummary:

@@ -79,7 +79,7 @@ def coverage_choice(
     `uncertainty_weight` times its spread over the candidates' mean spread: where the model is unsure comes first,
     coverage still weighs."""
     ends = predicted_ends(start, pushes, footprint)
-    scores = np.array([coverage.scarcity(SE2Pose.of(*end)) for end in ends])
+    scores = coverage.scarcities(ends)
     if spreads is not None:
         if spreads.shape != (len(pushes),) or not np.all(np.isfinite(spreads)) or np.any(spreads < 0):
             raise ValueError(f"spreads must be {len(pushes)} finite values >= 0, got {spreads.tolist()}")

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
-from protocols.limit_surface import predict_transforms
 from protocols.messages import SE2Pose
 from protocols.se2 import compose_arrays
 from services.explorer.coverage import Coverage
@@ -74,6 +73,15 @@ def test_the_predicted_end_moves_the_box_the_way_a_centred_push_heads() -> None:
             assert math.cos(math.atan2(end[1], end[0]) - heading) > 0  # forward, not back
 
 
+def _world_move(push: np.ndarray) -> np.ndarray:
+    """The test's world, not the choice's model: the box slides 80 % of the push along its line and turns by the
+    line's lever about the centre, with a drift of its own."""
+    x_a, y_a, alpha, beta, d = push
+    heading = alpha + beta
+    lever = x_a * np.sin(heading) - y_a * np.cos(heading)
+    return np.array([0.8 * d * np.cos(heading) + 0.003, 0.8 * d * np.sin(heading) - 0.001, 40.0 * lever * d + 0.01])
+
+
 def _explore(steer: bool, seed: int, pushes: int = 600) -> Coverage:
     """A box pushed by the protocol's pushes on a world unlike the choice's guess (another c and friction, a
     drift and noise): the choice must steer by coverage, not by knowing the world."""
@@ -88,8 +96,7 @@ def _explore(steer: bool, seed: int, pushes: int = 600) -> Coverage:
             continue
         i = coverage_choice(rng, pose, candidates, fp, cov, 0.02) if steer else 0
         cov.add(pose)
-        move = predict_transforms(push_inputs([candidates[i]]), fp.length_m, fp.width_m, 0.09, 0.5, 20)[0]
-        move += np.array([0.003, -0.001, 0.01]) + rng.normal(0.0, [0.003, 0.003, 0.03])
+        move = _world_move(push_inputs([candidates[i]])[0]) + rng.normal(0.0, [0.003, 0.003, 0.03])
         pose = SE2Pose.of(*compose_arrays(pose.as_tuple(), move))
     return cov
 
