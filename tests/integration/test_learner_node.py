@@ -126,3 +126,60 @@ def test_online_learning_follows_a_growing_dataset_and_announces_the_versions_it
                 assert second.model_id not in {a.model_id for a in announced}, second.reason
                 assert not (models / second.model_id).exists()
     assert len({a.model_id for a in announced}) == len(announced), "a version announced twice"
+
+
+def _trainers(pid: int) -> list:
+    """The learner's training process (its process pool's spawned worker), if it has started one."""
+    import psutil
+
+    try:
+        children = psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+    return [c for c in children if "multiprocessing" in " ".join(c.cmdline())]
+
+
+def test_a_learner_killed_mid_training_leaves_no_trainer_no_half_version_and_its_successor_goes_on(tmp_path) -> None:
+    import shutil
+
+    import psutil
+
+    from protocols import model_artifact as ma
+    from protocols import push_dataset
+    from protocols.messages import LearningProgress
+
+    models, dataset = tmp_path / "models", tmp_path / "growing"
+    dataset.mkdir()
+    shutil.copy(FIXTURE / push_dataset.CARD_FILE, dataset / push_dataset.CARD_FILE)
+    push_dataset.append_samples(dataset, push_dataset.read_samples(FIXTURE)[:150], writer="r0")
+    sections = (
+        f'[services.learner]\nmodels_dir = "{models}"\nscan_period_s = 0.2\n'
+        "[services.learner.protocol]\nepochs_count = 20\ntrain_steps_count = 300\n"  # long enough to be killed in
+        f'[services.learner.online]\ndataset_dir = "{dataset}"\nmodel = "N1"\nfirst_after_count = 100\n'
+    )
+    progress: list[LearningProgress] = []
+    lock = threading.Lock()
+    with throwaway_lab("onlinekill", sections, tmp_path) as (_lab, bus, path):
+        bus.subscribe(topics.LEARNER_PROGRESS, lambda m, k: (lock.acquire(), progress.append(m), lock.release()))
+        with service_process(path, bus, "learner", tmp_path / "learner-1.log") as first:
+            found = wait_for(lambda: _trainers(first.pid), 30, "the learner's trainer at work")
+            trainer = found[0] if isinstance(found, list) else None
+            assert trainer is not None
+            first.kill()  # SIGKILL, mid-training
+            first.wait(timeout=10)
+
+            def trainer_gone() -> bool:
+                try:
+                    return trainer.status() == psutil.STATUS_ZOMBIE
+                except psutil.NoSuchProcess:
+                    return True
+
+            wait_for(trainer_gone, 10, "the trainer ended with its learner (no orphan writes a version)")
+        killed_during = list(progress)
+        for folder in [p for p in models.iterdir() if p.is_dir()] if models.exists() else []:
+            ma.load_artifact(folder)  # every folder a whole model: none half-written
+        with service_process(path, bus, "learner", tmp_path / "learner-2.log"):
+            wait_for(lambda: len(progress) > len(killed_during), 120, "the restarted learner's version")
+            again = progress[len(killed_during)]
+        assert again.pushes_seen == 150
+        assert again.model_id not in {p.model_id for p in killed_during if p.accepted}, "a version trained twice"
