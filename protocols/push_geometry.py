@@ -6,6 +6,7 @@ Pure maths, no I/O."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,3 +167,11 @@ def sample_protocol_push(rng: np.random.Generator, footprint: Footprint, protoco
     except KeyError:
         raise ValueError(f"exploration protocol must be one of {sorted(PROTOCOLS)}, not {protocol}") from None
     return sample_push(rng, footprint, chosen.distance_m)
+
+
+def thesis_inputs(pushes: Sequence[PushSpec]) -> np.ndarray:
+    """(n, 5) thesis inputs (x_A, y_A, alpha, beta, d) of `pushes`, as the push models take them (thesis 3.3.1)."""
+    return np.array(
+        [(p.approach_x_m, p.approach_y_m, p.approach_normal_rad, p.push_angle_rad, p.distance_m) for p in pushes],
+        dtype=float,
+    ).reshape(-1, 5)

@@ -18,8 +18,9 @@ from lab_config.cell import CellConfig
 from protocols.messages import ObjectPose, PushRequest, PushResult, PushSample, SE2Pose
 from protocols.messages.push import SNAPSHOT_MOMENTS
 from protocols.push_dataset import DatasetWriter
+from protocols.push_geometry import thesis_inputs
 from services.explorer.config import ExplorerConfig
-from services.explorer.push_choice import coverage_of, draw_candidates, pick, push_inputs
+from services.explorer.push_choice import coverage_of, draw_candidates, pick
 from services.explorer.push_sampler import NoAcceptablePush, ZonedPush
 from services.runtime.link_error import LinkError
 
@@ -50,7 +51,7 @@ class ExplorationLink(Protocol):
 
 def _fallback_reason(text: str) -> str:
     """What kind of answer the learner failed with, for counting: its words without the figures or the key."""
-    words = text.rsplit(": ", 1)[-1]
+    words = re.sub(r"\s*[(\[].*", "", text.rsplit(": ", 1)[-1])  # what follows in brackets is the instance
     return re.sub(r"[0-9.]+", "N", words)[:60]
 
 
@@ -201,7 +202,16 @@ class PushExplorer:
         if self.cfg.strategy != "uncertainty":
             return None
         try:
-            return self.link.predict_spreads(push_inputs([z.push for z in drawn]), pose, self.cfg.predict_timeout_s)
+            spreads = self.link.predict_spreads(
+                thesis_inputs([z.push for z in drawn]), pose, self.cfg.predict_timeout_s
+            )
+            spreads = np.asarray(spreads, dtype=float)
+            if spreads.shape != (len(drawn),) or not np.all(np.isfinite(spreads)) or np.any(spreads < 0):
+                # a model answering NaN or garbage is no answer: coverage chooses, and the kind is counted
+                raise LinkError(
+                    f"predict: spreads that are not {len(drawn)} finite values >= 0 ({spreads.tolist()})"[:200]
+                )
+            return spreads
         except LinkError as exc:
             reason = _fallback_reason(str(exc))
             self.fallbacks[reason] = self.fallbacks.get(reason, 0) + 1

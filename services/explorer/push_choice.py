@@ -15,7 +15,7 @@ import numpy as np
 from lab_config.cell import CellConfig
 from protocols.limit_surface import predict_transforms
 from protocols.messages import PushSpec, SE2Pose
-from protocols.push_geometry import Footprint
+from protocols.push_geometry import Footprint, thesis_inputs
 from protocols.se2 import compose_arrays
 from services.explorer.config import ExplorerConfig
 from services.explorer.coverage import Coverage
@@ -29,19 +29,11 @@ NOMINAL_PUSHER_FRICTION = 0.3
 STEPS = 20  # the guess needs no finer integration
 
 
-def push_inputs(pushes: Sequence[PushSpec]) -> np.ndarray:
-    """(n, 5) thesis inputs (x_A, y_A, alpha, beta, d) of `pushes`."""
-    return np.array(
-        [(p.approach_x_m, p.approach_y_m, p.approach_normal_rad, p.push_angle_rad, p.distance_m) for p in pushes],
-        dtype=float,
-    )
-
-
 def predicted_ends(start: SE2Pose, pushes: Sequence[PushSpec], footprint: Footprint) -> np.ndarray:
     """(n, 3) table poses the box would have after each push from `start`, by the nominal analytic model."""
     half_diag = float(np.hypot(footprint.length_m, footprint.width_m)) / 2
     moves = predict_transforms(
-        push_inputs(pushes),
+        thesis_inputs(pushes),
         footprint.length_m,
         footprint.width_m,
         NOMINAL_C_RATIO * half_diag,

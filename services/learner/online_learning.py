@@ -32,7 +32,7 @@ from protocols import model_artifact as ma
 from protocols import push_dataset
 from protocols.messages import LearningProgress
 from protocols.model_uncertainty import se2_spreads
-from protocols.push_geometry import Footprint, sample_protocol_push
+from protocols.push_geometry import Footprint, sample_protocol_push, thesis_inputs
 from protocols.push_predictor import PushPredictor
 from protocols.se2 import se2_distance_arrays
 from services.learner.config import LearnerConfig
@@ -53,10 +53,7 @@ class OnlineVersion:
 def probe_inputs(footprint: Footprint, protocol: int, count: int, seed: int) -> np.ndarray:
     """(count, 5) thesis inputs of fixed protocol pushes: the same every version, so their spread is a curve."""
     rng = np.random.default_rng([seed, 26])
-    pushes = [sample_protocol_push(rng, footprint, protocol) for _ in range(count)]
-    return np.array(
-        [(p.approach_x_m, p.approach_y_m, p.approach_normal_rad, p.push_angle_rad, p.distance_m) for p in pushes]
-    )
+    return thesis_inputs([sample_protocol_push(rng, footprint, protocol) for _ in range(count)])
 
 
 def mean_spread_m(predictor: PushPredictor, inputs: np.ndarray, rotation_weight: float) -> float | None:

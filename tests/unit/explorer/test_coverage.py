@@ -9,9 +9,10 @@ import pytest
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
 from protocols.messages import SE2Pose
+from protocols.push_geometry import thesis_inputs
 from protocols.se2 import compose_arrays
 from services.explorer.coverage import Coverage
-from services.explorer.push_choice import choose, coverage_choice, predicted_ends, push_inputs
+from services.explorer.push_choice import choose, coverage_choice, predicted_ends
 from services.explorer.push_sampler import draw_push
 
 CELL = load_lab_config(DEFAULT_CONFIG).cell
@@ -96,7 +97,7 @@ def _explore(steer: bool, seed: int, pushes: int = 600) -> Coverage:
             continue
         i = coverage_choice(rng, pose, candidates, fp, cov, 0.02) if steer else 0
         cov.add(pose)
-        move = _world_move(push_inputs([candidates[i]])[0]) + rng.normal(0.0, [0.003, 0.003, 0.03])
+        move = _world_move(thesis_inputs([candidates[i]])[0]) + rng.normal(0.0, [0.003, 0.003, 0.03])
         pose = SE2Pose.of(*compose_arrays(pose.as_tuple(), move))
     return cov
 

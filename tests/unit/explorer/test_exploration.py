@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import math
 
+import numpy as np
 import pytest
 
 from lab_config.cell import CellConfig
@@ -207,3 +208,18 @@ def test_the_uncertainty_strategy_asks_for_spreads_and_falls_back_to_coverage_wh
     assert asked == [8, 8] and sum(explorer.fallbacks.values()) == 2 and events.count("uncertainty_fallback") == 1
     lab.predict_spreads = lambda pushes, box_pose, timeout_s: np.full(len(pushes), 0.01)  # type: ignore[attr-defined]
     assert explorer.step() is not None and sum(explorer.fallbacks.values()) == 2
+
+
+@pytest.mark.parametrize(
+    "answer",
+    [lambda n: np.full(n, np.nan), lambda n: np.full(n, np.inf), lambda n: np.full(n, -0.01), lambda n: np.ones(n + 1),
+     lambda n: np.array([]), lambda n: np.full(n, 1e300) * 0 - 1],
+)  # fmt: skip
+def test_spreads_that_are_nan_inf_negative_or_the_wrong_count_are_no_answer_and_exploration_goes_on(
+    tmp_path, answer
+) -> None:
+    lab = FakeLab()
+    lab.predict_spreads = lambda pushes, box_pose, timeout_s: answer(len(pushes))  # type: ignore[attr-defined]
+    explorer = _explorer(tmp_path, lab, strategy="uncertainty", candidates_count=8)
+    assert explorer.step() is not None and explorer.step() is not None
+    assert list(explorer.fallbacks.values()) == [2], explorer.fallbacks  # one kind, counted twice

@@ -117,3 +117,20 @@ def test_the_se2_spread_of_a_covariance_weighs_yaw_as_the_se2_distance_does() ->
     assert se2_spreads(cov, 0.5) == pytest.approx([0.005 + 0.5 * 0.02])
     with pytest.raises(ValueError, match=r"\(n, 3, 3\)"):
         se2_spreads(np.zeros((2, 3)), 0.5)
+
+
+def test_a_corrupt_part_or_too_few_pushes_is_an_error_that_names_it_and_changes_nothing(tmp_path: Path) -> None:
+    import pytest
+
+    from services.learner.features import FeatureError
+
+    folder, samples = _growing(tmp_path)
+    cfg = _cfg(tmp_path)
+    learner = OnlineLearner(cfg, folder, Path(cfg.models_dir))
+    push_dataset.append_samples(folder, samples[:3], writer="r0")
+    with pytest.raises(FeatureError, match="too few"):
+        learner.train_version(0.0)
+    (folder / push_dataset.SAMPLES_DIR / "part-r0-000001.parquet").write_bytes(b"not parquet")
+    with pytest.raises(push_dataset.DatasetFormatError, match="part-r0-000001"):
+        learner.train_version(0.0)
+    assert learner.best is None and learner.last_count is None and not Path(cfg.models_dir).exists()
