@@ -71,6 +71,22 @@ class PlannerConfig(ServiceConfig):
     push_distance_range_m: tuple[float, float] = Field(default=(0.01, 0.03), description="thesis 3.4.1: 1-3 cm")
     push_angle_limit_rad: float = Field(default=0.5, gt=0, le=0.5, description="thesis 3.4.1: -0.5..0.5 rad")
     clearance_m: float = Field(default=0.015, ge=0, le=0.2, description="box footprint to obstacles, planned")
+    spread_aware: bool = Field(
+        default=True,
+        description="chance constraint (issue 26): with a model that has uncertainty, each push must leave the box "
+        "clear by the clearance plus its predicted spread's quantile at spread_confidence (services/planner/"
+        "spread_margins.py); off: the clearance alone, as the thesis plans",
+    )
+    spread_confidence: float = Field(
+        default=0.95, ge=0.5, lt=1.0, description="one-sided probability that a push's outcome keeps the clearance"
+    )
+    spread_preference_weight: float = Field(
+        default=1.0,
+        ge=0,
+        le=100,
+        description="directed and chained choices: a candidate's distance to the target counts its 1-sigma spread "
+        "times this (metres per metre): of pushes making equal progress, the one the model is surer of",
+    )
     arm_reach_m: float = Field(
         default=0.78,
         gt=0,

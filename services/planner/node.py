@@ -181,7 +181,8 @@ class PlannerNode:
 
         def progress(state: ExecutionState, record: ExecutionRecord, message: str) -> None:
             for path in record.plans[published[0] :]:
-                self._plans.put(plan_message(path, f"{request.request_id}-plan{published[0]}", model_id, obstacles))
+                plan_id = f"{request.request_id}-plan{published[0]}"
+                self._plans.put(plan_message(path, plan_id, path.model_id or model_id, obstacles))
                 published[0] += 1
             distance = record.final_distance(self.config.rotation_weight_m_per_rad) if record.trajectory else None
             pose = SE2Pose.of(*record.trajectory[-1]) if record.trajectory else None
@@ -195,7 +196,7 @@ class PlannerNode:
         link.park(f"execution {request.request_id}: clear the camera's view")
         self.node.event("info", "execution_started", f"{request.request_id}: {request.executor} to {request.goal}")
         try:
-            record = PlanExecutor(planner, link, self.config, progress).run(
+            record = PlanExecutor(planner, link, self.config, progress, lambda: self._current()[0]).run(
                 request.executor, request.goal.as_tuple(), request.strategy, request.planner,
                 request.max_pushes_count or None,
             )  # fmt: skip

@@ -22,7 +22,7 @@ from services.planner.config import PlannerConfig
 from services.planner.planning_cell import se2_distances
 from services.planner.push_controls import random_controls
 from services.planner.push_planner import PlannedPath, PushPlanner
-from services.planner.push_rollouts import directed_choice, roll_out
+from services.planner.push_rollouts import PushModel, directed_choice, roll_out
 from services.runtime.link_error import LinkError
 
 Vec = NDArray[np.float64]
@@ -56,6 +56,7 @@ class ExecutionRecord:
     escapes_count: int = 0  # pushes away from an obstacle the box was measured too near to plan from
     guarded_count: int = 0  # plans left because their next push, from the pose measured, was predicted unsafe
     pushes_count: int = 0  # pushes the robot made (the trajectory lacks the last if its localisation failed)
+    model_switches_count: int = 0  # new model versions taken up between plans
 
     def final_distance(self, rotation_weight: float) -> float:
         if not self.trajectory:
@@ -79,8 +80,12 @@ class PlanExecutor:
         link: CellLink,
         config: PlannerConfig,
         progress: Progress = lambda state, record, message: None,
+        model_source: Callable[[], PushModel] | None = None,
     ) -> None:
+        """`model_source`: the model announced now (the node's newest); an execution takes it up between plans,
+        never while following one (each plan is the promise of one model version)."""
         self.planner, self.link, self.config, self.progress = planner, link, config, progress
+        self.model_source = model_source
 
     def run(
         self,
@@ -133,10 +138,19 @@ class PlanExecutor:
         record.trajectory.append(_pose(self.link.localize()))
         record.predicted.append(np.asarray(predicted, dtype=float))
 
+    def _take_up_new_model(self, record: ExecutionRecord) -> None:
+        model = self.model_source() if self.model_source is not None else None
+        if model is not None and model is not self.planner.model:
+            self.planner = self.planner.with_model(model)
+            record.model_switches_count += 1
+            self.progress("planning", record, f"model {model.predictor.model_id} from here on")
+
     def _new_plan(self, record: ExecutionRecord) -> PlannedPath | None:
-        """A plan from the pose now: the kept rest of the last one, or a solve (up to plan_attempts_count); an
-        inexact one only if it ends nearer the goal than the box is. None if there is none."""
+        """A plan from the pose now, by the model announced now: the kept rest of the last one (rolled by that
+        model), or a solve (up to plan_attempts_count); an inexact one only if it ends nearer the goal than the box
+        is. None if there is none."""
         cfg = self.config
+        self._take_up_new_model(record)
         start = record.trajectory[-1]
         if self.reuse and record.plans:
             kept = self._kept(record, start)
@@ -223,7 +237,8 @@ class PlanExecutor:
         here = record.trajectory[-1][None]
         c = control[None]
         after = p.rolled(record.strategy, record.planner, record.trajectory[-1], record.goal, c, exact=False).poses[1:]
-        return bool(p.cell.clear_pushes(here, p.model.controls.pushes(c))[0] and p.cell.valid_poses(after)[0])
+        margins = p.model.margins_m(c, here)
+        return bool(p.cell.clear_pushes(here, p.model.controls.pushes(c))[0] and p.cell.valid_poses(after, margins)[0])
 
     # --- the executors -----------------------------------------------------------------------------------------
     def _greedy(self, record: ExecutionRecord) -> None:
@@ -234,8 +249,9 @@ class PlanExecutor:
             start = record.trajectory[-1]
             candidates = random_controls(p.rng, cfg.samples_count)
             rollouts = roll_out(p.model, p.cell, start, candidates, 1)
+            weight = cfg.spread_preference_weight if p.model.spread_aware else 0.0
             choice = directed_choice(
-                rollouts, np.ones(len(candidates), dtype=np.int64), record.goal, cfg.rotation_weight_m_per_rad
+                rollouts, np.ones(len(candidates), dtype=np.int64), record.goal, cfg.rotation_weight_m_per_rad, weight
             )
             if choice is None:
                 stuck += 1

@@ -136,15 +136,16 @@ class PlanningCell:
         y = poses[:, 1, None] + s[:, None] * local[:, 0] + c[:, None] * local[:, 1]
         return np.stack([x, y], axis=-1)
 
-    def valid_poses(self, poses: Vec) -> Mask:
+    def valid_poses(self, poses: Vec, margins_m: Vec | None = None) -> Mask:
         """Which (n, 3) box poses are on the table (`table_margin_m` inside the edge) and `clearance_m` clear of
-        every obstacle. NaN or infinite poses are never valid."""
-        return self.pose_slack_m(poses) >= 0.0
+        every obstacle, plus each pose's margin where given (the chance constraint of a push's predicted spread,
+        `spread_margins.py`). NaN or infinite poses are never valid."""
+        return self.pose_slack_m(poses, margins_m) >= 0.0
 
-    def pose_slack_m(self, poses: Vec) -> Vec:
+    def pose_slack_m(self, poses: Vec, margins_m: Vec | None = None) -> Vec:
         """How far each (n, 3) pose is from being invalid: the least of the table-edge room (beyond the margin)
-        and the obstacle gaps (beyond the clearance); negative when invalid, -inf for NaN. What a box too near
-        an obstacle is pushed to increase."""
+        and the obstacle gaps (beyond the clearance and `margins_m`); negative when invalid, -inf for NaN. What
+        a box too near an obstacle is pushed to increase."""
         p = np.atleast_2d(np.asarray(poses, dtype=float))
         finite = np.isfinite(p).all(axis=1)
         p = np.where(finite[:, None], p, 0.0)
@@ -154,8 +155,9 @@ class PlanningCell:
         slack = np.minimum(
             (hx - m - np.abs(corners[..., 0])).min(axis=1), (hy - m - np.abs(corners[..., 1])).min(axis=1)
         )
+        extra = 0.0 if margins_m is None else np.broadcast_to(np.asarray(margins_m, dtype=float), (len(p),))
         for obstacle in self.obstacles:
-            slack = np.minimum(slack, self._gap(corners, p[:, 2], obstacle) - self.clearance_m)
+            slack = np.minimum(slack, self._gap(corners, p[:, 2], obstacle) - self.clearance_m - extra)
         return np.where(finite, slack, -np.inf)
 
     def _gap(self, corners: Vec, yaw: Vec, obstacle: ConvexObstacle) -> Vec:

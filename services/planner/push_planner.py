@@ -52,6 +52,7 @@ class PlannedPath:
     segments_count: int
     reused: bool = False
     specs: list[PushSpec] = field(default_factory=list)
+    model_id: str = ""  # the model version that predicted it
     executed_count: int = 0  # pushes of it an executor has made
 
     @property
@@ -132,7 +133,8 @@ class _BatchedSampler(oc.DirectedControlSampler):
         cfg = p.config
         durations = p.rng.integers(1, cfg.max_control_duration_count + 1, size=len(candidates))
         rollouts = roll_out(p.model, p.cell, start, candidates, int(durations.max()))
-        return directed_choice(rollouts, durations, target, cfg.rotation_weight_m_per_rad)
+        weight = cfg.spread_preference_weight if p.model.spread_aware else 0.0
+        return directed_choice(rollouts, durations, target, cfg.rotation_weight_m_per_rad, weight)
 
 
 class _Propagator(oc.StatePropagator):
@@ -155,7 +157,11 @@ class _Propagator(oc.StatePropagator):
                 _write(result, (OFF_TABLE_M, OFF_TABLE_M, 0.0))
                 return
             step = np.array(p.model.transform_one(c, pose)) if transform is None else transform
+            margin = p.model.margin_one(c, pose) if p.model.spread_aware else 0.0
             pose = compose_arrays(pose, step)
+            if margin and not p.cell.valid_poses(pose[None], np.array([margin]))[0]:
+                _write(result, (OFF_TABLE_M, OFF_TABLE_M, 0.0))  # too near an obstacle for this push's spread
+                return
         _write(result, pose)
 
     def canPropagateBackward(self) -> bool:
@@ -174,6 +180,12 @@ class PushPlanner:
 
     def with_cell(self, cell: PlanningCell) -> PushPlanner:
         other = PushPlanner(self.model, cell, self.config)
+        other.rng = self.rng
+        return other
+
+    def with_model(self, model: PushModel) -> PushPlanner:
+        """The same cell and random stream with another model (a new version, taken up between plans)."""
+        other = PushPlanner(model, self.cell, self.config)
         other.rng = self.rng
         return other
 
@@ -309,6 +321,7 @@ class PushPlanner:
             predictions_count=0,
             segments_count=0,
             specs=[self.model.controls.push_spec(c) for c in controls],
+            model_id=self.model.predictor.model_id,
         )
 
     def escape(self, start: Vec, goal: Vec) -> PlannedPath | None:
@@ -324,7 +337,7 @@ class PushPlanner:
         if not clear.any():
             return None
         slack = self.cell.pose_slack_m(ends)
-        valid = clear & self.cell.valid_poses(ends)
+        valid = clear & self.cell.valid_poses(ends, self.model.margins_m(candidates, start))
         if valid.any():
             d = se2_distances(ends, goal, cfg.rotation_weight_m_per_rad)
             i = int(np.argmin(np.where(valid, d, np.inf)))
@@ -341,8 +354,10 @@ class PushPlanner:
         if not len(path.controls):
             return False
         inputs = self.model.controls.pushes(path.controls)
+        margins = self.model.margins_m(path.controls, path.poses[:-1] if self.model.takes_pose else None)
         return bool(
-            self.cell.clear_pushes(path.poses[:-1], inputs).all() and self.cell.valid_poses(path.poses[1:]).all()
+            self.cell.clear_pushes(path.poses[:-1], inputs).all()
+            and self.cell.valid_poses(path.poses[1:], margins).all()
         )
 
     @staticmethod

@@ -6,7 +6,7 @@ and a planning cell in, arrays out."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,6 +16,10 @@ from protocols.push_predictor import PushPredictor
 from protocols.se2 import compose_arrays
 from services.planner.planning_cell import PlanningCell, se2_distances
 from services.planner.push_controls import ControlMap
+from services.planner.spread_margins import one_sigma_reach_m
+
+#: pushes whose spread the propagator keeps (a thesis-input model's spread depends on the push alone)
+SPREAD_CACHE_SIZE = 100_000
 
 Vec = NDArray[np.float64]
 
@@ -30,10 +34,50 @@ class PushModel:
     controls: ControlMap
     predictions_count: int = 0
     batches_count: int = 0
+    #: the chance constraint's quantile factor (`spread_margins.quantile_factor`); 0: the clearance is fixed
+    spread_factor: float = 0.0
+    _reach_cache: dict[tuple[float, ...], float] = field(default_factory=dict, repr=False)
 
     @property
     def takes_pose(self) -> bool:
         return self.predictor.takes_pose
+
+    @property
+    def spread_aware(self) -> bool:
+        """Whether the clearance grows with each push's predicted spread: on, and a model that has one."""
+        return self.spread_factor > 0 and self.predictor.has_uncertainty
+
+    @property
+    def half_diagonal_m(self) -> float:
+        f = self.controls.footprint
+        return float(np.hypot(f.length_m, f.width_m)) / 2
+
+    def reach_m(self, controls: Vec, starts: Vec | None = None) -> Vec:
+        """(n,) how far each push may leave the box's edge from where it is predicted, 1 sigma (zeros when not
+        `spread_aware`): `spread_margins.one_sigma_reach_m` of the model's covariance."""
+        c = np.atleast_2d(np.asarray(controls, dtype=float))
+        if not self.spread_aware:
+            return np.zeros(len(c))
+        _, cov = self.predictor.predict_distribution(self.inputs(c, starts))
+        return one_sigma_reach_m(cov, self.half_diagonal_m)
+
+    def margins_m(self, controls: Vec, starts: Vec | None = None) -> Vec:
+        """(n,) the extra clearance each push needs at the configured confidence."""
+        return self.spread_factor * self.reach_m(controls, starts)
+
+    def margin_one(self, control: tuple[float, float, float], start: Vec | None = None) -> float:
+        """One push's extra clearance, cached for a thesis-input model (the propagator repeats pushes)."""
+        if not self.spread_aware:
+            return 0.0
+        if self.takes_pose:
+            return float(self.margins_m(np.asarray(control)[None], start)[0])
+        key = tuple(float(v) for v in control)
+        reach = self._reach_cache.get(key)
+        if reach is None:
+            if len(self._reach_cache) >= SPREAD_CACHE_SIZE:
+                self._reach_cache.clear()
+            reach = self._reach_cache[key] = float(self.reach_m(np.asarray(control)[None])[0])
+        return self.spread_factor * reach
 
     def inputs(self, controls: Vec, starts: Vec | None = None) -> Vec:
         """(n, 3) controls (and, for a pose model, the (n, 3) or (3,) start poses) -> the model's input rows."""
@@ -83,12 +127,17 @@ class Rollouts:
     controls: Vec
     poses: Vec
     valid_steps: NDArray[np.int64]
+    #: (k,) each candidate's 1-sigma reach (`PushModel.reach_m`; its first push's for a pose model); zeros when
+    #: the planner is not spread-aware
+    reach_m: Vec = field(default_factory=lambda: np.zeros(0))
 
 
 def roll_out(model: PushModel, cell: PlanningCell, start: Vec, controls: Vec, steps: int) -> Rollouts:
     """Each control repeated up to `steps` times from `start`: one model call for a thesis-input model (the
-    same transform at every step), one per step for a pose model (from where each candidate has got to)."""
+    same transform at every step), one per step for a pose model (from where each candidate has got to). A
+    spread-aware model's pushes must leave the box clear by the clearance plus their margin."""
     transforms = None if model.takes_pose else model.transforms(controls)
+    reach = model.reach_m(controls, None if not model.takes_pose else np.asarray(start, dtype=float))
     inputs = model.controls.pushes(controls)
     k = len(controls)
     poses = np.empty((k, steps + 1, 3))
@@ -99,12 +148,14 @@ def roll_out(model: PushModel, cell: PlanningCell, start: Vec, controls: Vec, st
         step = transforms if transforms is not None else model.transforms(controls, poses[:, i])
         nxt = compose_arrays(poses[:, i], step)
         poses[:, i + 1] = nxt
-        alive &= cell.clear_pushes(poses[:, i], inputs) & cell.valid_poses(nxt)
+        margins = model.spread_factor * (reach if i == 0 or not model.takes_pose else
+                                         model.reach_m(controls, poses[:, i]))  # fmt: skip
+        alive &= cell.clear_pushes(poses[:, i], inputs) & cell.valid_poses(nxt, margins)
         valid += alive
         if not alive.any():
             poses[:, i + 2 :] = poses[:, i + 1 : i + 2]
             break
-    return Rollouts(controls, poses, valid)
+    return Rollouts(controls, poses, valid, reach)
 
 
 @dataclass(frozen=True)
@@ -120,11 +171,17 @@ def _triple(v: Vec) -> tuple[float, float, float]:
 
 
 def directed_choice(
-    rollouts: Rollouts, durations: NDArray[np.int64], target: Vec, rotation_weight: float
+    rollouts: Rollouts,
+    durations: NDArray[np.int64],
+    target: Vec,
+    rotation_weight: float,
+    spread_weight: float = 0.0,
 ) -> Choice | None:
     """Algorithm 3.1: of the candidates, the one predicted to end closest to the target (each repeated its
     drawn duration, cut where it stops being valid), if it ends closer than the start is (the algorithm's
-    bestDistance starts there). None if no valid candidate gets closer."""
+    bestDistance starts there). None if no valid candidate gets closer. With `spread_weight`, a candidate's
+    distance counts its end's 1-sigma reach (sqrt(pushes) times one push's) times the weight as well: of
+    pushes making equal progress, the one the model is surer of."""
     steps = np.minimum(durations, rollouts.valid_steps)
     usable = steps > 0
     if not usable.any():
@@ -132,7 +189,10 @@ def directed_choice(
     ends = rollouts.poses[np.arange(len(steps)), steps]
     d = se2_distances(ends, target, rotation_weight)
     d[~usable] = np.inf
-    i = int(np.argmin(d))
+    score = d
+    if spread_weight > 0 and len(rollouts.reach_m) == len(d) and rollouts.reach_m.any():
+        score = d + spread_weight * rollouts.reach_m * np.sqrt(np.maximum(steps, 1))
+    i = int(np.argmin(score))
     if not d[i] < se2_distances(rollouts.poses[i, :1], target, rotation_weight)[0]:
         return None
     return Choice(_triple(rollouts.controls[i]), int(steps[i]), _triple(ends[i]), float(d[i]))
