@@ -7,6 +7,8 @@ import os
 import re
 import subprocess
 
+import numpy as np
+
 from tests.helpers import PYTHON, REPO
 
 
@@ -178,3 +180,54 @@ def test_bench_soak_samples_every_service_and_ends_with_a_goal_line(tmp_path):
     assert len(lines) >= 7 and {line.split(",")[3] for line in lines} >= {"hub", "explorer", "sim"}
     last = _last(text)
     assert last.startswith("goal (15 pushes;") and "NOT met: file descriptors +-1 at most" in last
+
+
+def _small_active_lab(tmp_path) -> str:  # type: ignore[no-untyped-def]
+    """The embedded lab with a quick training protocol (2-member ensembles) and one short obstacle scenario."""
+    import tomllib
+
+    import tomli_w
+
+    from lab_config import DEFAULT_CONFIG
+
+    raw = tomllib.loads(DEFAULT_CONFIG.read_text())
+    learner = raw["services"]["learner"]
+    learner["protocol"].update(epochs_count=2, train_steps_count=40)
+    learner["uncertainty"]["ensemble_members_count"] = 2
+    raw["services"]["planner"]["scenarios"] = [
+        {"name": "beside_wall", "kind": "obstacle", "start": [-0.06, 0.0, 0.0], "goal": [0.03, 0.0, 0.0],
+         "obstacles": [{"vertices_m": [[-0.15, 0.1], [0.15, 0.1], [0.15, 0.16], [-0.15, 0.16]], "height_m": 0.06}]}
+    ]  # fmt: skip
+    path = tmp_path / "lab.toml"
+    path.write_text(tomli_w.dumps(raw))
+    return str(path)
+
+
+def test_bench_active_compares_strategies_on_one_held_out_set_and_plans_with_the_spread(tmp_path):
+    """Both parts small: 30 pushes a strategy, versions at 15 and 30 with offline twins, a 10-push held-out set;
+    the planning part on one short scenario beside a wall. One seed cannot meet the goal (3 are asked for)."""
+    out = tmp_path / "active"
+    text = _bench("active", "--config", _small_active_lab(tmp_path), "--pushes", "30", "--first", "15", "--every",
+                  "15", "--seeds", "1", "--test-pushes", "10", "--plan-seeds", "1", "--workers", "2", "--out",
+                  str(out), expect=1, timeout_s=600)  # fmt: skip
+    assert "at least 3 seeds a strategy: 1 seeds" in _last(text)
+    for shown in ("announced version's SE(2) error", "online vs offline on the same pushes", "random's final",
+                  "learning_curves.png", "obstacle scenarios, multi-step MPC + chained", "spread-aware"):  # fmt: skip
+        assert shown in text, text[-3000:]
+    from services.tools.active_bench.active_bench import read_results
+
+    meta, runs = read_results(out / "active.json")
+    assert meta["checkpoints"] == [15, 30] and "partial" not in meta
+    assert sorted((r.strategy, r.pushes) for r in runs) == [("random", 30), ("uncertainty", 30)]
+    for r in runs:
+        assert [p.pushes for p in r.points] == [15, 30] and r.points[0].accepted
+        assert all(np.isfinite(p.announced_test_m) and p.announced_test_m > 0 for p in r.points)
+        assert all(p.offline_test_m is not None for p in r.points if p.accepted)
+    unsure = next(r for r in runs if r.strategy == "uncertainty")
+    assert unsure.model_choices == 15  # every push after the first version asked its spreads
+    assert (out / "learning_curves.png").stat().st_size > 10_000
+    again = _bench("active", "--from", str(out), "--no-planning", expect=1)  # saved runs judged again
+    assert "at least 3 seeds a strategy: 1 seeds" in _last(again) and "spread-aware" not in _last(again)
+    taken = subprocess.run([PYTHON, "-m", "services.tools.cli", "bench", "active", "--out", str(out)], cwd=REPO,
+                           capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert taken.returncode == 2 and "holds a bench already" in taken.stdout

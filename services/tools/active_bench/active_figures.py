@@ -20,6 +20,8 @@ ACTIVE_LIMITS = (
     Limit("final_ratio", "its final test error <= {limit}x random's", 1.0),
     Limit("online_offline_ratio", "each announced version within {limit}x of one trained offline on its pushes", 1.1),
     Limit("seeds", "at least {limit} seeds a strategy", 3, at_most=False),
+    Limit("spread_contacts", "spread-aware planning: at most {limit} box-obstacle contacts", 0),
+    Limit("success_drop", "its success at most {limit} below the fixed clearance's", 0.0),
 )
 
 

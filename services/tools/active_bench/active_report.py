@@ -10,6 +10,7 @@ from rich.table import Table
 
 from services.tools.active_bench.active_figures import Curve, curve_of, online_offline_ratios
 from services.tools.active_bench.active_run import RunResult
+from services.tools.active_bench.planning_part import PlanningSide
 
 
 def curves_table(curves: Sequence[Curve]) -> Table:
@@ -88,3 +89,16 @@ def curves_plot(runs: Sequence[RunResult], strategies: Sequence[str], path: Path
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def planning_table(sides: Sequence[PlanningSide]) -> Table:
+    table = Table(title="obstacle scenarios, multi-step MPC + chained, by the true pose")
+    for col in ("clearance", "runs", "reached", "box-obstacle contacts", "all collisions", "median pushes"):
+        table.add_column(col, justify="right")
+    for side in sides:
+        pushes = sorted(r.pushes for r in side.runs)
+        table.add_row(
+            side.name, str(len(side.runs)), f"{side.reached} ({side.success:.0%})", str(side.box_contacts),
+            str(side.collisions), str(pushes[len(pushes) // 2]) if pushes else "",
+        )  # fmt: skip
+    return table

@@ -6,13 +6,17 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 
 from lab_config import DEFAULT_CONFIG, load_lab_config
-from services.runtime.commands import Command, print_error, whole_number
-from services.runtime.goal_line import goal_argument, goal_of
+from services.runtime.commands import Command, number, print_error, whole_number
+from services.runtime.goal_line import Goal, goal_argument, goal_of
 from services.tools.active_bench.active_figures import ACTIVE_LIMITS
+
+if TYPE_CHECKING:
+    from services.tools.active_bench.active_run import RunResult
 
 STRATEGIES = ("random", "coverage", "uncertainty")
 
@@ -40,13 +44,19 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-offline-check", action="store_true",
                    help="skip training an offline twin of each announced version (half the training time)")  # fmt: skip
     p.add_argument("--out", default=None, help="results folder (default: runs/active-<date>-<time>)")
+    p.add_argument("--from", dest="from_dir", default=None,
+                   help="judge the exploration runs saved in this folder (no new ones); the planning part runs "
+                   "there if it has not")  # fmt: skip
+    p.add_argument("--no-planning", action="store_true", help="leave out the planning part")
+    p.add_argument("--plan-seeds", type=whole_number(1, 1000), default=5, help="planning runs a scenario and side")
+    p.add_argument("--plan-clearance-m", type=number(0, 0.2), default=0.0,
+                   help="the planning sides' base clearance (small enough that the fixed one collides)")  # fmt: skip
     goal_argument(p, ACTIVE_LIMITS)
 
 
 def _run(args: argparse.Namespace, console: Console) -> int:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from services.tools.active_bench.active_bench import checkpoints, run_active_bench
+    from services.tools.active_bench.active_bench import RESULTS_FILE, checkpoints, read_results
     from services.tools.active_bench.active_figures import curve_of, judge
     from services.tools.active_bench.active_report import curves_plot, curves_table, offline_line, runs_table
     from services.tools.active_bench.active_run import learner_config
@@ -62,33 +72,22 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     except ValueError as exc:
         print_error(console, str(exc))
         return 2
-    out = Path(args.out) if args.out else Path(lab.lab.runs_dir) / time.strftime("active-%Y%m%d-%H%M%S")
-    seeds = list(range(1, args.seeds + 1))
-    console.print(
-        f"{len(seeds)} seeds x {', '.join(args.strategies)}: {args.pushes} pushes each on the in-process cell "
-        f"(process noise by seed, the true pose after each push), model {online.model} trained at "
-        f"{', '.join(map(str, points))} pushes; held-out set: {args.test_pushes} random pushes; "
-        f"{args.workers} worker(s)"
-    )
     started = time.perf_counter()
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
-    ) as bars:
-        tasks: dict[str, object] = {}
-
-        def progress(key: str, done: int, total: int) -> None:
-            if key not in tasks:
-                tasks[key] = bars.add_task(key, total=total)
-            bars.update(tasks[key], completed=done)  # type: ignore[arg-type]
-
+    if args.from_dir:
+        out = Path(args.from_dir)
         try:
-            runs = run_active_bench(
-                args.config, out, args.strategies, seeds, args.pushes, args.test_pushes, points, args.workers,
-                not args.no_offline_check, progress,
-            )  # fmt: skip
-        except FileExistsError as exc:
-            print_error(console, str(exc))
+            meta, runs = read_results(out / RESULTS_FILE)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            print_error(console, f"{out / RESULTS_FILE}: {exc}")
             return 2
+        args.pushes, args.strategies = int(meta["pushes"]), tuple(meta["strategies"])
+        console.print(f"the exploration runs of {out}: {len(runs)} runs, {args.pushes} pushes each")
+    else:
+        out = Path(args.out) if args.out else Path(lab.lab.runs_dir) / time.strftime("active-%Y%m%d-%H%M%S")
+        explored = _explore_runs(args, out, points, online.model, console)
+        if explored is None:
+            return 2
+        runs = explored
     curves = [curve_of(s, runs) for s in args.strategies]
     console.print(curves_table(curves))
     console.print(runs_table(runs))
@@ -104,8 +103,65 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     console.print(f"figure: {curves_plot(runs, args.strategies, out / 'learning_curves.png')}")
     console.print(f"results: {out / 'active.json'}; {time.perf_counter() - started:.0f} s")
     detail = judge(runs, args.pushes, goal, not args.no_offline_check)
+    if not args.no_planning:
+        detail += "; " + _planning(args, out, console, goal)
     console.print(goal.line(goal.text(), detail), soft_wrap=True, highlight=False)
     return goal.exit_code
+
+
+def _explore_runs(
+    args: argparse.Namespace, out: Path, points: tuple[int, ...], model: str, console: Console
+) -> list[RunResult] | None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from services.tools.active_bench.active_bench import run_active_bench
+
+    seeds = list(range(1, args.seeds + 1))
+    console.print(
+        f"{len(seeds)} seeds x {', '.join(args.strategies)}: {args.pushes} pushes each on the in-process cell "
+        f"(process noise by seed, the true pose after each push), model {model} trained at "
+        f"{', '.join(map(str, points))} pushes; held-out set: {args.test_pushes} random pushes; "
+        f"{args.workers} worker(s)"
+    )
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+    ) as bars:
+        tasks: dict[str, object] = {}
+
+        def progress(key: str, done: int, total: int) -> None:
+            if key not in tasks:
+                tasks[key] = bars.add_task(key, total=total)
+            bars.update(tasks[key], completed=done)  # type: ignore[arg-type]
+
+        try:
+            return run_active_bench(
+                args.config, out, args.strategies, seeds, args.pushes, args.test_pushes, points, args.workers,
+                not args.no_offline_check, progress,
+            )  # fmt: skip
+        except FileExistsError as exc:
+            print_error(console, str(exc))
+            return None
+
+
+def _planning(args: argparse.Namespace, out: Path, console: Console, goal: Goal) -> str:
+    from services.tools.active_bench.active_report import planning_table
+    from services.tools.active_bench.planning_part import announced_model, judge_planning, run_planning_part
+
+    source = min((p for p in out.glob("uncertainty-seed*") if p.is_dir()), default=None)
+    if source is None:
+        goal.require("planning part run", False, "no uncertainty run to take a model from")
+        return "no planning"
+    artifact = announced_model(source / "models")
+    clearance = args.plan_clearance_m
+    console.print(
+        f"planning: model {artifact.name} (announced last in {source.name}); obstacle scenarios x {args.plan_seeds} "
+        f"seeds, multi-step MPC + chained, base clearance {clearance * 1000:g} mm, fixed vs spread-aware"
+    )
+    with console.status("planning runs against the in-process cell"):
+        fixed, aware = run_planning_part(args.config, out / "planning", artifact, clearance, args.plan_seeds,
+                                         args.workers)  # fmt: skip
+    console.print(planning_table((fixed, aware)))
+    return judge_planning(fixed, aware, clearance, goal)
 
 
 COMMANDS = (
