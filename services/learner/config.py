@@ -103,7 +103,13 @@ class OnlineConfig(BaseModel):
         description="a real improvement beats the announced model by this many standard errors",
     )
     nice_increment: int = Field(
-        default=10, ge=0, le=19, description="the training thread's lower priority: the lab's pushes come first"
+        default=10, ge=0, le=19, description="the trainer's lower priority without idle_priority (or SCHED_IDLE)"
+    )
+    idle_priority: bool = Field(
+        default=True,
+        description="the trainer runs only on a core nothing else wants (Linux SCHED_IDLE): the lab's pushes come "
+        "first (0.90x the push rate without learning, measured; one version in 400 pushes on 2 busy cores); off: "
+        "nice +nice_increment (0.78x; a version every ~110 pushes), what a demo that stops by the curve needs",
     )
 
 

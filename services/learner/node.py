@@ -85,7 +85,10 @@ def learn_online(node: ServiceNode, config: LearnerConfig, learner: OnlineLearne
 
     def trainer() -> ProcessPoolExecutor:
         return ProcessPoolExecutor(
-            1, mp_context=spawn, initializer=worker_init, initargs=(config.online.nice_increment,)
+            1,
+            mp_context=spawn,
+            initializer=worker_init,
+            initargs=(config.online.nice_increment, config.online.idle_priority),
         )
 
     pool = trainer()

@@ -65,16 +65,19 @@ def mean_spread_m(predictor: PushPredictor, inputs: np.ndarray, rotation_weight:
     return float(se2_spreads(cov, rotation_weight).mean())
 
 
-def worker_init(nice_increment: int) -> None:
-    """The training process: it runs only on a core nothing else wants (Linux SCHED_IDLE; else nice
-    +`nice_increment`), so the lab's pushes come first; one torch thread; and it ends with the learner (a learner
-    killed -9 leaves no trainer behind to write a version nobody asked for)."""
+def worker_init(nice_increment: int, idle: bool = True) -> None:
+    """The training process: with `idle`, it runs only on a core nothing else wants (Linux SCHED_IDLE; where
+    that is refused, or without `idle`, nice +`nice_increment`), so the lab's pushes come first; one torch
+    thread; and it ends with the learner (a learner killed -9 leaves no trainer behind to write a version nobody
+    asked for)."""
     import torch
 
     from services.runtime.child_death import die_with_parent
 
     die_with_parent()
     try:
+        if not idle:
+            raise OSError("idle priority off")
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     except (AttributeError, OSError):
         os.nice(nice_increment)

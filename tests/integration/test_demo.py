@@ -30,6 +30,7 @@ ADDRESS = "127.0.0.51"
 PUSHES = 30
 KILL_AT_ROWS = 10
 MPC_PUSHES = 6
+ONLINE_FIRST = 12  # the online learner's first version (the default 50 is beyond this demo's pushes)
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,7 @@ def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
         sim_sections(ADDRESS, 0.0) + f'[services.robot]\narm_host = "{ADDRESS}"\n[services.camera]\n'
         "[services.recorder]\nflush_period_s = 0.5\n"
         f"[services.planner]\nmax_pushes_count = {MPC_PUSHES}\n"
+        f"[services.learner.online]\nfirst_after_count = {ONLINE_FIRST}\n"
     )
     config = tmp_path / "lab.toml"
     config.write_text(lab_file_text(tmp_path, "demotest", sections))
@@ -95,7 +97,14 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(quick_demo: DemoRu
     assert summary["open_loop"] is not None and summary["open_loop"]["pushes"] >= 1
     for figure in summary["figures"]:
         assert (out / figure).stat().st_size > 5_000 and figure in page
-    assert {"planning_tree", "executed_vs_planned", "models", "timings"} <= {Path(f).stem for f in summary["figures"]}
+    assert {"planning_tree", "executed_vs_planned", "models", "timings", "online_learning"} <= {
+        Path(f).stem for f in summary["figures"]
+    }
+    # learning online while exploring: a version at ONLINE_FIRST pushes; the cap ends exploring (the rule needs
+    # versions in a row without improvement)
+    versions = summary["online_learning"]
+    assert versions and versions[0]["pushes_seen"] >= ONLINE_FIRST and versions[0]["accepted"], versions
+    assert summary["exploration_stop"] == "" and f"exploring ended at its cap of {PUSHES} pushes" in page
     assert list(Path(summary["session"]).glob("*.mcap")), "the session log is in the demo folder"
     assert Path(summary["session"]).parent == out.resolve()
     assert "report:" in stdout

@@ -122,7 +122,11 @@ def explore(
     from services.tools.in_process_cell import ProtectiveStop, PushRefused, in_process_cell
 
     cell = lab.cell
-    explorer = ExplorerConfig(dataset_dir=str(folder), robot_id="bench", strategy=strategy, seed=seed)
+    base = lab.services.get("explorer")
+    base = base if isinstance(base, ExplorerConfig) else ExplorerConfig(dataset_dir=str(folder))
+    # the lab's explorer (protocol, candidates, weights, temperature) with this run's strategy, seed and folder
+    explorer = base.model_copy(update={"dataset_dir": str(folder), "robot_id": "bench", "strategy": strategy,
+                                       "seed": seed})  # fmt: skip
     w = learner_config(lab).rotation_weight_m_per_rad
     out = result or RunResult(strategy, seed)
     _write_card(folder, lab, explorer)

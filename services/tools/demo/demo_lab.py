@@ -68,7 +68,8 @@ class DemoPaths:
         return self.out / "figures"
 
 
-def demo_raw_config(raw: dict[str, Any], paths: DemoPaths, pushes: int) -> dict[str, Any]:
+def demo_raw_config(raw: dict[str, Any], paths: DemoPaths, size: DemoSize) -> dict[str, Any]:
+    pushes = size.pushes
     out = copy.deepcopy(raw)
     out["lab"]["runs_dir"] = str(paths.out.resolve())
     cell = out.setdefault("cell", {})
@@ -81,17 +82,25 @@ def demo_raw_config(raw: dict[str, Any], paths: DemoPaths, pushes: int) -> dict[
     sim["real_time_factor_ratio"] = 0.0  # as fast as it can go: the physics is the same, only sooner
     sim["obstacles_on_table"] = False  # put there after exploring (sim/place_obstacles)
     sim.setdefault("camera", {})["frame_rate_hz"] = 0.0  # frames when pushes and localisations ask for them
+    # the explorer pushes where the online model is unsure and ends when the learner's stopping rule holds (or
+    # at the cap); the learner trains an ensemble on the dataset as it grows (issue 26), at nice +10 rather than
+    # SCHED_IDLE: on 2 busy cores an idle-priority trainer finishes too few versions for the rule to judge
     services.setdefault("explorer", {}).update(
-        enabled=True, dataset_dir=str(paths.dataset.resolve()), robot_id="r0", pushes_count=pushes
-    )
-    services.setdefault("learner", {}).update(enabled=True, models_dir=str(paths.models.resolve()), scan_period_s=0.5)
+        enabled=True, dataset_dir=str(paths.dataset.resolve()), robot_id="r0", pushes_count=pushes,
+        strategy="uncertainty", stop_when_learned=True,
+    )  # fmt: skip
+    learner = services.setdefault("learner", {})
+    learner.update(enabled=True, models_dir=str(paths.models.resolve()), scan_period_s=0.5)
+    learner.setdefault("online", {}).update(dataset_dir=str(paths.dataset.resolve()), model="ensemble",
+                                            idle_priority=False)  # fmt: skip
+    learner.setdefault("protocol", {}).update(epochs_count=size.epochs, train_steps_count=size.train_steps)
     services.setdefault("planner", {}).update(enabled=True, model_dir="")
     return out
 
 
-def write_demo_lab(base: LabConfig, paths: DemoPaths, pushes: int) -> LabConfig:
+def write_demo_lab(base: LabConfig, paths: DemoPaths, size: DemoSize) -> LabConfig:
     """The demo's lab_config written into the demo folder and loaded back (a bad derivation fails here)."""
     raw = tomllib.loads(Path(base.source).read_text())
     paths.out.mkdir(parents=True, exist_ok=True)
-    paths.lab_file.write_text(tomli_w.dumps(demo_raw_config(raw, paths, pushes)))
+    paths.lab_file.write_text(tomli_w.dumps(demo_raw_config(raw, paths, size)))
     return load_lab_config(paths.lab_file)

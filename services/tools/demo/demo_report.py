@@ -81,6 +81,15 @@ def summary_of(outcome: DemoOutcome, paths: DemoPaths, session: Path, lab: LabCo
             "reached": _reached(open_true if open_true is not None else se2_distance(open_end, goal_pose), threshold),
             "reason": outcome.open_loop_reason,
         },
+        "online_learning": [
+            {"pushes_seen": p.pushes_seen, "model_id": p.model_id, "validation_se2_m": p.validation_se2_m,
+             "test_se2_m": p.test_se2_m, "best_validation_se2_m": p.best_validation_se2_m,
+             "validation_noise_m": p.validation_noise_m, "probe_spread_m": p.probe_spread_m, "accepted": p.accepted,
+             "stale_count": p.stale_count, "learning_stopped": p.learning_stopped, "training_s": p.training_s}
+            for p in outcome.learning
+        ],
+        "exploration_stop": outcome.exploration_stop,
+        "explore_cap": outcome.explore_cap,
         "restarts": outcome.restarts,
         "phase_s": outcome.phase_s,
         "error": outcome.error,
@@ -193,6 +202,42 @@ def _plan_figures(outcome: DemoOutcome, lab: LabConfig, folder: Path) -> list[Pa
     return out
 
 
+def _online_figure(summary: dict[str, Any], path: Path) -> Path:
+    """The live learning curve: each online version's validation and test error against the pushes it saw (kept:
+    filled, kept back: hollow), the noise band an improvement had to clear, the probe spread, and the stop."""
+    versions = summary["online_learning"]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    n = [v["pushes_seen"] for v in versions]
+    val = np.array([v["validation_se2_m"] for v in versions]) * 1000
+    test = np.array([v["test_se2_m"] for v in versions]) * 1000
+    best = np.array([v["best_validation_se2_m"] for v in versions]) * 1000
+    noise = np.array([v["validation_noise_m"] for v in versions]) * 1000
+    kept = np.array([v["accepted"] for v in versions], dtype=bool)
+    ax.plot(n, best, color="tab:blue", label="announced version, validation")
+    ax.fill_between(n, best - noise, best + noise, color="tab:blue", alpha=0.15, label="its noise (1 standard error)")
+    ax.scatter(np.array(n)[kept], val[kept], color="tab:blue", zorder=3, label="version: validation (kept)")
+    ax.scatter(np.array(n)[~kept], val[~kept], facecolors="none", edgecolors="tab:blue", zorder=3,
+               label="kept back")  # fmt: skip
+    ax.plot(n, test, color="tab:orange", marker="s", label="version: test (reported only)")
+    spread = [v["probe_spread_m"] for v in versions]
+    if all(s is not None for s in spread):
+        ax.plot(
+            n, np.array(spread, dtype=float) * 1000, color="tab:green", linestyle=":", label="probe spread (1 sigma)"
+        )
+    stopped = next((v["pushes_seen"] for v in versions if v["learning_stopped"]), None)
+    if stopped is not None:
+        ax.axvline(stopped, color="tab:red", linestyle="--", label=f"stopping rule holds at {stopped} pushes")
+    ax.set_xlabel("pushes in the dataset")
+    ax.set_ylabel("SE(2) error [mm]")
+    ax.set_title("online learning while exploring (the learner's learner/progress stream)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def _timings_figure(summary: dict[str, Any], outcome: DemoOutcome, path: Path) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     phases = {k: v for k, v in summary["phase_s"].items() if not k.startswith("explore_steady")}
@@ -214,6 +259,18 @@ def _timings_figure(summary: dict[str, Any], outcome: DemoOutcome, path: Path) -
 def _lines(summary: dict[str, Any]) -> list[str]:
     out = [f"explored {summary['dataset_rows']} pushes at {summary['pushes_per_hour']:,.0f} pushes/h "
            f"({summary['mcap_push_samples']} push samples in the session log)"]  # fmt: skip
+    versions = summary["online_learning"]
+    if versions:
+        last = versions[-1]
+        out.append(
+            f"online learning: {len(versions)} versions ({sum(v['accepted'] for v in versions)} kept), the last at "
+            f"{last['pushes_seen']} pushes: validation {1000 * last['best_validation_se2_m']:.1f} mm (announced), "
+            f"test {1000 * last['test_se2_m']:.1f} mm"
+        )
+    stop = summary["exploration_stop"]
+    cap = summary["explore_cap"]
+    out.append(f"exploring ended before its cap of {cap}: {stop}" if stop else
+               f"exploring ended at its cap of {cap} pushes (the stopping rule did not hold)")  # fmt: skip
     for name, m in summary["models"].items():
         out.append(f"{name}: test SE(2) error {1000 * (m['test_se2_m'] or 0):.1f} mm ({m['model_id']})")
     u = summary.get("uncertainty")
@@ -262,6 +319,8 @@ def write_demo_report(outcome: DemoOutcome, paths: DemoPaths, session: Path, lab
     figures: list[Path] = []
     if summary["dataset_rows"]:
         figures += write_explore_report(paths.dataset, paths.figures / "explore").figures
+    if summary["online_learning"]:
+        figures.append(_online_figure(summary, paths.figures / "online_learning.png"))
     if summary["models"]:
         figures.append(_models_figure(summary, paths.figures / "models.png"))
     figures += _plan_figures(outcome, lab, paths.figures)

@@ -24,6 +24,7 @@ from protocols.messages import (
     ExecuteReply,
     ExecuteRequest,
     ExecutionProgress,
+    LearningProgress,
     LocalizeRequest,
     LogEvent,
     ObjectPose,
@@ -55,6 +56,10 @@ class DemoOutcome:
     phase_s: dict[str, float] = field(default_factory=dict)
     explored: int = 0
     explore_s: float = 0.0
+    #: every version the learner trained online while the lab explored (its live learning curve)
+    learning: list[LearningProgress] = field(default_factory=list)
+    exploration_stop: str = ""  # why exploring ended before the cap: the explorer's stop note; "" at the cap
+    explore_cap: int = 0  # the pushes exploring would stop at without the rule
     models: TrainedModels | None = None
     mpc: ExecuteReply | None = None
     mpc_truth: SE2Pose | None = None  # the sim's ground truth after the execution (evaluation only)
@@ -74,12 +79,14 @@ class DemoWatch(ServiceStatusWatch):
         self.events: list[LogEvent] = []
         self.plans: list[Plan] = []
         self.progress: list[ExecutionProgress] = []
+        self.learning: list[LearningProgress] = []
         self.truths = 0  # ground-truth poses heard (the sim's evaluation key)
         self.truth: SE2Pose | None = None
         bus.subscribe(topics.EVENT, lambda m, k: self._keep(self.events.append, m))
         bus.subscribe(topics.GROUND_TRUTH_POSE, lambda m, k: self._keep(self._truth, m))
         bus.subscribe(topics.PLAN, lambda m, k: self._keep(self.plans.append, m))
         bus.subscribe(topics.EXECUTION_PROGRESS, lambda m, k: self._keep(self.progress.append, m))
+        bus.subscribe(topics.LEARNER_PROGRESS, lambda m, k: self._keep(self.learning.append, m))
 
     def _keep(self, add: Callable[..., None], *args: object) -> None:
         with self.lock:
@@ -174,7 +181,7 @@ class DemoDriver:
     def _explore(self, watch: DemoWatch, stop: threading.Event) -> None:
         from services.tools.exploration.exploration_run import DatasetProgress
 
-        wanted = self.size.pushes
+        wanted = self.outcome.explore_cap = self.size.pushes
         counts = DatasetProgress(self.paths.dataset)
         deadline = time.monotonic() + 60 + EXPLORE_S_PER_PUSH * wanted
         first: tuple[float, int] | None = None
@@ -184,7 +191,7 @@ class DemoDriver:
         ) as progress:  # fmt: skip
             task = progress.add_task("pushes", total=wanted, note="")
             n = 0
-            while n < wanted:
+            while n < wanted and not self.outcome.exploration_stop:
                 if stop.is_set():
                     raise DemoError("stopped while exploring")
                 if time.monotonic() > deadline:
@@ -199,13 +206,29 @@ class DemoDriver:
                 rate = (n - first[1]) * 3600 / (now - first[0]) if first and now > first[0] + 1 else 0.0
                 restarts = watch.restarts()
                 note = f"{rate:,.0f}/h" + (f" restarts {restarts}" if restarts else "") + f" {watch.states()}"
-                progress.update(task, completed=n, note=note)
+                progress.update(task, completed=n, note=note + self._learning_note(watch))
+                # the explorer ends early when the learner's stopping rule holds (stop_when_learned): its note
+                self.outcome.exploration_stop = push_dataset.read_stop_note(self.paths.dataset, self.robot_id) or ""
                 stop.wait(0.5)
+        with watch.lock:
+            self.outcome.learning = list(watch.learning)
         self.outcome.explored = n
         if first is not None:
             self.outcome.explore_s = time.monotonic() - first[0]
             self.outcome.phase_s["explore_steady_pushes"] = float(n - first[1])
         push_dataset.refresh_card_counts(self.paths.dataset)
+
+    @property
+    def robot_id(self) -> str:
+        return str(getattr(self.lab.services.get("explorer"), "robot_id", "r0"))
+
+    @staticmethod
+    def _learning_note(watch: DemoWatch) -> str:
+        with watch.lock:
+            last = watch.learning[-1] if watch.learning else None
+        if last is None:
+            return ""
+        return f" model v{len(watch.learning)} at {last.pushes_seen}: {1000 * last.best_validation_se2_m:.1f} mm"
 
     # --- plan and execute ------------------------------------------------------------------------------------
     @staticmethod
@@ -320,7 +343,7 @@ def run_demo(base: LabConfig, paths: DemoPaths, size: DemoSize, console: Console
     from services.launcher.lab_run import run_lab_driven
     from services.tools.demo.demo_lab import write_demo_lab
 
-    lab = write_demo_lab(base, paths, size.pushes)
+    lab = write_demo_lab(base, paths, size)
     driver = DemoDriver(lab, base, paths, size, console)
     session, code = run_lab_driven(lab, driver.run)
     return driver.outcome, session.directory, code
