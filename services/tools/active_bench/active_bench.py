@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import queue
+import shutil
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -51,6 +52,32 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[RunResult]]:
     return raw, runs
 
 
+def _held_out_rows(folder: Path) -> int:
+    from protocols import push_dataset
+
+    try:
+        return push_dataset.read_table(folder).num_rows
+    except (OSError, ValueError, push_dataset.DatasetFormatError):
+        return 0
+
+
+def _finished_runs(out: Path, meta: dict[str, object], resume: bool) -> list[RunResult]:
+    """The runs a stopped bench in `out` finished (with `resume`); FileExistsError for a folder that holds a
+    bench not to be resumed or one of another budget."""
+    if not (out / "held-out").exists():
+        return []
+    if not resume:
+        raise FileExistsError(f"{out} holds a bench already: give another --out, or --resume to finish it")
+    path = out / RESULTS_FILE
+    if not path.exists():
+        return []
+    saved, runs = read_results(path)
+    for key in ("pushes", "test_pushes", "checkpoints"):
+        if saved.get(key) != meta[key]:
+            raise FileExistsError(f"{out}: its bench has {key} {saved.get(key)}, not {meta[key]}: it cannot go on")
+    return runs
+
+
 def run_active_bench(
     config: str,
     out: Path,
@@ -63,23 +90,29 @@ def run_active_bench(
     offline_check: bool,
     on_progress: Callable[[str, int, int], None],
     on_done: Callable[[RunResult], None] = lambda r: None,
+    resume: bool = False,
 ) -> list[RunResult]:
-    """`on_progress(key, done, total)` for the held-out set ('held-out') and each run ('<strategy> seed <s>')."""
+    """`on_progress(key, done, total)` for the held-out set ('held-out') and each run ('<strategy> seed <s>').
+    `resume`: `out` holds a stopped bench of the same budget and checkpoints: its finished runs are kept, the
+    rest (and a held-out set left short) made again."""
     test_set = out / "held-out"
-    if test_set.exists():
-        raise FileExistsError(f"{out} holds a bench already: give another --out")
-    out.mkdir(parents=True, exist_ok=True)
+    meta: dict[str, object] = {
+        "config": config, "pushes": pushes, "test_pushes": test_pushes, "checkpoints": list(points),
+        "seeds": list(seeds), "strategies": list(strategies),
+    }  # fmt: skip
     specs = [
         RunSpec(s, seed, pushes, points, config, str(out / f"{s}-seed{seed}"), str(test_set), offline_check)
         for seed in seeds
         for s in strategies
     ]
-    meta: dict[str, object] = {
-        "config": config, "pushes": pushes, "test_pushes": test_pushes, "checkpoints": list(points),
-        "seeds": list(seeds), "strategies": list(strategies),
-    }  # fmt: skip
+    results = _finished_runs(out, meta, resume)
+    done = {(r.strategy, r.seed) for r in results}
+    results = [r for r in results if (r.strategy, r.seed) in {(s.strategy, s.seed) for s in specs}]
+    specs_left = [s for s in specs if (s.strategy, s.seed) not in done]
+    for spec in specs_left:
+        shutil.rmtree(spec.work, ignore_errors=True)  # a run cut short: made again from its seed
+    out.mkdir(parents=True, exist_ok=True)
     ctx = multiprocessing.get_context("spawn")
-    results: list[RunResult] = []
     with ctx.Manager() as manager, ProcessPoolExecutor(workers, mp_context=ctx) as pool:
         reports = manager.Queue()
 
@@ -104,9 +137,11 @@ def run_active_bench(
 
         try:
             on_progress("held-out", 0, test_pushes)
-            until_done({pool.submit(held_out_set, config, str(test_set), test_pushes, seeds[0])})
+            if _held_out_rows(test_set) != test_pushes:
+                shutil.rmtree(test_set, ignore_errors=True)
+                until_done({pool.submit(held_out_set, config, str(test_set), test_pushes, seeds[0])})
             on_progress("held-out", test_pushes, test_pushes)
-            until_done({pool.submit(_run_worker, spec, reports) for spec in specs})
+            until_done({pool.submit(_run_worker, spec, reports) for spec in specs_left})
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
             raise

@@ -48,6 +48,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
                    help="judge the exploration runs saved in this folder (no new ones); the planning part runs "
                    "there if it has not")  # fmt: skip
     p.add_argument("--no-planning", action="store_true", help="leave out the planning part")
+    p.add_argument("--resume", action="store_true", help="finish a stopped bench in --out (its finished runs kept)")
     p.add_argument("--plan-seeds", type=whole_number(1, 1000), default=5, help="planning runs a scenario and side")
     p.add_argument("--plan-clearance-m", type=number(0, 0.2), default=0.0,
                    help="the planning sides' base clearance (small enough that the fixed one collides)")  # fmt: skip
@@ -136,7 +137,7 @@ def _explore_runs(
         try:
             return run_active_bench(
                 args.config, out, args.strategies, seeds, args.pushes, args.test_pushes, points, args.workers,
-                not args.no_offline_check, progress,
+                not args.no_offline_check, progress, resume=args.resume,
             )  # fmt: skip
         except FileExistsError as exc:
             print_error(console, str(exc))
