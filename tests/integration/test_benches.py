@@ -226,6 +226,8 @@ def test_bench_active_compares_strategies_on_one_held_out_set_and_plans_with_the
     unsure = next(r for r in runs if r.strategy == "uncertainty")
     assert unsure.model_choices == 15  # every push after the first version asked its spreads
     assert (out / "learning_curves.png").stat().st_size > 10_000
+    for side in ("fixed", "spread-aware"):  # each side's executions, for `pushlab report plans --runs`
+        assert (out / "planning" / side / "plan_runs.json").stat().st_size > 1_000
     again = _bench("active", "--from", str(out), "--no-planning", expect=1)  # saved runs judged again
     assert "at least 3 seeds a strategy: 1 seeds" in _last(again) and "spread-aware" not in _last(again)
     taken = subprocess.run([PYTHON, "-m", "services.tools.cli", "bench", "active", "--out", str(out)], cwd=REPO,

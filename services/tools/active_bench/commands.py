@@ -158,9 +158,20 @@ def _planning(args: argparse.Namespace, out: Path, console: Console, goal: Goal)
         f"planning: model {artifact.name} (announced last in {source.name}); obstacle scenarios x {args.plan_seeds} "
         f"seeds, multi-step MPC + chained, base clearance {clearance * 1000:g} mm, fixed vs spread-aware"
     )
-    with console.status("planning runs against the in-process cell"):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+    ) as bars:
+        tasks: dict[str, object] = {}
+
+        def progress(side: str, done: int, total: int) -> None:
+            if side not in tasks:
+                tasks[side] = bars.add_task(f"planning, {side} clearance", total=total)
+            bars.update(tasks[side], completed=done)  # type: ignore[arg-type]
+
         fixed, aware = run_planning_part(args.config, out / "planning", artifact, clearance, args.plan_seeds,
-                                         args.workers)  # fmt: skip
+                                         args.workers, progress)  # fmt: skip
     console.print(planning_table((fixed, aware)))
     return judge_planning(fixed, aware, clearance, goal)
 

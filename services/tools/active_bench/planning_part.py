@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from lab_config import load_lab_config
 from protocols import model_artifact as ma
 from services.planner.config import PlannerConfig
 from services.runtime.goal_line import Goal
+from services.tools.plan_bench.bench_output import write_results
 from services.tools.plan_bench.plan_bench import BenchRun, RunResult, run_bench
 
 #: the box's contacts that count as hitting an obstacle (services/sim/collision_watch.py)
@@ -72,8 +74,15 @@ def planning_lab(config: str, out: Path, name: str, clearance_m: float, spread_a
 
 
 def run_planning_part(
-    config: str, out: Path, artifact: Path, clearance_m: float, seeds: int, workers: int
+    config: str,
+    out: Path,
+    artifact: Path,
+    clearance_m: float,
+    seeds: int,
+    workers: int,
+    on_done: Callable[[str, int, int], None] = lambda side, done, total: None,
 ) -> tuple[PlanningSide, PlanningSide]:
+    """Both sides' runs; `on_done(side, executions done, of)` as they finish."""
     cfg = load_lab_config(config).services.get("planner")
     cfg = cfg if isinstance(cfg, PlannerConfig) else PlannerConfig()
     scenarios = tuple(s for s in cfg.scenarios if s.has_obstacles)
@@ -84,7 +93,18 @@ def run_planning_part(
     sides = []
     for name, aware in (("fixed", False), ("spread-aware", True)):
         lab = planning_lab(config, out, name, clearance_m, aware)
-        sides.append(PlanningSide(name, run_bench(str(lab), artifact, scenarios, runs, workers, per_chunk=2)))
+        finished: list[RunResult] = []
+
+        def done(batch: list[RunResult], side: str = name, finished: list[RunResult] = finished) -> None:
+            finished.extend(batch)
+            on_done(side, len(finished), len(runs))
+
+        on_done(name, 0, len(runs))
+        side = PlanningSide(name, run_bench(str(lab), artifact, scenarios, runs, workers, done, per_chunk=2))
+        meta = {"model": str(artifact), "seeds": seeds, "clearance_m": clearance_m, "spread_aware": aware,
+                "scenarios": [s.name for s in scenarios]}  # fmt: skip
+        write_results(out / name, side.runs, meta)  # `pushlab report plans --runs` draws them
+        sides.append(side)
     return sides[0], sides[1]
 
 

@@ -103,3 +103,19 @@ def test_the_planning_part_needs_contacts_on_the_fixed_side_none_on_the_spread_s
     judge_planning(fixed, _side("spread-aware", [True, False, False], [0, 1, 0]), 0.0, worse)
     line = worse.line("t")
     assert "spread-aware: 1 box-obstacle contacts" in line and "success 1/3 vs fixed 2/3" in line
+
+
+def test_a_stopped_bench_is_resumed_only_with_resume_and_only_with_the_same_budget(tmp_path: Path):
+    from services.tools.active_bench.active_bench import _finished_runs
+
+    meta = {"pushes": 200, "test_pushes": 10, "checkpoints": [100, 200]}
+    assert _finished_runs(tmp_path, meta, resume=False) == []  # a new folder
+    (tmp_path / "held-out").mkdir()
+    with pytest.raises(FileExistsError, match="--resume"):
+        _finished_runs(tmp_path, meta, resume=False)
+    assert _finished_runs(tmp_path, meta, resume=True) == []  # stopped before any run finished
+    runs = [_run("random", 1, [20, 10])]
+    write_results(tmp_path, runs, meta)
+    assert _finished_runs(tmp_path, meta, resume=True) == runs
+    with pytest.raises(FileExistsError, match="checkpoints"):
+        _finished_runs(tmp_path, {**meta, "checkpoints": [50, 200]}, resume=True)
