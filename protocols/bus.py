@@ -386,6 +386,10 @@ class Bus:
                     return
                 try:
                     reply = handler(request)
+                except LookupError as exc:  # nothing to answer with (no model yet, an unknown id): said, not a fault
+                    log.debug("%s: %s", key, exc)
+                    query.reply_err(f"{type(exc).__name__}: {exc}".encode())
+                    return
                 except Exception as exc:
                     log.exception("handler for %s failed", key)
                     query.reply_err(f"{type(exc).__name__}: {exc}".encode())

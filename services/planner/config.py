@@ -74,10 +74,10 @@ class PlannerConfig(ServiceConfig):
     spread_aware: bool = Field(
         default=True,
         description="chance constraint (issue 26): with a model that has uncertainty, each push must leave the box "
-        "clear by the clearance plus its predicted spread's quantile at spread_confidence (services/planner/"
+        "clear by the clearance plus its predicted spread's quantile at spread_confidence_ratio (services/planner/"
         "spread_margins.py); off: the clearance alone, as the thesis plans",
     )
-    spread_confidence: float = Field(
+    spread_confidence_ratio: float = Field(
         default=0.95, ge=0.5, lt=1.0, description="one-sided probability that a push's outcome keeps the clearance"
     )
     spread_preference_weight: float = Field(

@@ -42,5 +42,5 @@ def planner_push_model(predictor: PushPredictor, lab: LabConfig, cfg: PlannerCon
     controls = ControlMap(lab.cell.box.footprint, cfg.push_angle_limit_rad, cfg.push_distance_range_m)
     factor = 0.0
     if cfg.spread_aware and predictor.has_uncertainty:
-        factor = quantile_factor(cfg.spread_confidence, predictor.tail_dof)
+        factor = quantile_factor(cfg.spread_confidence_ratio, predictor.tail_dof)
     return PushModel(predictor, controls, spread_factor=factor)

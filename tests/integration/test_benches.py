@@ -194,6 +194,7 @@ def _small_active_lab(tmp_path) -> str:  # type: ignore[no-untyped-def]
     learner = raw["services"]["learner"]
     learner["protocol"].update(epochs_count=2, train_steps_count=40)
     learner["uncertainty"]["ensemble_members_count"] = 2
+    raw["services"]["planner"]["max_pushes_count"] = 10  # a 30-push model may wander: the test times the parts only
     raw["services"]["planner"]["scenarios"] = [
         {"name": "beside_wall", "kind": "obstacle", "start": [-0.06, 0.0, 0.0], "goal": [0.03, 0.0, 0.0],
          "obstacles": [{"vertices_m": [[-0.15, 0.1], [0.15, 0.1], [0.15, 0.16], [-0.15, 0.16]], "height_m": 0.06}]}
@@ -226,8 +227,11 @@ def test_bench_active_compares_strategies_on_one_held_out_set_and_plans_with_the
     unsure = next(r for r in runs if r.strategy == "uncertainty")
     assert unsure.model_choices == 15  # every push after the first version asked its spreads
     assert (out / "learning_curves.png").stat().st_size > 10_000
+    from services.tools.plan_bench.bench_output import read_results as read_plan_runs
+
     for side in ("fixed", "spread-aware"):  # each side's executions, for `pushlab report plans --runs`
-        assert (out / "planning" / side / "plan_runs.json").stat().st_size > 1_000
+        side_meta, executions = read_plan_runs(out / "planning" / side / "plan_runs.json")
+        assert len(executions) == 1 and side_meta["spread_aware"] == (side == "spread-aware")
     again = _bench("active", "--from", str(out), "--no-planning", expect=1)  # saved runs judged again
     assert "at least 3 seeds a strategy: 1 seeds" in _last(again) and "spread-aware" not in _last(again)
     taken = subprocess.run([PYTHON, "-m", "services.tools.cli", "bench", "active", "--out", str(out)], cwd=REPO,

@@ -15,14 +15,18 @@ from services.runtime.goal_line import Goal, Limit
 if TYPE_CHECKING:  # the CLI parser imports the limits: no dataset or learner modules for that
     from services.tools.active_bench.active_run import RunResult
 
-ACTIVE_LIMITS = (
+EXPLORATION_LIMITS = (
     Limit("reach_share", "uncertainty reaches random's final test error by {limit} of the pushes (mean of seeds)", 0.6),
     Limit("final_ratio", "its final test error <= {limit}x random's", 1.0),
     Limit("online_offline_ratio", "each announced version within {limit}x of one trained offline on its pushes", 1.1),
     Limit("seeds", "at least {limit} seeds a strategy", 3, at_most=False),
+)
+PLANNING_LIMITS = (
     Limit("spread_contacts", "spread-aware planning: at most {limit} box-obstacle contacts", 0),
     Limit("success_drop", "its success at most {limit} below the fixed clearance's", 0.0),
 )
+#: both parts (`--no-planning`: the exploration part's alone)
+ACTIVE_LIMITS = EXPLORATION_LIMITS + PLANNING_LIMITS
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from rich.console import Console
 from lab_config import DEFAULT_CONFIG, load_lab_config
 from services.runtime.commands import Command, number, print_error, whole_number
 from services.runtime.goal_line import Goal, goal_argument, goal_of
-from services.tools.active_bench.active_figures import ACTIVE_LIMITS
+from services.tools.active_bench.active_figures import ACTIVE_LIMITS, EXPLORATION_LIMITS
 
 if TYPE_CHECKING:
     from services.tools.active_bench.active_run import RunResult
@@ -62,7 +62,7 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     from services.tools.active_bench.active_report import curves_plot, curves_table, offline_line, runs_table
     from services.tools.active_bench.active_run import learner_config
 
-    goal = goal_of(args, ACTIVE_LIMITS)
+    goal = goal_of(args, EXPLORATION_LIMITS if args.no_planning else ACTIVE_LIMITS)
     if not console.is_terminal and console.width < 130:  # a log file: room for the tables' columns
         console = Console(file=console.file, width=130)
     lab = load_lab_config(args.config)

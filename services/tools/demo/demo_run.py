@@ -147,7 +147,11 @@ class DemoDriver:
             bus.open(retry_for_s=30)
             with bus:
                 watch = DemoWatch(bus)
-                self._phases(bus, watch, stop)
+                try:
+                    self._phases(bus, watch, stop)
+                finally:
+                    with watch.lock:  # every online version heard, those finished after exploring ended too
+                        self.outcome.learning = list(watch.learning)
                 self.outcome.restarts = watch.restarts()
         except (DemoError, BusError, ValueError, OSError) as exc:
             self.outcome.error = str(exc)
@@ -210,8 +214,6 @@ class DemoDriver:
                 # the explorer ends early when the learner's stopping rule holds (stop_when_learned): its note
                 self.outcome.exploration_stop = push_dataset.read_stop_note(self.paths.dataset, self.robot_id) or ""
                 stop.wait(0.5)
-        with watch.lock:
-            self.outcome.learning = list(watch.learning)
         self.outcome.explored = n
         if first is not None:
             self.outcome.explore_s = time.monotonic() - first[0]
