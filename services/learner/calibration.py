@@ -59,6 +59,22 @@ def joint_reach(maha2: Vec, tail_dof: float | None = None) -> Vec:
     return np.asarray(special.fdtr(3.0, nu, q * nu / (nu - 2.0) / 3.0), dtype=float)
 
 
+def marginal_bound(level: float, tail_dof: float | None = None) -> float:
+    """The |residual| / std at which `marginal_reach` is `level`: inside the level's interval is at or below it."""
+    nu = _checked_dof(tail_dof)
+    if nu is None:
+        return float(math.sqrt(2.0) * special.erfinv(level))
+    return float(special.stdtrit(nu, (1.0 + level) / 2.0) / math.sqrt(nu / (nu - 2.0)))
+
+
+def joint_bound(level: float, tail_dof: float | None = None) -> float:
+    """The Mahalanobis distance^2 at which `joint_reach` is `level`: inside the level's ellipsoid is at or below."""
+    nu = _checked_dof(tail_dof)
+    if nu is None:
+        return float(special.chdtri(3.0, 1.0 - level))
+    return float(special.fdtri(3.0, nu, level) * 3.0 * (nu - 2.0) / nu)
+
+
 def negative_log_likelihood(maha2: Vec, log_det: Vec, tail_dof: float | None = None) -> Vec:
     """Per push, nats: of the Gaussian or Student-t law with the covariance whose log-determinant is `log_det`."""
     nu = _checked_dof(tail_dof)

@@ -29,9 +29,9 @@ from protocols.model_uncertainty import (
 from protocols.se2 import wrap_angle
 from services.learner.calibration import (
     LEVELS,
-    joint_reach,
+    joint_bound,
     mahalanobis2_and_log_det,
-    marginal_reach,
+    marginal_bound,
     negative_log_likelihood,
 )
 from services.learner.config import LearnerConfig
@@ -85,20 +85,36 @@ def _outer(scales: np.ndarray) -> np.ndarray:
     return d[None, :, None] * d[None, None, :]
 
 
-def _coverage_gaps(
-    cov: np.ndarray, r: np.ndarray, scales: np.ndarray, tail_dof: float | None = None
-) -> dict[str, list[float]]:
+class _CoverageGaps:
     """|observed - nominal| at each level of LEVELS, per output (0, 1, 2) and joint, of covariances `cov` with
     output i's variance times scales[i] (covariances times sqrt(scales[i] scales[j])), of the Gaussian law or the
-    Student-t with `tail_dof` degrees of freedom."""
-    c = cov * _outer(scales)
-    maha2, _ = mahalanobis2_and_log_det(c, r)
-    z = np.abs(r) / np.sqrt(np.diagonal(c, axis1=1, axis2=2))
-    gaps = {"joint": [abs(float((joint_reach(maha2, tail_dof) <= lv).mean()) - lv) for lv in LEVELS]}
-    for j in range(3):
-        reach = marginal_reach(z[:, j], tail_dof)
-        gaps[str(j)] = [abs(float((reach <= lv).mean()) - lv) for lv in LEVELS]
-    return gaps
+    Student-t with `tail_dof` degrees of freedom, for the many scales a recalibration tries. What does not change
+    with the scales is computed once: the Mahalanobis form's terms r_i r_j (cov^-1)_ij, each output's standardised
+    residual, and each law's region bounds (a region's reach grows with the distance, so an outcome inside the
+    level-l region is one at or below the level's bound: no distribution function per try)."""
+
+    def __init__(self, cov: np.ndarray, r: np.ndarray) -> None:
+        self.terms = (r[:, :, None] * r[:, None, :] * np.linalg.inv(cov)).reshape(len(r), 9)
+        self.z = np.abs(r) / np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
+        self._bounds: dict[float | None, tuple[list[float], list[float]]] = {}
+
+    def _bounds_of(self, tail_dof: float | None) -> tuple[list[float], list[float]]:
+        if tail_dof not in self._bounds:
+            self._bounds[tail_dof] = (
+                [joint_bound(lv, tail_dof) for lv in LEVELS],
+                [marginal_bound(lv, tail_dof) for lv in LEVELS],
+            )
+        return self._bounds[tail_dof]
+
+    def __call__(self, scales: np.ndarray, tail_dof: float | None = None) -> dict[str, list[float]]:
+        d = np.sqrt(scales)
+        maha2 = self.terms @ (1.0 / np.outer(d, d)).reshape(9)
+        z = self.z / d
+        joint, marginal = self._bounds_of(tail_dof)
+        gaps = {"joint": [abs(float((maha2 <= b).mean()) - lv) for lv, b in zip(LEVELS, joint, strict=True)]}
+        for j in range(3):
+            gaps[str(j)] = [abs(float((z[:, j] <= b).mean()) - lv) for lv, b in zip(LEVELS, marginal, strict=True)]
+        return gaps
 
 
 def _worst(gaps: dict[str, list[float]]) -> float:
@@ -129,28 +145,31 @@ class CovarianceScales:
     nll: float = math.nan  # mean per push on the set it was fitted on, nats
 
 
-def fit_scales(cov: np.ndarray, r: np.ndarray, tail_dof: float | None = None) -> CovarianceScales:
+def fit_scales(
+    cov: np.ndarray, r: np.ndarray, tail_dof: float | None = None, table: _CoverageGaps | None = None
+) -> CovarianceScales:
     """Scales that bring the 68 % and 95 % regions (each output and joint) of covariances `cov` (n, 3, 3) closest
     to nominal for residuals `r` (n, 3), for one law: first one scale for all; then, where it narrows the worst
     gap further, one per output (each output's variance to its own best, then a common factor for the joint)."""
     ones = np.ones(3)
+    gaps = table if table is not None else _CoverageGaps(cov, r)
 
     def worst(scales: np.ndarray) -> float:
-        return _worst(_coverage_gaps(cov, r, scales, tail_dof))
+        return _worst(gaps(scales, tail_dof))
 
     single = float(min(SCALE_GRID, key=lambda v: worst(ones * v)))
     per = np.full(3, single)
     for j in range(3):
         key, pick = str(j), np.arange(3) == j
         per[j] = min(OUTPUT_SCALE_GRID * single,
-                     key=lambda v: max(_coverage_gaps(cov, r, np.where(pick, v, per), tail_dof)[key]))  # fmt: skip
+                     key=lambda v: max(gaps(np.where(pick, v, per), tail_dof)[key]))  # fmt: skip
     balanced = per * min(BALANCE_GRID, key=lambda v: worst(per * v))
     single_gap, per_gap = worst(ones * single), worst(balanced)
     outputs = ones if per_gap >= single_gap else balanced / single
     maha2, log_det = mahalanobis2_and_log_det(cov * _outer(outputs * single), r)
     nll = float(negative_log_likelihood(maha2, log_det, tail_dof).mean())
     return CovarianceScales(single, (float(outputs[0]), float(outputs[1]), float(outputs[2])),
-                            _worst(_coverage_gaps(cov, r, ones)), min(single_gap, per_gap), tail_dof, nll)  # fmt: skip
+                            _worst(gaps(ones)), min(single_gap, per_gap), tail_dof, nll)  # fmt: skip
 
 
 def fit_law(cov: np.ndarray, r: np.ndarray) -> CovarianceScales:
@@ -159,8 +178,9 @@ def fit_law(cov: np.ndarray, r: np.ndarray) -> CovarianceScales:
     more than TAIL_MIN_NLL_GAIN). Outcomes heavier-tailed than a Gaussian put too many inside its 68 % region and
     too few inside its 95 % one, which no scale mends; the tails' weight is a question of likelihood, which a few
     hundred pushes answer more steadily than the coverage of two levels."""
-    gaussian = fit_scales(cov, r)
-    best = min((fit_scales(cov, r, dof) for dof in TAIL_DOF_GRID), key=lambda f: f.nll)
+    table = _CoverageGaps(cov, r)  # one for every law tried
+    gaussian = fit_scales(cov, r, table=table)
+    best = min((fit_scales(cov, r, dof, table) for dof in TAIL_DOF_GRID), key=lambda f: f.nll)
     return best if best.nll < gaussian.nll - TAIL_MIN_NLL_GAIN else gaussian
 
 
