@@ -1,8 +1,8 @@
 """Learner bus wiring: announce each model artifact that appears under models_dir (written by `pushlab train` or
-`pushlab search`, here or on shared storage), and answer prediction queries with any announced model. With
-`[online] dataset_dir`, also train versions on that growing dataset in a background thread
-(`online_learning.py`) and publish each on `learner/progress`; the kept ones land in models_dir and are
-announced like any other."""
+`pushlab search`, here or on shared storage) once, a restarted learner included (`announcement_ledger.py`), and
+answer prediction queries with any model there. With `[online] dataset_dir`, also train versions on that
+growing dataset in a background thread (`online_learning.py`) and publish each on `learner/progress`; the kept
+ones land in models_dir and are announced like any other."""
 
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ from protocols.messages import ModelAnnouncement, PredictReply, PredictRequest
 from protocols.messages.model import Covariance
 from protocols.model_artifact import pose_inputs
 from protocols.model_shelf import ModelShelf, ShelvedModel
+from services.learner.announcement_ledger import AnnouncementLedger
 from services.learner.config import LearnerConfig
 from services.learner.features import FeatureError
 from services.runtime.service_node import ServiceNode
@@ -136,8 +137,13 @@ def run(node: ServiceNode) -> None:
     node.ready(f"watching {config.models_dir}" + (f"; learning online from {config.online.dataset_dir}"
                                                    if config.online.dataset_dir else ""))  # fmt: skip
     reported: set[Path] = set()
+    ledger = AnnouncementLedger(Path(config.models_dir))  # what a predecessor on this folder announced
     while not node.stop.is_set():
         for model in shelf.scan():
+            if ledger.announced(model):  # served, not announced again: a planner would switch back to it
+                log.debug("%s was announced before this learner started", model.manifest.model_id)
+                continue
+            ledger.record(model)
             publisher.put(announcement(model))
             node.event("info", "model_announced", f"{model.manifest.model_id} ({model.manifest.architecture})")
         for folder, why in shelf.unreadable.items():

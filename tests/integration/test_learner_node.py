@@ -1,6 +1,6 @@
-"""The learner node as a process on the bus: an artifact written into models_dir is announced (a broken one is
-reported, not fatal), predictions over `learner/predict` equal the artifact's own (a pose model's with the
-request's box poses), and bad queries get errors that name what is wrong."""
+"""The learner node as a process on the bus: an artifact written into models_dir is announced once (a broken one is
+reported, not fatal; a restarted learner announces only what is new), predictions over `learner/predict` equal the
+artifact's own (a pose model's with the request's box poses), and bad queries get errors that name what is wrong."""
 
 from __future__ import annotations
 
@@ -85,6 +85,15 @@ def test_models_are_announced_and_answer_predictions(tmp_path: Path) -> None:
             assert np.array(reply.transforms) == pytest.approx(expected, abs=1e-9)
             with pytest.raises(BusError, match=f"model {posed_id} takes the box's pose: give box_poses"):
                 bus.query(topics.PREDICT, PredictRequest(model_id=posed_id, pushes=rows), timeout_s=10)
+        before = [a.model_id for a in announced]
+        with service_process(path, bus, "learner", tmp_path / "learner-2.log"):  # a restart on the same folder
+            later = save_model(train_model("B0", data, cfg, seed=1), models, {"test_se2_m": 0.02})
+            wait_for(lambda: [a for a in announced if Path(a.artifact_path) == later.resolve()], 20,
+                     "the model written after the restart announced")  # fmt: skip
+            reply = bus.query(topics.PREDICT, PredictRequest(model_id=ann.model_id, pushes=rows), timeout_s=10)
+            assert reply.model_id == ann.model_id, "the restarted learner serves its predecessor's models"
+    # one publisher, in order: a version announced again would have come before the new one
+    assert [a.model_id for a in announced] == [*before, later.name], "a restarted learner announced a version again"
 
 
 def test_online_learning_follows_a_growing_dataset_and_announces_the_versions_it_keeps(tmp_path: Path) -> None:
