@@ -56,6 +56,17 @@ def wait_for(predicate: Callable[[], object], timeout_s: float, what: str, perio
         pytest.fail(f"timed out waiting for {exc}")
 
 
+def trainer_processes(pid: int) -> list:
+    """A learner's online trainers (its process pool's spawned worker, there once a version is training)."""
+    import psutil
+
+    try:
+        children = psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+    return [c for c in children if "multiprocessing" in " ".join(c.cmdline())]
+
+
 def write_lab_config(
     directory: Path, services: str, *, lab_id: str = "test", port: int | None = None, launcher: str = ""
 ) -> Path:

@@ -1,6 +1,7 @@
-"""`pushlab demo --quick` end to end (every service a process: explore, learn, plan, execute), and its outputs
-agree with each other: the dataset's rows are the push samples of the session MCAP, the model errors on the
-page are the artifacts' own, the MPC reached the goal or the page says why not, every figure it names exists."""
+"""`pushlab demo --quick` end to end (every service a process: explore, learn, plan, execute), with the explorer and
+then the learner (mid-training) killed, and its outputs agree with each other: the dataset's rows are the push
+samples of the session MCAP, the model errors on the page are the artifacts' own, the MPC reached the goal or the
+page says why not, every figure it names exists."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,13 +18,14 @@ import numpy as np
 import psutil
 import pytest
 
-from protocols import push_dataset
+from protocols import codec, push_dataset
 from protocols.foxglove_view import SCENE_TOPIC, TF_TOPIC
 from protocols.mcap_log import read_bus_messages
+from protocols.messages import LearningProgress, ModelAnnouncement
 from protocols.model_artifact import load_artifact
 from services.runtime.python_process import start_python, stop_process
 from services.runtime.service_processes import lab_file_text, sim_sections
-from tests.helpers import REPO, needs, wait_for
+from tests.helpers import REPO, needs, trainer_processes, wait_for
 
 ADDRESS = "127.0.0.51"
 # the whole loop, smaller than --quick's 120 pushes and up to 150 MPC pushes (there 240 CPU-s, 250 s wall): every
@@ -38,6 +41,8 @@ class DemoRun:
     out: Path
     stdout: str
     returncode: int
+    learner_killed_ns: int  # when the learner was killed mid-training (wall clock, the session log's)
+    rows_at_learner_kill: int
 
 
 @pytest.fixture(scope="module")
@@ -64,10 +69,17 @@ def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
         explorer = wait_for(lambda: _service_process("explorer", config), 10, "the explorer process")
         assert isinstance(explorer, psutil.Process)
         explorer.kill()
+        # the learner killed mid-training (its first online version): exploring goes on, the restarted learner
+        # learns from the dataset it finds
+        learner = wait_for(lambda: _service_process("learner", config), 10, "the learner process")
+        assert isinstance(learner, psutil.Process)
+        wait_for(lambda: trainer_processes(learner.pid) or demo.poll() is not None, 240, "the online trainer at work")
+        killed_ns, rows_then = time.time_ns(), _rows(out / "dataset")
+        learner.kill()
         stdout, _ = demo.communicate(timeout=420)
     finally:
         stop_process(demo)  # reaped however the wait above ended
-    return DemoRun(out, stdout, demo.returncode)
+    return DemoRun(out, stdout, demo.returncode, killed_ns, rows_then)
 
 
 def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(quick_demo: DemoRun) -> None:
@@ -114,6 +126,26 @@ def test_quick_demo_runs_the_whole_loop_and_its_outputs_agree(quick_demo: DemoRu
     # the kill above: one restart at least (a loaded host may have the launcher restart a late-beating one too)
     restarts = summary["restarts"].get("explorer", 0)
     assert restarts >= 1 and f"explorer {restarts}" in page, summary["restarts"]
+
+
+def test_a_learner_killed_mid_training_stops_no_push_trains_again_and_announces_no_version_twice(
+    quick_demo: DemoRun,
+) -> None:
+    out = quick_demo.out
+    assert quick_demo.returncode == 0, quick_demo.stdout[-6000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["restarts"].get("learner", 0) >= 1, summary["restarts"]
+    assert quick_demo.rows_at_learner_kill < summary["dataset_rows"], "exploring went on without the learner"
+    logged = [m for mcap in sorted(Path(summary["session"]).glob("*.mcap")) for m in read_bus_messages(mcap)]
+    after = [codec.decode(LearningProgress, m.payload) for m in logged
+             if m.key.endswith("/learner/progress") and m.log_time_ns > quick_demo.learner_killed_ns]  # fmt: skip
+    assert after, "no version from the restarted learner"
+    assert after[0].pushes_seen >= quick_demo.rows_at_learner_kill, "it learned from the dataset it found"
+    announced = [codec.decode(ModelAnnouncement, m.payload).model_id for m in logged
+                 if m.key.endswith("/learner/model")]  # fmt: skip
+    assert announced and len(announced) == len(set(announced)), f"a version announced twice: {announced}"
+    for folder in (p for p in (out / "models").iterdir() if p.is_dir()):
+        load_artifact(folder)  # every version whole: none half-written by the killed trainer
 
 
 def test_the_report_page_renders_in_a_browser(quick_demo: DemoRun, tmp_path: Path) -> None:

@@ -20,7 +20,7 @@ from services.learner.model_runs import save_model, train_model
 from services.learner.probabilistic import with_constant_covariance
 from services.learner.training_data import load_training_data
 from services.runtime.service_processes import service_process, throwaway_lab
-from tests.helpers import wait_for
+from tests.helpers import trainer_processes, wait_for
 
 FIXTURE = Path(__file__).parents[2] / "datasets" / "fixtures" / "protocol2-400"
 
@@ -137,17 +137,6 @@ def test_online_learning_follows_a_growing_dataset_and_announces_the_versions_it
     assert len({a.model_id for a in announced}) == len(announced), "a version announced twice"
 
 
-def _trainers(pid: int) -> list:
-    """The learner's training process (its process pool's spawned worker), if it has started one."""
-    import psutil
-
-    try:
-        children = psutil.Process(pid).children(recursive=True)
-    except psutil.NoSuchProcess:
-        return []
-    return [c for c in children if "multiprocessing" in " ".join(c.cmdline())]
-
-
 def test_a_learner_killed_mid_training_leaves_no_trainer_no_half_version_and_its_successor_goes_on(tmp_path) -> None:
     import shutil
 
@@ -171,7 +160,7 @@ def test_a_learner_killed_mid_training_leaves_no_trainer_no_half_version_and_its
     with throwaway_lab("onlinekill", sections, tmp_path) as (_lab, bus, path):
         bus.subscribe(topics.LEARNER_PROGRESS, lambda m, k: (lock.acquire(), progress.append(m), lock.release()))
         with service_process(path, bus, "learner", tmp_path / "learner-1.log") as first:
-            found = wait_for(lambda: _trainers(first.pid), 30, "the learner's trainer at work")
+            found = wait_for(lambda: trainer_processes(first.pid), 30, "the learner's trainer at work")
             trainer = found[0] if isinstance(found, list) else None
             assert trainer is not None
             first.kill()  # SIGKILL, mid-training
