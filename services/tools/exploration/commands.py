@@ -19,6 +19,8 @@ EXPLORE_LIMITS = (
     Limit("pushes_per_hour", "one robot >= {limit} pushes/h", 10_000, at_most=False),
     Limit("floor_ratio", "<= {limit}x the in-process floor", 1.5),
     Limit("farm_speedup", "a farm >= {limit}x one robot", 1.5, at_most=False),
+    # issue 26: training while exploring must not slow the lab's pushes by more than 15 %
+    Limit("online_rate_ratio", "training online >= {limit}x the push rate without", 0.85, at_most=False),
 )
 
 HOSTS_LIMITS = (
@@ -89,10 +91,15 @@ def _explore(args: argparse.Namespace, console: Console) -> int:
 
 
 def _bench_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="lab_config file (default: embedded)")
     p.add_argument("--pushes", type=whole_number(10, 100_000), default=150, help="one robot's pushes")
     p.add_argument("--farm-pushes", type=whole_number(10, 100_000), default=200, help="the farm's pushes")
     p.add_argument("--floor-pushes", type=whole_number(5, 100_000), default=60, help="in-process pushes")
     p.add_argument("--robots", type=whole_number(1, 8), default=2, help="farm size (1: no farm run)")
+    p.add_argument(
+        "--online-pushes", type=whole_number(0, 100_000), default=0,
+        help="also one robot with the learner training online vs without, this many pushes each (0: not run)",
+    )  # fmt: skip
     goal_argument(p, EXPLORE_LIMITS)
 
 
@@ -101,7 +108,7 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
 
     result = eb.run_explore_bench(
         args.pushes, args.farm_pushes, args.floor_pushes, args.robots, console,
-        progress=lambda s: console.print(f"[dim]{s}[/]"),
+        progress=lambda s: console.print(f"[dim]{s}[/]"), config=Path(args.config), online_pushes=args.online_pushes,
     )  # fmt: skip
     table = Table(title="exploration: pushes per wall-clock hour (start-up excluded), this machine")
     for col in ("mode", "pushes", "pushes/h", "s/push"):
@@ -111,17 +118,29 @@ def _bench(args: argparse.Namespace, console: Console) -> int:
     rows.append(("full pipeline, 1 robot (all processes, MCAP)", result.one.samples, result.one.pushes_per_hour))
     if result.farm is not None:
         rows.append((f"full pipeline, farm of {result.robots}", result.farm.samples, result.farm.pushes_per_hour))
+    if result.online is not None:
+        o = result.online
+        rows.append(("1 robot, no learner (same seed)", o.without.samples, o.without.pushes_per_hour))
+        rows.append(("1 robot, learner training online", o.with_learning.samples, o.with_learning.pushes_per_hour))
     for name, n, rate in rows:
         table.add_row(name, str(n), f"{rate:,.0f}", f"{3600 / rate:.3f}" if rate else "-")
     console.print(table)
     console.print(
-        f"pipeline / floor: {result.floor_ratio:.2f}x slower; farm / one robot: {result.farm_speedup:.2f}x; "
-        f"MCAP recorded: {result.recorded_bytes / 1e6:.0f} MB; floor interventions {result.floor.interventions}; "
+        f"pipeline / floor: {result.floor_ratio:.2f}x slower; "
+        + (f"farm / one robot: {result.farm_speedup:.2f}x; " if result.farm is not None else "")
+        + f"MCAP recorded: {result.recorded_bytes / 1e6:.0f} MB; floor interventions {result.floor.interventions}; "
         f"thesis: about 450 pushes per hour on the real robot"
     )
+    if result.online is not None:
+        o = result.online
+        console.print(
+            f"online training: {len(o.versions)} versions ({sum(v.accepted for v in o.versions)} kept) in "
+            f"{o.training_s:.0f} s of training, the trainer at work {100 * o.busy_fraction:.0f} % of the exploration; "
+            f"push rate {o.ratio:.2f}x without"
+        )
     goal = goal_of(args, EXPLORE_LIMITS)
     result.judge(goal)
-    title = goal.text() if result.farm else "; ".join(goal.words(k) for k in ("pushes_per_hour", "floor_ratio"))
+    title = "; ".join(goal.words(k) for k in result.judged)
     console.print(goal.line(title), soft_wrap=True)
     return goal.exit_code
 

@@ -1,6 +1,7 @@
 """`pushlab bench explore`: pushes per wall-clock hour of the full exploration pipeline (launcher, recorder, sim,
 robot through ur_rtde, camera, explorer; snapshots, localisation, MCAP recording) for one robot and for a farm,
-next to the in-process floor measured in the same run (`in_process_floor.py`)."""
+next to the in-process floor measured in the same run (`in_process_floor.py`); with `--online-pushes`, one robot's
+rate with the learner training online against the same exploration without it (`online_rate.py`)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from lab_config import DEFAULT_CONFIG, LabConfig, load_lab_config
 from services.runtime.goal_line import Goal
 from services.tools.exploration.exploration_run import ExploreOutcome, plan_robot_labs, run_exploration
 from services.tools.exploration.in_process_floor import FloorResult, run_floor
+from services.tools.exploration.online_rate import OnlineRate, learning_lab, logged_versions, without_learner_lab
 
 
 @dataclass
@@ -26,6 +28,7 @@ class ExploreBench:
     farm: ExploreOutcome | None
     robots: int
     recorded_bytes: int
+    online: OnlineRate | None = None
 
     @property
     def floor_ratio(self) -> float:
@@ -37,12 +40,32 @@ class ExploreBench:
             return 0.0
         return self.farm.pushes_per_hour / self.one.pushes_per_hour
 
+    @property
+    def judged(self) -> tuple[str, ...]:
+        """The limits this run judges: the farm's and the online run's only where they ran."""
+        return (
+            ("pushes_per_hour", "floor_ratio")
+            + (("farm_speedup",) if self.farm is not None else ())
+            + (("online_rate_ratio",) if self.online is not None else ())
+        )
+
     def judge(self, goal: Goal) -> None:
-        """The limits `pushes_per_hour`, `floor_ratio` and (with a farm) `farm_speedup` (`pushlab bench explore`)."""
+        """The limits of `judged` (`pushlab bench explore`)."""
         goal.judge("pushes_per_hour", self.one.pushes_per_hour, f"one robot {self.one.pushes_per_hour:,.0f}/h")
         goal.judge("floor_ratio", self.floor_ratio, f"{self.floor_ratio:.2f}x the floor")
         if self.farm is not None:
             goal.judge("farm_speedup", self.farm_speedup, f"farm of {self.robots} {self.farm_speedup:.2f}x one robot")
+        if self.online is not None:
+            o = self.online
+            shown = f"training online {o.ratio:.2f}x the push rate without ({len(o.versions)} versions)"
+            goal.judge("online_rate_ratio", o.ratio if o.versions else None, shown)
+
+
+def _online_rate(lab: LabConfig, work: Path, pushes: int, console: Console, runs: Path) -> OnlineRate:
+    """The same exploration (seed, pushes) without a learner, then with the learner training online on it."""
+    without = _pipeline(without_learner_lab(lab, work / "without-labs"), work, "without", pushes, 1, console, runs)
+    learning = _pipeline(learning_lab(lab, work / "learning-labs"), work, "learning", pushes, 1, console, runs)
+    return OnlineRate(without, learning, logged_versions(learning))
 
 
 def _pipeline(
@@ -85,7 +108,9 @@ def run_explore_bench(
     console: Console,
     progress: Callable[[str], None] = print,
     config: Path = DEFAULT_CONFIG,
+    online_pushes: int = 0,
 ) -> ExploreBench:
+    """`online_pushes` > 0: also the push rate with online training against without (`online_rate.py`)."""
     lab = load_lab_config(config)
     with tempfile.TemporaryDirectory(prefix="pushlab-explore-bench-") as tmp:
         work = Path(tmp)
@@ -99,4 +124,8 @@ def run_explore_bench(
             progress(f"full pipeline, a farm of {robots}: {farm_pushes} pushes")
             farm = _pipeline(lab, work, "farm", farm_pushes, robots, console, runs)
         recorded = sum(p.stat().st_size for p in runs.rglob("*.mcap"))
-    return ExploreBench(floor, one, farm, robots, recorded)
+        online = None
+        if online_pushes:
+            progress(f"one robot without a learner, then with it training online: {online_pushes} pushes each")
+            online = _online_rate(lab, work, online_pushes, console, runs)
+    return ExploreBench(floor, one, farm, robots, recorded, online)
