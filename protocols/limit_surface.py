@@ -97,18 +97,22 @@ def predict_transforms(
     inputs: Vec,
     length_m: float,
     width_m: float,
-    c_m: float,
-    pusher_friction: float,
+    c_m: float | Vec,
+    pusher_friction: float | Vec,
     steps: int = 40,
 ) -> Vec:
     """(n, 3) transforms (x_T, y_T, gamma_T) P -> P' in P's frame for (n, 5) thesis inputs (x_A, y_A, alpha,
-    beta, d)."""
+    beta, d); `c_m` and `pusher_friction` one for all or one per push (a fit tries many at once)."""
     x = np.atleast_2d(np.asarray(inputs, dtype=float))
     if x.shape[1] != 5:
         raise ValueError(f"inputs must be (n, 5) rows of x_A, y_A, alpha, beta, d; got {x.shape}")
     if not np.all(np.isfinite(x)):
         raise ValueError("inputs hold NaN or infinite values")
-    if not (c_m > 0 and pusher_friction >= 0 and length_m > 0 and width_m > 0 and steps >= 1):
+    c_arr, mu_arr = np.asarray(c_m, dtype=float), np.asarray(pusher_friction, dtype=float)
+    if any(a.ndim and a.shape != (len(x),) for a in (c_arr, mu_arr)):
+        raise ValueError(f"c and mu: one value or one per push ({len(x)}); got {c_arr.shape} and {mu_arr.shape}")
+    finite = np.all(np.isfinite(c_arr)) and np.all(np.isfinite(mu_arr))
+    if not (finite and np.all(c_arr > 0) and np.all(mu_arr >= 0) and length_m > 0 and width_m > 0 and steps >= 1):
         raise ValueError(f"limit surface parameters out of range: c {c_m} m, mu {pusher_friction}, steps {steps}")
     n = len(x)
     heading = x[:, 2] + x[:, 3]
@@ -123,7 +127,7 @@ def predict_transforms(
         local = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], axis=1)
         v_local = np.stack([c * direction[:, 0] + s * direction[:, 1], -s * direction[:, 0] + c * direction[:, 1]], 1)
         touching, contact, normal = _nearest_edge(local, half_l, half_w)
-        twist = pushed_twist(contact, normal, v_local, c_m, pusher_friction) * (ds * touching)[:, None]
+        twist = pushed_twist(contact, normal, v_local, c_arr, mu_arr) * (ds * touching)[:, None]
         # the twist's displacement (object frame) into P's frame
         pose[:, 0] += c * twist[:, 0] - s * twist[:, 1]
         pose[:, 1] += s * twist[:, 0] + c * twist[:, 1]

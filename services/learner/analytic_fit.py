@@ -29,6 +29,16 @@ def _error(data: PushData, footprint: Footprint, c_m: float, mu: float, w: float
     return float(se2_distance_arrays(pred, data.y, w).mean())
 
 
+def _grid_errors(data: PushData, footprint: Footprint, grid: list[tuple[float, float]], w: float) -> list[float]:
+    """`_error` at each (c, mu) of `grid`, in one integration of the pushes repeated once per point."""
+    n = len(data)
+    c = np.repeat([g[0] for g in grid], n)
+    mu = np.repeat([g[1] for g in grid], n)
+    pred = predict_transforms(np.tile(data.x, (len(grid), 1)), footprint.length_m, footprint.width_m, c, mu, STEPS)
+    errors = se2_distance_arrays(pred, np.tile(data.y, (len(grid), 1)), w).reshape(len(grid), n)
+    return [float(e.mean()) for e in errors]
+
+
 def fit_analytic(
     train: PushData, footprint: Footprint, rotation_weight: float, data_ref: ma.DataRef, seed: int = 0,
     model_id: str | None = None,
@@ -40,10 +50,10 @@ def fit_analytic(
         train = train.subset(np.random.default_rng(seed).choice(len(train), FIT_ROWS_MAX, replace=False))
     half_diag = math.hypot(footprint.length_m, footprint.width_m) / 2
     best = (math.inf, 0.5 * half_diag, 0.3)
-    for ratio in np.linspace(*C_RATIO_RANGE, 8):
-        for mu in np.linspace(*MU_RANGE, 7):
-            err = _error(train, footprint, float(ratio) * half_diag, float(mu), rotation_weight)
-            best = min(best, (err, float(ratio) * half_diag, float(mu)))
+    grid = [(float(ratio) * half_diag, float(mu)) for ratio in np.linspace(*C_RATIO_RANGE, 8)
+            for mu in np.linspace(*MU_RANGE, 7)]  # fmt: skip
+    for (c_grid, mu_grid), err in zip(grid, _grid_errors(train, footprint, grid, rotation_weight), strict=True):
+        best = min(best, (err, c_grid, mu_grid))
     step_c, step_mu = 0.08 * half_diag, 0.12
     err, c_m, mu = best
     while step_c > 0.002 * half_diag:

@@ -64,3 +64,21 @@ def test_a_batch_equals_its_rows_and_bad_input_is_refused() -> None:
         predict_transforms(rows[:1], L, W, -0.1, 0.4)
     with pytest.raises(ValueError, match=r"\(n, 5\)"):
         predict_transforms(rows[:, :4], L, W, 0.1, 0.4)
+
+
+def test_parameters_per_push_equal_one_call_per_push_and_bad_ones_are_refused() -> None:
+    """What the analytic fit's grid uses: the pushes repeated, each with its own c and mu."""
+    rng = np.random.default_rng(3)
+    rows = np.column_stack(
+        [rng.uniform(-0.1, 0.1, 5), np.full(5, -W / 2), np.full(5, math.pi / 2), rng.uniform(-0.5, 0.5, 5),
+         rng.uniform(0.005, 0.03, 5)]
+    )  # fmt: skip
+    c, mu = rng.uniform(0.03, 0.13, 5), rng.uniform(0.0, 1.2, 5)
+    batch = predict_transforms(rows, L, W, c, mu)
+    for i in range(5):
+        assert np.array_equal(predict_transforms(rows[i : i + 1], L, W, float(c[i]), float(mu[i]))[0], batch[i])
+    with pytest.raises(ValueError, match=r"one value or one per push \(5\)"):
+        predict_transforms(rows, L, W, c[:3], 0.4)
+    for bad_c, bad_mu in ((np.where(np.arange(5) == 2, np.nan, c), mu), (c, np.where(np.arange(5) == 1, -0.1, mu))):
+        with pytest.raises(ValueError, match="out of range"):
+            predict_transforms(rows, L, W, bad_c, bad_mu)
