@@ -108,8 +108,8 @@ class OnlineConfig(BaseModel):
     idle_priority: bool = Field(
         default=True,
         description="the trainer runs only on a core nothing else wants (Linux SCHED_IDLE): the lab's pushes come "
-        "first (0.90x the push rate without learning, measured; one version in 400 pushes on 2 busy cores); off: "
-        "nice +nice_increment (0.78x; a version every ~110 pushes), what a demo that stops by the curve needs",
+        "first (bench explore --online-pushes 600: 0.91x the push rate without learning, 3 versions, the trainer at "
+        "work 68 % of the time, 2 cores); off: nice +nice_increment (0.78x; a version every ~110 pushes)",
     )
 
 

@@ -123,9 +123,9 @@ def run_explore_bench(
         if robots > 1:
             progress(f"full pipeline, a farm of {robots}: {farm_pushes} pushes")
             farm = _pipeline(lab, work, "farm", farm_pushes, robots, console, runs)
-        recorded = sum(p.stat().st_size for p in runs.rglob("*.mcap"))
         online = None
         if online_pushes:
             progress(f"one robot without a learner, then with it training online: {online_pushes} pushes each")
             online = _online_rate(lab, work, online_pushes, console, runs)
+        recorded = sum(p.stat().st_size for p in runs.rglob("*.mcap"))
     return ExploreBench(floor, one, farm, robots, recorded, online)
