@@ -80,6 +80,13 @@ class PlannerConfig(ServiceConfig):
     spread_confidence_ratio: float = Field(
         default=0.95, ge=0.5, lt=1.0, description="one-sided probability that a push's outcome keeps the clearance"
     )
+    spread_fallback_confidence_ratio: float = Field(
+        default=0.0,
+        ge=0.0,
+        lt=1.0,
+        description="an executor that finds no plan keeping the clearance at spread_confidence_ratio plans at this "
+        "lower one instead (counted, said in its progress); 0: none, the execution stops there",
+    )
     spread_preference_weight: float = Field(
         default=1.0,
         ge=0,
@@ -136,6 +143,10 @@ class PlannerConfig(ServiceConfig):
         if self.stop_threshold_m <= 0:
             margin, threshold = self.goal_margin_m, self.goal_threshold_m
             raise ValueError(f"goal_margin_m ({margin:g}) must be smaller than goal_threshold_m ({threshold:g})")
+        fallback, confidence = self.spread_fallback_confidence_ratio, self.spread_confidence_ratio
+        if fallback and not 0.5 <= fallback < confidence:
+            raise ValueError(f"spread_fallback_confidence_ratio ({fallback:g}) must be 0 (none) or in "
+                             f"[0.5, spread_confidence_ratio ({confidence:g}))")  # fmt: skip
         names = [s.name for s in self.scenarios]
         if len(set(names)) != len(names):
             raise ValueError(f"scenario names must be unique: {names}")

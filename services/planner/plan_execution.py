@@ -23,6 +23,7 @@ from services.planner.planning_cell import se2_distances
 from services.planner.push_controls import random_controls
 from services.planner.push_planner import PlannedPath, PushPlanner
 from services.planner.push_rollouts import PushModel, directed_choice, roll_out
+from services.planner.spread_margins import quantile_factor
 from services.runtime.link_error import LinkError
 
 Vec = NDArray[np.float64]
@@ -57,6 +58,8 @@ class ExecutionRecord:
     guarded_count: int = 0  # plans left because their next push, from the pose measured, was predicted unsafe
     pushes_count: int = 0  # pushes the robot made (the trajectory lacks the last if its localisation failed)
     model_switches_count: int = 0  # new model versions taken up between plans
+    #: plans made at spread_fallback_confidence_ratio: none kept the clearance at spread_confidence_ratio
+    fallback_plans_count: int = 0
 
     def final_distance(self, rotation_weight: float) -> float:
         if not self.trajectory:
@@ -86,6 +89,7 @@ class PlanExecutor:
         never while following one (each plan is the promise of one model version)."""
         self.planner, self.link, self.config, self.progress = planner, link, config, progress
         self.model_source = model_source
+        self._primary = planner  # at the configured confidence; self.planner is a fallback while one is followed
 
     def run(
         self,
@@ -139,11 +143,21 @@ class PlanExecutor:
         record.predicted.append(np.asarray(predicted, dtype=float))
 
     def _take_up_new_model(self, record: ExecutionRecord) -> None:
+        self.planner = self._primary  # each new plan tries the configured confidence first
         model = self.model_source() if self.model_source is not None else None
         if model is not None and model is not self.planner.model:
-            self.planner = self.planner.with_model(model)
+            self.planner = self._primary = self.planner.with_model(model)
             record.model_switches_count += 1
             self.progress("planning", record, f"model {model.predictor.model_id} from here on")
+
+    def _fallback(self) -> PushPlanner | None:
+        """The planner at spread_fallback_confidence_ratio, when one is set below the configured confidence and
+        the model has a spread (a point model plans at the clearance alone: no lower confidence to fall to)."""
+        cfg, model = self.config, self.planner.model
+        ratio = cfg.spread_fallback_confidence_ratio
+        if not model.spread_aware or not 0.5 <= ratio < cfg.spread_confidence_ratio:
+            return None
+        return self.planner.with_model(model.with_spread_factor(quantile_factor(ratio, model.predictor.tail_dof)))
 
     def _new_plan(self, record: ExecutionRecord) -> PlannedPath | None:
         """A plan from the pose now, by the model announced now: the kept rest of the last one (rolled by that
@@ -169,8 +183,28 @@ class PlanExecutor:
             return escape
         self._escapes_in_a_row = 0
         self.progress("planning", record, "")
-        best: PlannedPath | None = None
         attempts_s: list[float] = []
+        best = self._solve(record, start, attempts_s)
+        fallback = self._fallback() if best is None else None
+        if fallback is not None:
+            self.planner = fallback
+            best = self._solve(record, start, attempts_s)
+            if best is None:
+                self.planner = self._primary
+            else:
+                record.fallback_plans_count += 1
+                self.progress("planning", record, f"no plan keeps the clearance at {cfg.spread_confidence_ratio:g}: "
+                              f"this one at {cfg.spread_fallback_confidence_ratio:g}")  # fmt: skip
+        record.plan_times_s.append(sum(attempts_s))
+        if best is not None:
+            record.plans.append(best)
+        return best
+
+    def _solve(self, record: ExecutionRecord, start: Vec, attempts_s: list[float]) -> PlannedPath | None:
+        """Up to plan_attempts_count solves by the planner now (each one's time added to `attempts_s`); the exact
+        plan, else the inexact one that ends nearest the goal if nearer than the box is; None if neither."""
+        cfg = self.config
+        best: PlannedPath | None = None
         for _ in range(cfg.plan_attempts_count):
             try:
                 path = self.planner.plan(start, record.goal, record.strategy, record.planner)
@@ -184,15 +218,12 @@ class PlanExecutor:
             record.failed_solves_count += 1
             if path.pushes_count and (best is None or path.end_distance(1.0) < best.end_distance(1.0)):
                 best = path
-        record.plan_times_s.append(sum(attempts_s))
         if (
             best is not None
             and not best.exact
             and best.end_distance(cfg.rotation_weight_m_per_rad) >= self._distance(record)
         ):
             best = None
-        if best is not None:
-            record.plans.append(best)
         return best
 
     def _kept(self, record: ExecutionRecord, start: Vec) -> PlannedPath | None:

@@ -52,6 +52,10 @@ class PushModel:
         f = self.controls.footprint
         return float(np.hypot(f.length_m, f.width_m)) / 2
 
+    def with_spread_factor(self, factor: float) -> PushModel:
+        """The same model at another confidence (its reach cache shared: the reach does not depend on it)."""
+        return PushModel(self.predictor, self.controls, spread_factor=factor, _reach_cache=self._reach_cache)
+
     def reach_m(self, controls: Vec, starts: Vec | None = None) -> Vec:
         """(n,) how far each push may leave the box's edge from where it is predicted, 1 sigma (zeros when not
         `spread_aware`): `spread_margins.one_sigma_reach_m` of the model's covariance."""

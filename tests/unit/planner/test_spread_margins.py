@@ -171,3 +171,48 @@ def test_an_execution_takes_up_a_new_model_version_between_plans_never_during_on
     assert record.model_switches_count == 1
     k = ids.index(second.predictor.model_id)
     assert k >= 2 and set(ids[:k]) == {first.predictor.model_id} and set(ids[k:]) == {second.predictor.model_id}
+
+
+def test_an_executor_plans_at_the_fallback_confidence_only_when_none_keeps_the_configured_one(
+    planner_artifact, tmp_path, monkeypatch
+):
+    """The first plan's passage is too narrow for the 0.99 margin (its solves are refused there): that plan is
+    made at 0.95 and said so; a later plan (if the execution needs one) is tried at 0.99 first again. Without a
+    fallback the execution stops where no plan keeps the configured confidence."""
+    import dataclasses
+
+    cfg = CFG.model_copy(update={"reuse_plans": False, "spread_confidence_ratio": 0.99,
+                                 "spread_fallback_confidence_ratio": 0.95})  # fmt: skip
+    model = planner_push_model(PushPredictor.load(_with_covariance(planner_artifact, tmp_path, 0.001, 0.005)), LAB, cfg)
+    high, low = quantile_factor(0.99, None), quantile_factor(0.95, None)
+    assert model.spread_factor == pytest.approx(high)
+    solved_at: list[float] = []
+    narrow = [True]  # the first plan's passage
+    real_plan = PushPlanner.plan
+
+    def plan(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        solved_at.append(self.model.spread_factor)
+        path = real_plan(self, *args, **kwargs)
+        if narrow[0] and self.model.spread_factor == high:
+            return dataclasses.replace(path, controls=np.zeros((0, 3)), poses=path.poses[:1], exact=False)
+        narrow[0] = False
+        return path
+
+    monkeypatch.setattr(PushPlanner, "plan", plan)
+    said: list[str] = []
+    cell = PlanningCell.for_lab(LAB, cfg)
+    executor = PlanExecutor(PushPlanner(model, cell, cfg, seed=2), _ModelCell(model, (-0.1, 0.0, 0.0)), cfg,
+                            lambda state, record, message: said.append(message))  # fmt: skip
+    record = executor.run("multi_step", (0.1, 0.05, 0.0))
+    assert record.reached, record.reason
+    assert record.fallback_plans_count == 1 and record.model_switches_count == 0
+    attempts = cfg.plan_attempts_count
+    assert solved_at[: attempts + 1] == [high] * attempts + [low] and set(solved_at[attempts + 1 :]) <= {high}
+    assert any("no plan keeps the clearance at 0.99: this one at 0.95" in m for m in said)
+
+    narrow[0] = True
+    strict = cfg.model_copy(update={"spread_fallback_confidence_ratio": 0.0})
+    executor = PlanExecutor(PushPlanner(model, cell, strict, seed=2), _ModelCell(model, (-0.1, 0.0, 0.0)), strict)
+    record = executor.run("multi_step", (0.1, 0.05, 0.0))
+    assert not record.reached and record.reason == "no plan found from the pose now"
+    assert record.fallback_plans_count == 0 and record.pushes_count == 0
