@@ -23,7 +23,7 @@ def _bench(*args: str, expect: int, timeout_s: float = 300) -> str:
     )
     assert out.returncode == expect, out.stdout[-4000:] + out.stderr[-4000:]
     last = out.stdout.strip().splitlines()[-1]
-    assert last.startswith("goal ("), last
+    assert last.startswith("goal ("), f"{last}\n(stderr:)\n{out.stderr[-4000:]}"  # a traceback ends with the code too
     assert (": met (" in last) == (expect == 0) and (": NOT met" in last) == (expect == 1), last
     return out.stdout
 

@@ -17,7 +17,7 @@ from protocols import codec, topics
 from protocols.bus import Bus, BusEndpoints
 from protocols.messages import BusProbe
 from services.runtime.bounded_wait import wait_until
-from services.runtime.python_process import start_python
+from services.runtime.python_process import start_python, stop_process
 from services.runtime.service_processes import free_port
 from services.tools.bench.bus_echo import raw_keys
 
@@ -95,8 +95,7 @@ def run_bus_bench(
     finally:
         if pinned:
             os.sched_setaffinity(0, pinned[2])
-        echo.terminate()
-        echo.wait(timeout=10)
+        stop_process(echo)  # SIGTERM, then SIGKILL if a loaded host keeps it past the bound: reaped either way
 
 
 def _pin_apart(echo_pid: int) -> tuple[set[int], set[int], set[int]] | None:
