@@ -78,10 +78,10 @@ class PlannerConfig(ServiceConfig):
         "spread_margins.py); off: the clearance alone, as the thesis plans",
     )
     spread_confidence_ratio: float = Field(
-        default=0.95, ge=0.5, lt=1.0, description="one-sided probability that a push's outcome keeps the clearance"
+        default=0.99, ge=0.5, lt=1.0, description="one-sided probability that a push's outcome keeps the clearance"
     )
     spread_fallback_confidence_ratio: float = Field(
-        default=0.0,
+        default=0.95,
         ge=0.0,
         lt=1.0,
         description="an executor that finds no plan keeping the clearance at spread_confidence_ratio plans at this "

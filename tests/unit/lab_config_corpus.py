@@ -62,7 +62,7 @@ CORPUS = (
     BadConfig("a host without a hub endpoint", "[hosts.cell]\ndescription = 'the UR5 PC'", "hosts.cell.hub_endpoint", "Field required"),
     BadConfig("a host named like the launcher's", "[hosts.local]\nhub_endpoint = 'tcp/10.0.0.1:7447'", "hosts.local", "the launcher's own machine"),
     BadConfig("an agent that never gives up", "[hosts.cell]\nhub_endpoint = 'tcp/10.0.0.1:7447'\nlauncher_lost_timeout_s = inf", "hosts.cell.launcher_lost_timeout_s", "finite number"),
-    BadConfig("a fallback confidence above the planner's", "[services.planner]\nspread_fallback_confidence_ratio = 0.97", "services.planner", "must be 0 (none) or in [0.5, spread_confidence_ratio (0.95))"),
+    BadConfig("a fallback confidence above the planner's", "[services.planner]\nspread_fallback_confidence_ratio = 0.995", "services.planner", "must be 0 (none) or in [0.5, spread_confidence_ratio (0.99))"),
 )  # fmt: skip
 
 

@@ -86,7 +86,8 @@ def test_a_spread_aware_model_refuses_rollouts_its_spread_would_bring_to_the_wal
     sure = planner_push_model(PushPredictor.load(planner_artifact), LAB, CFG)
     assert not sure.spread_aware and not sure.margins_m(np.zeros((3, 3))).any()  # a point model: as before
     unsure = planner_push_model(PushPredictor.load(_with_covariance(planner_artifact, tmp_path, 0.004, 0.02)), LAB, CFG)
-    assert unsure.spread_aware and unsure.spread_factor == pytest.approx(quantile_factor(0.95, None))
+    z = quantile_factor(CFG.spread_confidence_ratio, None)
+    assert unsure.spread_aware and unsure.spread_factor == pytest.approx(z)
     cell = _wall_cell(0.005)
     half = LAB.cell.box.footprint.length_m / 2
     start = np.array([0.2 - half - 0.05, 0.0, 0.0])  # 5 cm from the wall, pushed towards it
@@ -95,7 +96,7 @@ def test_a_spread_aware_model_refuses_rollouts_its_spread_would_bring_to_the_wal
     assert (aware.valid_steps <= plain.valid_steps).all()
     assert (aware.valid_steps < plain.valid_steps).sum() > 10  # pushes the spread makes too near
     margin = float(unsure.margins_m(controls[:1])[0])
-    assert margin == pytest.approx(quantile_factor(0.95, None) * (0.004 + unsure.half_diagonal_m * 0.02))
+    assert margin == pytest.approx(z * (0.004 + unsure.half_diagonal_m * 0.02))
     assert unsure.margin_one(tuple(controls[0])) == pytest.approx(margin)
     # every kept pose of the spread-aware rollouts is clear by clearance + margin
     for k in range(len(controls)):
