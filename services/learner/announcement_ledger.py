@@ -26,6 +26,7 @@ class AnnouncementLedger:
     def __init__(self, models_dir: Path) -> None:
         self.path = models_dir / LEDGER_FILE
         self.keys: set[str] = set()
+        self.unwritable = ""  # why the last record could not be written (a read-only shared folder), if so
         if self.path.is_file():
             text = self.path.read_text(encoding="utf-8", errors="replace")
             whole = text if text.endswith("\n") else text.rsplit("\n", 1)[0] if "\n" in text else ""
@@ -34,6 +35,21 @@ class AnnouncementLedger:
     def announced(self, model: ShelvedModel) -> bool:
         """Whether this version was announced before (by this learner or one before it on this folder)."""
         return version_key(model) in self.keys
+
+    def first_time(self, model: ShelvedModel) -> bool:
+        """Whether to announce `model` now, recording it if so: not when it was announced before or its folder
+        went away since the scan; a ledger that cannot be written (read-only shared storage) keeps the reason in
+        `unwritable` and the model is announced all the same (a restart may announce it again)."""
+        try:
+            if self.announced(model):
+                return False
+        except OSError:
+            return False
+        try:
+            self.record(model)
+        except OSError as exc:
+            self.unwritable = f"{self.path}: {exc}"
+        return True
 
     def record(self, model: ShelvedModel) -> None:
         """Mark the version announced; on disk (synced) when this returns."""

@@ -140,10 +140,12 @@ def run(node: ServiceNode) -> None:
     ledger = AnnouncementLedger(Path(config.models_dir))  # what a predecessor on this folder announced
     while not node.stop.is_set():
         for model in shelf.scan():
-            if ledger.announced(model):  # served, not announced again: a planner would switch back to it
+            said = ledger.unwritable
+            if not ledger.first_time(model):  # served, not announced again: a planner would switch back to it
                 log.debug("%s was announced before this learner started", model.manifest.model_id)
                 continue
-            ledger.record(model)
+            if ledger.unwritable and not said:
+                node.event("warning", "announcement_ledger_unwritable", ledger.unwritable[:500])
             publisher.put(announcement(model))
             node.event("info", "model_announced", f"{model.manifest.model_id} ({model.manifest.architecture})")
         for folder, why in shelf.unreadable.items():

@@ -7,7 +7,12 @@ WIRING = NodeWiring(
     service="learner",
     summary="announces push-model artifacts and answers predictions with them (thesis 3.3, 4.3)",
     publishes=(
-        Stream(topics.MODEL, "per new model", "each artifact folder that appears under `models_dir`"),
+        Stream(
+            topics.MODEL,
+            "per new model",
+            "each artifact folder that appears under `models_dir`, once (a "
+            "restarted learner skips those in `models_dir/announced.log`)",
+        ),
         Stream(
             topics.LEARNER_PROGRESS,
             "per online version",
@@ -17,7 +22,8 @@ WIRING = NodeWiring(
         Stream(
             topics.EVENT,
             "when it happens",
-            "`model_announced`, `model_unreadable`, `online_version`, `online_training_failed`",
+            "`model_announced`, `model_unreadable`, `announcement_ledger_unwritable`, `online_version`, "
+            "`online_training_failed`",
         ),
     ),
     serves=(
@@ -33,5 +39,6 @@ WIRING = NodeWiring(
         External("reads", "`models_dir`", "model artifacts", "`protocols/model_artifact.py`, from `pushlab train`"),
         External("reads", "`[online] dataset_dir`", "Parquet + JSON", "the dataset the explorer writes (online)"),
         External("writes", "`models_dir`", "model artifacts", "online versions that validate better"),
+        External("writes", "`models_dir/announced.log`", "text", "the versions announced, one line each"),
     ),
 )

@@ -50,3 +50,16 @@ def test_a_restarted_learner_announces_only_what_is_new_and_a_torn_line_is_no_re
     assert _announce(models) == ["analytic-a"], "a torn record counted as an announcement"
     assert _announce(models) == []
     assert ledger.read_text().splitlines()[-2:][0] == lines[-1][:7], "the torn line stayed a line of its own"
+
+
+def test_a_ledger_that_cannot_be_written_says_why_and_the_model_is_announced_all_the_same(tmp_path: Path) -> None:
+    models = tmp_path / "models"
+    _artifact(models, "analytic-a", 1)
+    (model,) = ModelShelf(models).scan()
+    ledger = AnnouncementLedger(models)
+    (models / LEDGER_FILE).mkdir()  # where the file would go: not writable as a file (read-only storage alike)
+    assert ledger.first_time(model) and "announced.log" in ledger.unwritable
+    gone = _artifact(models, "analytic-b", 2)
+    (later,) = ModelShelf(models).scan()[1:]
+    (gone / ma.MANIFEST_FILE).unlink()  # its folder went between the scan and the announcement
+    assert not AnnouncementLedger(tmp_path / "other").first_time(later)
