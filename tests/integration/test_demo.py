@@ -5,6 +5,7 @@ page says why not, every figure it names exists."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -75,7 +76,8 @@ def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
         assert isinstance(learner, psutil.Process)
         wait_for(lambda: trainer_processes(learner.pid) or demo.poll() is not None, 240, "the online trainer at work")
         killed_ns, rows_then = time.time_ns(), _rows(out / "dataset")
-        learner.kill()
+        with contextlib.suppress(psutil.NoSuchProcess):  # gone already (the demo ended): the test says what is missing
+            learner.kill()
         stdout, _ = demo.communicate(timeout=420)
     finally:
         stop_process(demo)  # reaped however the wait above ended
