@@ -127,11 +127,11 @@ class SimController:
             self._stop_requested = True
 
     def unlock_protective_stop(self) -> None:
+        self.on_unlock()  # first: the cell excuses what the arm touches now before a tick can see it released
         with self._lock:
             if self.protective_stop:
                 log.info("protective stop released from the dashboard")
             self.protective_stop = False
-        self.on_unlock()
 
     def protective_stopped(self) -> bool:
         return self.protective_stop

@@ -28,8 +28,6 @@ from services.sim.rtde_server import ControllerIdentity, RtdeServer
 
 log = logging.getLogger("pushlab.sim")
 
-#: after a protective stop is released, contacts present at release may persist this long (to move away)
-RELEASE_GRACE_S = 2.0
 #: the most wall time the physics makes up when it fell behind its pace (a stall, a slow host); beyond it the pace
 #: goes on from where it is, so sim time never runs in bursts faster than the real-time factor asks
 MAX_CATCH_UP_S = 0.05
@@ -123,7 +121,11 @@ class SimRunner:
         self._lock = threading.Lock()
         self._pending_reset: SE2Pose | None = None
         self._reset_done = threading.Condition(self._lock)
-        self._grace_until_s = -1.0
+        #: after a protective stop is released, the arm-world contacts present then are excused until each has ended
+        #: once (the arm moves away from what it touched however long the client takes to send the move; a real
+        #: UR does not stop again an arm resting where it stopped); a new contact stops it as ever
+        self._release_pending = False
+        self._excused: set[str] = set()
         self._thread = threading.Thread(target=self._physics_loop, name="physics", daemon=True)
         #: a client's command wakes an idle cell at once (its next control cycle sees it, not one 8 ms away)
         self._wake = threading.Event()
@@ -206,7 +208,7 @@ class SimRunner:
 
     # --- the physics thread ---------------------------------------------------------------------------
     def _grant_release_grace(self) -> None:
-        self._grace_until_s = self.physics.time_s + RELEASE_GRACE_S
+        self._release_pending = True  # the physics thread takes the contacts present at its next control tick
 
     def _physics_loop(self) -> None:
         dt = self.cfg.physics_timestep_s
@@ -259,11 +261,15 @@ class SimRunner:
         if not control_tick:
             return  # contacts are checked once per control period, as a real controller's safety system does
         self._watch_box_contacts()
-        hits = ph.contacts.arm_collisions()
-        if hits and not ctl.protective_stop and ph.time_s > self._grace_until_s:
-            ctl.trigger_protective_stop(", ".join(sorted(set(hits))))
+        hits = set(ph.contacts.arm_collisions())
+        if self._release_pending:
+            self._excused, self._release_pending = set(hits), False
+        self._excused &= hits  # excused until it ends once
+        new = hits - self._excused
+        if new and not ctl.protective_stop:
+            ctl.trigger_protective_stop(", ".join(sorted(new)))
             self.stats.protective_stops += 1
-            self.on_event("protective_stop", f"arm touched the world: {', '.join(sorted(set(hits)))}")
+            self.on_event("protective_stop", f"arm touched the world: {', '.join(sorted(new))}")
 
     def _watch_box_contacts(self) -> None:
         """Evaluation: where the pusher starts touching the box (each control period: 8 ms, 0.16 mm of a 2 cm/s
