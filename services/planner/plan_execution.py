@@ -103,6 +103,7 @@ class PlanExecutor:
         cfg = self.config
         record = ExecutionRecord(executor, strategy or cfg.strategy, planner or cfg.planner, np.asarray(goal, float))
         self.max_pushes = max_pushes_count or cfg.max_pushes_count
+        self.planner = self._primary  # a run that ended on a fallback plan leaves none behind
         self._escapes_in_a_row = 0
         self.reuse = cfg.reuse_plans if reuse_plans is None else reuse_plans
         self.progress("localizing", record, "")
