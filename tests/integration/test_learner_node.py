@@ -110,7 +110,7 @@ def test_online_learning_follows_a_growing_dataset_and_announces_the_versions_it
         f'[services.learner]\nmodels_dir = "{models}"\nscan_period_s = 0.2\n'
         "[services.learner.protocol]\nepochs_count = 2\ntrain_steps_count = 40\n"
         f'[services.learner.online]\ndataset_dir = "{dataset}"\nmodel = "N1"\nfirst_after_count = 100\n'
-        "every_count = 100\n"
+        "every_count = 100\nidle_priority = false\n"  # nice +10: the test waits on the versions, not the priority
     )
     progress: list[LearningProgress] = []
     announced: list[ModelAnnouncement] = []
@@ -154,6 +154,7 @@ def test_a_learner_killed_mid_training_leaves_no_trainer_no_half_version_and_its
         f'[services.learner]\nmodels_dir = "{models}"\nscan_period_s = 0.2\n'
         "[services.learner.protocol]\nepochs_count = 20\ntrain_steps_count = 300\n"  # long enough to be killed in
         f'[services.learner.online]\ndataset_dir = "{dataset}"\nmodel = "N1"\nfirst_after_count = 100\n'
+        "idle_priority = false\n"  # nice +10: at SCHED_IDLE a loaded suite left the successor 100 s to train
     )
     progress: list[LearningProgress] = []
     lock = threading.Lock()
@@ -177,7 +178,7 @@ def test_a_learner_killed_mid_training_leaves_no_trainer_no_half_version_and_its
         for folder in [p for p in models.iterdir() if p.is_dir()] if models.exists() else []:
             ma.load_artifact(folder)  # every folder a whole model: none half-written
         with service_process(path, bus, "learner", tmp_path / "learner-2.log"):
-            wait_for(lambda: len(progress) > len(killed_during), 240, "the restarted learner's version")  # 108 s seen
+            wait_for(lambda: len(progress) > len(killed_during), 240, "the restarted learner's version")  # 108 s seen at SCHED_IDLE
             again = progress[len(killed_during)]
         assert again.pushes_seen == 150
         assert again.model_id not in {p.model_id for p in killed_during if p.accepted}, "a version trained twice"
