@@ -178,7 +178,9 @@ def test_a_learner_killed_mid_training_leaves_no_trainer_no_half_version_and_its
         for folder in [p for p in models.iterdir() if p.is_dir()] if models.exists() else []:
             ma.load_artifact(folder)  # every folder a whole model: none half-written
         with service_process(path, bus, "learner", tmp_path / "learner-2.log"):
-            wait_for(lambda: len(progress) > len(killed_during), 240, "the restarted learner's version")  # 108 s seen at SCHED_IDLE
+            wait_for(
+                lambda: len(progress) > len(killed_during), 240, "the restarted learner's version"
+            )  # 108 s seen at SCHED_IDLE
             again = progress[len(killed_during)]
         assert again.pushes_seen == 150
         assert again.model_id not in {p.model_id for p in killed_during if p.accepted}, "a version trained twice"
