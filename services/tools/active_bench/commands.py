@@ -4,7 +4,9 @@ seeds and process noise, on the in-process cell; learning curves on one held-out
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -110,11 +112,27 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     return goal.exit_code
 
 
+@contextlib.contextmanager
+def _bars(console: Console, title: Callable[[str], str] = lambda key: key) -> Iterator[Callable[[str, int, int], None]]:
+    """A progress callback (key, done, total) drawing one bar per key, titled `title(key)`."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+    ) as bars:
+        tasks: dict[str, TaskID] = {}
+
+        def progress(key: str, done: int, total: int) -> None:
+            if key not in tasks:
+                tasks[key] = bars.add_task(title(key), total=total)
+            bars.update(tasks[key], completed=done)
+
+        yield progress
+
+
 def _explore_runs(
     args: argparse.Namespace, out: Path, points: tuple[int, ...], model: str, console: Console
 ) -> list[RunResult] | None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     from services.tools.active_bench.active_bench import run_active_bench
 
     seeds = list(range(1, args.seeds + 1))
@@ -124,16 +142,7 @@ def _explore_runs(
         f"{', '.join(map(str, points))} pushes; held-out set: {args.test_pushes} random pushes; "
         f"{args.workers} worker(s)"
     )
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
-    ) as bars:
-        tasks: dict[str, object] = {}
-
-        def progress(key: str, done: int, total: int) -> None:
-            if key not in tasks:
-                tasks[key] = bars.add_task(key, total=total)
-            bars.update(tasks[key], completed=done)  # type: ignore[arg-type]
-
+    with _bars(console) as progress:
         try:
             return run_active_bench(
                 args.config, out, args.strategies, seeds, args.pushes, args.test_pushes, points, args.workers,
@@ -158,18 +167,7 @@ def _planning(args: argparse.Namespace, out: Path, console: Console, goal: Goal)
         f"planning: model {artifact.name} (announced last in {source.name}); obstacle scenarios x {args.plan_seeds} "
         f"seeds, multi-step MPC + chained, base clearance {clearance * 1000:g} mm, fixed vs spread-aware"
     )
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
-    ) as bars:
-        tasks: dict[str, object] = {}
-
-        def progress(side: str, done: int, total: int) -> None:
-            if side not in tasks:
-                tasks[side] = bars.add_task(f"planning, {side} clearance", total=total)
-            bars.update(tasks[side], completed=done)  # type: ignore[arg-type]
-
+    with _bars(console, lambda side: f"planning, {side} clearance") as progress:
         fixed, aware = run_planning_part(args.config, out / "planning", artifact, clearance, args.plan_seeds,
                                          args.workers, progress)  # fmt: skip
     console.print(planning_table((fixed, aware)))

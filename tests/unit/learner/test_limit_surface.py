@@ -48,12 +48,16 @@ def test_a_frictionless_pusher_pushes_only_along_the_normal() -> None:
     assert np.all(pushed_twist(contact, normal, -slanted, 0.1, 0.5) == 0)  # pulling away moves nothing
 
 
-def test_a_batch_equals_its_rows_and_bad_input_is_refused() -> None:
-    rng = np.random.default_rng(2)
-    rows = np.column_stack(
-        [rng.uniform(-0.1, 0.1, 6), np.full(6, -W / 2), np.full(6, math.pi / 2), rng.uniform(-0.5, 0.5, 6),
-         rng.uniform(0.005, 0.03, 6)]
+def _bottom_pushes(rng: np.random.Generator, n: int) -> np.ndarray:
+    """n pushes from the -y face, approach and angle and distance drawn."""
+    return np.column_stack(
+        [rng.uniform(-0.1, 0.1, n), np.full(n, -W / 2), np.full(n, math.pi / 2), rng.uniform(-0.5, 0.5, n),
+         rng.uniform(0.005, 0.03, n)]
     )  # fmt: skip
+
+
+def test_a_batch_equals_its_rows_and_bad_input_is_refused() -> None:
+    rows = _bottom_pushes(np.random.default_rng(2), 6)
     batch = predict_transforms(rows, L, W, 0.1, 0.4)
     for i in range(6):
         assert predict_transforms(rows[i : i + 1], L, W, 0.1, 0.4)[0] == pytest.approx(batch[i])
@@ -69,10 +73,7 @@ def test_a_batch_equals_its_rows_and_bad_input_is_refused() -> None:
 def test_parameters_per_push_equal_one_call_per_push_and_bad_ones_are_refused() -> None:
     """What the analytic fit's grid uses: the pushes repeated, each with its own c and mu."""
     rng = np.random.default_rng(3)
-    rows = np.column_stack(
-        [rng.uniform(-0.1, 0.1, 5), np.full(5, -W / 2), np.full(5, math.pi / 2), rng.uniform(-0.5, 0.5, 5),
-         rng.uniform(0.005, 0.03, 5)]
-    )  # fmt: skip
+    rows = _bottom_pushes(rng, 5)
     c, mu = rng.uniform(0.03, 0.13, 5), rng.uniform(0.0, 1.2, 5)
     batch = predict_transforms(rows, L, W, c, mu)
     for i in range(5):
