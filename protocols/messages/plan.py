@@ -107,6 +107,10 @@ class ExecuteReply(Message):
     pushes_count: int = Field(ge=0)
     plans_count: int = Field(ge=0)
     reused_plans_count: int = Field(default=0, ge=0)
+    fallback_plans_count: int = Field(
+        default=0, ge=0, description="plans made at the planner's fallback confidence (none kept the configured one)"
+    )
+    model_switches_count: int = Field(default=0, ge=0, description="new model versions taken up between plans")
     final_pose: SE2Pose | None = None
     distance_to_goal: float | None = Field(default=None, ge=0)
     planning_time_s: float = Field(default=0.0, ge=0, description="all solves of this execution together")

@@ -98,8 +98,11 @@ def run_execute(args: argparse.Namespace, console: Console) -> int:
         return 1
     d = f"{reply.distance_to_goal:.3f}" if reply.distance_to_goal is not None else "-"
     verdict = "reached the goal" if reply.reached else f"did not reach the goal: {reply.reason}"
+    fallback = f", {reply.fallback_plans_count} at the fallback confidence" if reply.fallback_plans_count else ""
+    switches = f", {reply.model_switches_count} model switches" if reply.model_switches_count else ""
     console.print(
         f"{args.executor}: {verdict}; {reply.pushes_count} pushes, {reply.plans_count} plans "
-        f"({reply.reused_plans_count} kept), SE(2) distance {d}, planning {reply.planning_time_s:.1f} s"
+        f"({reply.reused_plans_count} kept{fallback}){switches}, SE(2) distance {d}, planning "
+        f"{reply.planning_time_s:.1f} s"
     )
     return 0 if reply.reached else 1

@@ -43,6 +43,8 @@ def execute_reply(request_id: str, record: ExecutionRecord, rotation_weight: flo
         pushes_count=record.pushes_count,
         plans_count=len(record.plans),
         reused_plans_count=record.reused_plans_count,
+        fallback_plans_count=record.fallback_plans_count,
+        model_switches_count=record.model_switches_count,
         final_pose=_pose(final) if final is not None else None,
         distance_to_goal=distance,
         planning_time_s=sum(record.solve_times_s),

@@ -10,7 +10,7 @@ from rich.table import Table
 
 from services.tools.active_bench.active_figures import Curve, curve_of, online_offline_ratios
 from services.tools.active_bench.active_run import RunResult
-from services.tools.active_bench.planning_part import PlanningSide
+from services.tools.active_bench.planning_part import BOX_OBSTACLE, PlanningSide
 
 
 def curves_table(curves: Sequence[Curve]) -> Table:
@@ -93,12 +93,30 @@ def curves_plot(runs: Sequence[RunResult], strategies: Sequence[str], path: Path
 
 def planning_table(sides: Sequence[PlanningSide]) -> Table:
     table = Table(title="obstacle scenarios, multi-step MPC + chained, by the true pose")
-    for col in ("clearance", "runs", "reached", "box-obstacle contacts", "all collisions", "median pushes"):
+    for col in ("clearance", "runs", "reached", "box-obstacle contacts", "all collisions", "median pushes",
+                "fallback plans"):  # fmt: skip
         table.add_column(col, justify="right")
     for side in sides:
         pushes = sorted(r.pushes for r in side.runs)
+        fallback = sum(r.fallback_plans for r in side.runs)
         table.add_row(
             side.name, str(len(side.runs)), f"{side.reached} ({side.success:.0%})", str(side.box_contacts),
             str(side.collisions), str(pushes[len(pushes) // 2]) if pushes else "",
+            f"{fallback} in {sum(r.fallback_plans > 0 for r in side.runs)} runs",
         )  # fmt: skip
     return table
+
+
+def planning_misses(sides: Sequence[PlanningSide]) -> list[str]:
+    """One line per execution that did not reach the goal or touched an obstacle: which, and why."""
+    lines = []
+    for side in sides:
+        for r in side.runs:
+            contacts = r.collisions_by_kind.get(BOX_OBSTACLE, 0)
+            if r.reached and not contacts:
+                continue
+            verdict = "reached" if r.reached else f"not reached ({r.reason or 'not within the goal threshold'})"
+            lines.append(f"{side.name} {r.run.scenario} seed {r.run.seed}: {verdict}, {r.pushes} pushes, true error "
+                         f"{r.true_error * 1000:.0f} mm, {contacts} box-obstacle contacts, {r.fallback_plans} "
+                         "fallback plans")  # fmt: skip
+    return lines

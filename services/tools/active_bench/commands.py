@@ -154,7 +154,7 @@ def _explore_runs(
 
 
 def _planning(args: argparse.Namespace, out: Path, console: Console, goal: Goal) -> str:
-    from services.tools.active_bench.active_report import planning_table
+    from services.tools.active_bench.active_report import planning_misses, planning_table
     from services.tools.active_bench.planning_part import announced_model, judge_planning, run_planning_part
 
     source = min((p for p in out.glob("uncertainty-seed*") if p.is_dir()), default=None)
@@ -171,6 +171,8 @@ def _planning(args: argparse.Namespace, out: Path, console: Console, goal: Goal)
         fixed, aware = run_planning_part(args.config, out / "planning", artifact, clearance, args.plan_seeds,
                                          args.workers, progress)  # fmt: skip
     console.print(planning_table((fixed, aware)))
+    for line in planning_misses((fixed, aware)):
+        console.print(f"  {line}", highlight=False)
     return judge_planning(fixed, aware, clearance, goal)
 
 

@@ -73,6 +73,7 @@ def summary_of(outcome: DemoOutcome, paths: DemoPaths, session: Path, lab: LabCo
             "camera_reached": mpc.reached, "reason": mpc.reason, "pushes": mpc.pushes_count,
             "plans": mpc.plans_count, "kept_plans": mpc.reused_plans_count, "distance_to_goal": mpc.distance_to_goal,
             "true_distance_to_goal": mpc_true, "planning_s": mpc.planning_time_s,
+            "fallback_plans": mpc.fallback_plans_count, "model_switches": mpc.model_switches_count,
         },
         "open_loop": None if open_end is None else {
             "pushes": len(outcome.open_loop) - 1,
@@ -292,8 +293,11 @@ def _lines(summary: dict[str, Any]) -> list[str]:
         truth = mpc.get("true_distance_to_goal")
         camera = f"camera {mpc['distance_to_goal']:.3f}"
         truly = f"true pose {truth:.3f}, {camera}" if truth is not None else camera
-        out.append(f"multi-step MPC (chained): {verdict} in {mpc['pushes']} pushes, {mpc['plans']} plans "
-                   f"({mpc['kept_plans']} kept), final SE(2) distance {truly}")  # fmt: skip
+        fallback = mpc.get("fallback_plans", 0)  # a summary older than the count: none said
+        kept = f"{mpc['kept_plans']} kept" + (f", {fallback} at the fallback confidence" if fallback else "")
+        switches = f", {mpc.get('model_switches', 0)} model switches" if mpc.get("model_switches") else ""
+        out.append(f"multi-step MPC (chained): {verdict} in {mpc['pushes']} pushes, {mpc['plans']} plans ({kept})"
+                   f"{switches}, final SE(2) distance {truly}")  # fmt: skip
     else:
         out.append("multi-step MPC: not run" + (f" ({summary['error']})" if summary["error"] else ""))
     blind = summary.get("open_loop")

@@ -67,6 +67,7 @@ class RunResult:
     trajectory: list[list[float]] = field(default_factory=list)
     true_trajectory: list[list[float]] = field(default_factory=list)
     first_plan: list[list[float]] = field(default_factory=list)
+    fallback_plans: int = 0  # at the planner's spread_fallback_confidence_ratio (results older than it: 0)
 
     def as_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -172,6 +173,7 @@ def run_chunk(config_path: str, artifact: str, scenario: PlanScenario, runs: lis
                     trajectory=[p.tolist() for p in record.trajectory],
                     true_trajectory=[list(p.as_tuple()) for p in link.truth],
                     first_plan=record.plans[0].poses.tolist() if record.plans else [],
+                    fallback_plans=record.fallback_plans_count,
                 )
             )
     return out

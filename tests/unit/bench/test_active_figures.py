@@ -78,7 +78,7 @@ def test_results_round_trip_through_the_results_file(tmp_path: Path):
     assert meta["pushes"] == 200 and back == runs
 
 
-def _side(name: str, reached: list[bool], box_contacts: list[int]):  # type: ignore[no-untyped-def]
+def _side(name: str, reached: list[bool], box_contacts: list[int], fallback: list[int] | None = None):  # type: ignore[no-untyped-def]
     from services.tools.plan_bench.plan_bench import BenchRun
     from services.tools.plan_bench.plan_bench import RunResult as PlanRun
 
@@ -86,8 +86,30 @@ def _side(name: str, reached: list[bool], box_contacts: list[int]):  # type: ign
     for i, (r, c) in enumerate(zip(reached, box_contacts, strict=True)):
         kinds = {"box-obstacle": c} if c else {}
         run = BenchRun("s", "chained", "multi_step", i)
-        runs.append(PlanRun(run, "obstacle", True, r, r, 5, 0.01, 0.01, c, kinds, [], [], 1, 0, 0, "", 1.0))
+        why = "" if r else "no plan found from the pose now"
+        runs.append(PlanRun(run, "obstacle", True, r, r, 5, 0.01 if r else 0.2, 0.01, c, kinds, [], [], 1, 0, 0, why,
+                            1.0, fallback_plans=(fallback or [0] * len(reached))[i]))  # fmt: skip
     return PlanningSide(name, runs)
+
+
+def test_the_planning_table_counts_fallback_plans_and_the_misses_say_which_run_and_why():
+    from rich.console import Console
+
+    from services.tools.active_bench.active_report import planning_misses, planning_table
+
+    fixed = _side("fixed", [True, True, False], [1, 0, 0])
+    aware = _side("spread-aware", [True, False, True], [0, 0, 0], fallback=[2, 1, 0])
+    console = Console(width=200, record=True)
+    console.print(planning_table((fixed, aware)))
+    table = console.export_text()
+    assert "3 in 2 runs" in table and "0 in 0 runs" in table
+    assert planning_misses((fixed, aware)) == [
+        "fixed s seed 0: reached, 5 pushes, true error 10 mm, 1 box-obstacle contacts, 0 fallback plans",
+        "fixed s seed 2: not reached (no plan found from the pose now), 5 pushes, true error 200 mm, 0 box-obstacle "
+        "contacts, 0 fallback plans",
+        "spread-aware s seed 1: not reached (no plan found from the pose now), 5 pushes, true error 200 mm, 0 "
+        "box-obstacle contacts, 1 fallback plans",
+    ]
 
 
 def test_the_planning_part_needs_contacts_on_the_fixed_side_none_on_the_spread_side_and_no_less_success():

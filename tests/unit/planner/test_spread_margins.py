@@ -20,6 +20,7 @@ from protocols.model_uncertainty import UncertaintySpec
 from protocols.push_predictor import PushPredictor
 from services.planner.config import PlannerConfig
 from services.planner.plan_execution import PlanExecutor
+from services.planner.plan_messages import execute_reply
 from services.planner.planner_model import planner_push_model, push_model
 from services.planner.planning_cell import PlanningCell
 from services.planner.push_planner import PushPlanner
@@ -207,6 +208,8 @@ def test_an_executor_plans_at_the_fallback_confidence_only_when_none_keeps_the_c
     record = executor.run("multi_step", (0.1, 0.05, 0.0))
     assert record.reached, record.reason
     assert record.fallback_plans_count == 1 and record.model_switches_count == 0
+    reply = execute_reply("execute-1", record, cfg.rotation_weight_m_per_rad)  # what the bus carries says it
+    assert reply.fallback_plans_count == 1 and reply.model_switches_count == 0
     attempts = cfg.plan_attempts_count
     assert solved_at[: attempts + 1] == [high] * attempts + [low] and set(solved_at[attempts + 1 :]) <= {high}
     assert any("no plan keeps the clearance at 0.99: this one at 0.95" in m for m in said)
