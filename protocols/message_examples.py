@@ -232,6 +232,7 @@ EXAMPLES: dict[type[Message], Message] = {
         accepted=True,
         reason="better than ensemble-0f1e2d3cu-s0 on these validation pushes (0.0091 < 0.0103 m)",
         training_s=41.5,
+        warm_start_from="ensemble-0f1e2d3cu-s0",
     ),
     PredictRequest: PredictRequest(
         model_id="ensemble-1a2b3c4du-s0",

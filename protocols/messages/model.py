@@ -48,6 +48,9 @@ class LearningProgress(Message):
     )
     stale_count: int = Field(default=0, ge=0, description="versions in a row not better by more than the noise")
     learning_stopped: bool = Field(default=False, description="the stopping rule holds: exploring more teaches little")
+    warm_start_from: str = Field(
+        default="", max_length=200, description="the version this one's training started from (''; from scratch)"
+    )
 
 
 class PredictRequest(Message):

@@ -89,6 +89,14 @@ class OnlineConfig(BaseModel):
     replace_worse: bool = Field(
         default=False, description="announce a version that validates worse than the announced one (off: kept back)"
     )
+    warm_start: bool = Field(
+        default=True,
+        description="a version of a model with networks (ensemble, N1, N2) starts from the announced one's, in its "
+        "normalisation, and trains warm_epochs_ratio of the protocol's epochs (off: from scratch, every epoch)",
+    )
+    warm_epochs_ratio: float = Field(
+        default=0.5, gt=0, le=1, description="a warm-started version's share of the protocol's epochs (at least one)"
+    )
     probe_count: int = Field(default=64, ge=1, le=4096, description="fixed protocol pushes the spread is followed on")
     stop_after_versions_count: int = Field(
         default=3,

@@ -5,6 +5,10 @@ or enough time has passed with some (`every_s`), and keep a version only when it
 - Data: the dataset's Parquet parts and journals as `protocols.push_dataset` reads them (a torn journal line is
   never a row). Each push's part (training, validation, test) is fixed by a hash of its id
   (`features.split_by_id`): a test push stays a test push however the dataset grows.
+- Warm start (`[online] warm_start`): a model with networks (ensemble, N1, N2) starts from the announced
+  version's networks, in its normalisation, and trains `warm_epochs_ratio` of the protocol's epochs; the
+  announced one was trained on a subset of today's training pushes (the split by id), never on a validation or
+  test push. The rest are fitted from scratch each time.
 - Judging: a new version and the announced one are both evaluated on today's validation pushes; the new one is
   written into `models_dir` (where the node's shelf announces it) only when it is better, unless `replace_worse`.
   Its test error is reported, never used to choose.
@@ -37,8 +41,9 @@ from protocols.push_predictor import PushPredictor
 from protocols.se2 import se2_distance_arrays
 from services.learner.config import LearnerConfig
 from services.learner.evaluation import evaluate
-from services.learner.model_runs import save_model, train_model
-from services.learner.training_data import load_training_data
+from services.learner.model_runs import WARM_START_KINDS, save_model, train_model
+from services.learner.training import TrainedModel
+from services.learner.training_data import TrainingData, load_training_data
 
 #: the manifest metric that marks an online version and says how many pushes the dataset held for it
 ONLINE_PUSHES = "online_pushes"
@@ -145,7 +150,7 @@ def train_one(
     w = cfg.rotation_weight_m_per_rad
     data = load_training_data([dataset], cfg, filtered=False, stable_split=True)
     pushes = data.ref.rows
-    trained = train_model(online.model, data, cfg, cfg.seed)
+    trained, warm = _train(cfg, data, best_model)
     predictor = PushPredictor(trained.artifact)
     s = data.split
     per_push = se2_distance_arrays(predictor.predict(s.validation.x), s.validation.y, w)
@@ -170,6 +175,8 @@ def train_one(
             False,
             f"kept back: not better on these validation pushes ({validation:.4f} >= {best:.4f} m)",
         )
+    if warm:
+        reason = f"{reason}; {warm}"
     folder = None
     if accepted:
         metrics = {"validation_se2_m": validation, "test_se2_m": test, ONLINE_PUSHES: float(pushes)}
@@ -193,5 +200,20 @@ def train_one(
         validation_noise_m=noise,
         stale_count=stale,
         learning_stopped=stop_after > 0 and stale >= stop_after,
+        warm_start_from=trained.artifact.manifest.training.get("warm_start_from", "")[:200],
     )
     return OnlineVersion(progress, folder), stale
+
+
+def _train(cfg: LearnerConfig, data: TrainingData, announced: PushPredictor | None) -> tuple[TrainedModel, str]:
+    """The version: warm-started from the announced model where `[online] warm_start` says so and its kind has
+    networks, else from scratch; with what a warm start that could not be made says (or "")."""
+    online = cfg.online
+    if announced is None or not online.warm_start or online.model not in WARM_START_KINDS:
+        return train_model(online.model, data, cfg, cfg.seed), ""
+    epochs = max(1, round(online.warm_epochs_ratio * cfg.protocol.epochs_count))
+    protocol = cfg.protocol.model_copy(update={"epochs_count": epochs})
+    try:
+        return train_model(online.model, data, cfg, cfg.seed, init=announced.artifact, protocol=protocol), ""
+    except ValueError as exc:  # another kind or shape announced (the config changed): this one from scratch
+        return train_model(online.model, data, cfg, cfg.seed), f"trained from scratch: {exc}"

@@ -34,7 +34,7 @@ from services.learner.calibration import (
     marginal_bound,
     negative_log_likelihood,
 )
-from services.learner.config import LearnerConfig
+from services.learner.config import LearnerConfig, TrainingProtocol
 from services.learner.features import PushData, Split
 from services.learner.networks import N1, LayerSpec, NetSpec, PushNet, linear_arrays, make_optimizer
 from services.learner.training import (
@@ -221,23 +221,45 @@ def with_constant_covariance(trained: TrainedModel, validation: PushData) -> Tra
     return recalibrated(constant, validation)
 
 
+def ensemble_member(artifact: ma.ModelArtifact, k: int) -> ma.ModelArtifact:
+    """Member `k` of an ensemble as a model of its own (its network, the ensemble's normalisation and inputs)."""
+    heads = tuple(h.model_copy(update={"member": 0}) for h in artifact.manifest.heads if h.member == k)
+    if not heads or artifact.manifest.uncertainty is None or artifact.manifest.uncertainty.kind != "ensemble":
+        raise ValueError(f"model {artifact.manifest.model_id} has no ensemble member {k}")
+    names = {n for h in heads for layer in h.layers for n in (layer.weight, layer.bias)}
+    manifest = artifact.manifest.model_copy(update={"heads": heads, "uncertainty": None})
+    return ma.ModelArtifact(manifest, {n: artifact.weights[n] for n in names})
+
+
 def train_ensemble(
     split: Split, cfg: LearnerConfig, seed: int, data_ref: ma.DataRef, model_id: str,
     spec: NetSpec = N1, members: int = ENSEMBLE_MEMBERS_COUNT, on_epoch: Epoch = lambda e, t, v: None,
+    init: ma.ModelArtifact | None = None, protocol: TrainingProtocol | None = None,
 ) -> TrainedModel:  # fmt: skip
     """`members` thesis networks from different seeds (initialisation and minibatches); the mean of their
     predictions, their spread, and a noise covariance: the validation residuals' covariance less the members'
-    mean spread there (what the members cannot tell apart is noise to all of them)."""
+    mean spread there (what the members cannot tell apart is noise to all of them). `init` (an ensemble of as many
+    members of this spec): each member starts from its network there, in its normalisation (a warm start);
+    `protocol`: other than the configured one (fewer epochs for a warm start). Raises ValueError if `init` is not
+    such an ensemble."""
     t0 = time.perf_counter()
+    epochs = (protocol or cfg.protocol).epochs_count
+    starts: list[ma.ModelArtifact | None] = [None] * members
+    if init is not None:
+        count = init.manifest.uncertainty.members_count + 1 if init.manifest.uncertainty is not None else 0
+        if count != members:
+            raise ValueError(f"model {init.manifest.model_id} is not an ensemble of {members} members: {count}")
+        starts = [ensemble_member(init, k) for k in range(members)]
     heads: list[ma.Head] = []
     weights: dict[str, np.ndarray] = {}
     first: TrainedModel | None = None
     for k in range(members):
 
         def member_epoch(e: int, t: float, v: float, k: int = k) -> None:
-            on_epoch(k * cfg.protocol.epochs_count + e, t, v)
+            on_epoch(k * epochs + e, t, v)
 
-        trained = train_net(spec, split, cfg, seed * 1000 + k, data_ref, f"{model_id}-m{k}", on_epoch=member_epoch)
+        trained = train_net(spec, split, cfg, seed * 1000 + k, data_ref, f"{model_id}-m{k}", on_epoch=member_epoch,
+                            protocol=protocol, init=starts[k])  # fmt: skip
         first = first or trained
         for head in trained.artifact.manifest.heads:
             layers = []
@@ -259,7 +281,8 @@ def train_ensemble(
     manifest = base.model_copy(update={
         "model_id": model_id, "architecture": f"ensemble{members}x{spec.name}", "heads": tuple(heads),
         "uncertainty": u, "created_ns": time.time_ns(),
-        "training": {**base.training, "seed": seed, "members": members, "seconds": round(seconds, 3)},
+        "training": {**base.training, "seed": seed, "members": members, "seconds": round(seconds, 3),
+                     **({"warm_start_from": init.manifest.model_id} if init is not None else {})},
     })  # fmt: skip
     ensemble = TrainedModel(ma.ModelArtifact(manifest, weights), first.train_losses, first.validation_losses,
                             seconds, first.final_train_m)  # fmt: skip

@@ -149,7 +149,8 @@ def train_net(
         data_ref,
         {"spec": spec.as_dict(), "protocol": p.model_dump(), "seed": seed, "seconds": round(seconds, 3),
          "train_losses": train_losses, "validation_losses": validation_losses,
-         "device": str(device), "rotation_weight_m_per_rad": w},
+         "device": str(device), "rotation_weight_m_per_rad": w,
+         **({"warm_start_from": init.manifest.model_id} if init is not None else {})},
         split.train.inputs,
     )  # fmt: skip
     return TrainedModel(ma.ModelArtifact(manifest, weights), train_losses, validation_losses, seconds, final_train)

@@ -63,6 +63,7 @@ CORPUS = (
     BadConfig("a host named like the launcher's", "[hosts.local]\nhub_endpoint = 'tcp/10.0.0.1:7447'", "hosts.local", "the launcher's own machine"),
     BadConfig("an agent that never gives up", "[hosts.cell]\nhub_endpoint = 'tcp/10.0.0.1:7447'\nlauncher_lost_timeout_s = inf", "hosts.cell.launcher_lost_timeout_s", "finite number"),
     BadConfig("a fallback confidence above the planner's", "[services.planner]\nspread_fallback_confidence_ratio = 0.995", "services.planner", "must be 0 (none) or in [0.5, spread_confidence_ratio (0.99))"),
+    BadConfig("a warm start of no epochs", "[services.learner.online]\nwarm_epochs_ratio = 0", "services.learner.online.warm_epochs_ratio", "greater than 0"),
 )  # fmt: skip
 
 

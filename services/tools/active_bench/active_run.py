@@ -3,8 +3,8 @@ with its process noise drawn from the run's seed, the robot's waypoints and rest
 explorer's strategies (`services/explorer/push_choice.py`), with the learner's online learning
 (`services/learner/online_learning.train_one`, the same code the learner node runs) training a version at each
 checkpoint and keeping it only when it validates better. Each announced version is judged on one held-out test set
-of random pushes (the same for every run), and, for the online-vs-offline check, a model trained the way
-`pushlab train` trains it on the same pushes is judged on the same set.
+of random pushes (the same for every run), and, for the online-vs-offline check, a model trained offline on the
+same pushes (the same parts: the split by id), from scratch and for every epoch, is judged on the same set.
 
 What the explorer sees of the box is the sim's true pose after the box has settled: the bench compares how pushes
 are chosen, not the camera (whose error the localise bench measures); every run of a seed meets the same process
@@ -61,7 +61,7 @@ class VersionPoint:
     reason: str
     announced_test_m: float  # the announced version's SE(2) error on the held-out set
     online_test_m: float | None  # the version trained here, on the held-out set (None: kept back, not judged)
-    offline_test_m: float | None  # trained as `pushlab train` does on the same pushes (with a kept version)
+    offline_test_m: float | None  # trained from scratch on the same pushes and parts (with a kept version)
     probe_spread_m: float | None
     training_s: float
 
@@ -236,7 +236,10 @@ def run_one(spec: RunSpec, progress: Callable[[str, int], None] = lambda key, n:
             state.model = PushPredictor(ma.load_artifact(version.folder))
             online_m = evaluate(state.model, test, w).se2_m
             if spec.offline_check:
-                data = load_training_data([dataset], cfg, filtered=False)  # `pushlab train`'s split
+                # the same pushes in the same parts (a split by `pushlab train`'s random draw differs by more
+                # than the 10 % asked at 50-200 pushes), trained from scratch on every epoch: what the online
+                # version's warm start and the dataset read while it grew changed
+                data = load_training_data([dataset], cfg, filtered=False, stable_split=True)
                 offline_m = evaluate(PushPredictor(train_model(cfg.online.model, data, cfg, cfg.seed).artifact),
                                      test, w).se2_m  # fmt: skip
         announced = state.model

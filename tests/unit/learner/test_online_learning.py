@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from protocols import model_artifact as ma
 from protocols import push_dataset
 from services.learner.config import LearnerConfig, OnlineConfig, TrainingProtocol, UncertaintyConfig
 from services.learner.features import stable_parts
@@ -91,12 +92,46 @@ def test_replace_worse_keeps_every_version_and_an_ensemble_reports_its_spread(tm
     assert len(list(Path(cfg.models_dir).glob("*/model.json"))) == 2
 
 
+def test_a_version_starts_from_the_announced_one_and_one_of_another_shape_is_trained_from_scratch(
+    tmp_path: Path,
+) -> None:
+    torch.set_num_threads(1)
+    folder, samples = _growing(tmp_path)
+    cfg = _cfg(tmp_path, model="ensemble")
+    learner = OnlineLearner(cfg, folder, Path(cfg.models_dir))
+    push_dataset.append_samples(folder, samples[:120], writer="r0")
+    first = learner.train_version(0.0).progress
+    push_dataset.append_samples(folder, samples[120:240], writer="r0")
+    version = learner.train_version(1.0)
+    second = version.progress
+    assert first.warm_start_from == "" and second.warm_start_from == first.model_id
+    assert "from scratch" not in second.reason
+    if version.folder is not None:  # kept: its manifest says where it started and how long it trained
+        training = ma.load_artifact(version.folder).manifest.training
+        assert training["warm_start_from"] == first.model_id and training["protocol"]["epochs_count"] == 1
+    # the config changed under a learner started again: its announced ensemble has 2 members, this one wants 3
+    more = cfg.model_copy(update={"uncertainty": UncertaintyConfig(ensemble_members_count=3)})
+    again = OnlineLearner(more, folder, Path(cfg.models_dir))
+    push_dataset.append_samples(folder, samples[240:360], writer="r0")
+    third = again.train_version(2.0).progress
+    assert third.warm_start_from == "" and "trained from scratch: model " in third.reason
+    assert "is not an ensemble of 3 members: 2" in third.reason
+    cold = _cfg(tmp_path / "cold", model="ensemble", warm_start=False)
+    (tmp_path / "cold").mkdir()
+    cold = cold.model_copy(update={"online": cold.online.model_copy(update={"dataset_dir": str(folder)})})
+    learner = OnlineLearner(cold, folder, Path(cold.models_dir))
+    assert learner.train_version(0.0).progress.warm_start_from == ""
+    push_dataset.append_samples(folder, samples[360:], writer="r0")
+    assert learner.train_version(1.0).progress.warm_start_from == ""
+
+
 def test_learning_stops_after_versions_that_do_not_beat_the_announced_one_by_more_than_the_noise(
     tmp_path: Path,
 ) -> None:
     torch.set_num_threads(1)
     folder, samples = _growing(tmp_path)
-    cfg = _cfg(tmp_path, stop_after_versions_count=2, stop_margin_se=1.0)
+    # from scratch each time: a warm start would go on optimising on the same pushes (what this test is not about)
+    cfg = _cfg(tmp_path, stop_after_versions_count=2, stop_margin_se=1.0, warm_start=False)
     learner = OnlineLearner(cfg, folder, Path(cfg.models_dir))
     push_dataset.append_samples(folder, samples[:200], writer="r0")
     curve = [learner.train_version(0.0).progress]

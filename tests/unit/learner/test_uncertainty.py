@@ -130,6 +130,35 @@ def test_ensemble_and_constant_models_round_trip_and_the_predictor_agrees(tmp_pa
     assert (np.linalg.eigvalsh(member_spread) > -1e-15).all()  # members disagree: a positive semi-definite part
 
 
+def test_an_ensemble_warm_started_from_another_begins_where_its_members_ended() -> None:
+    """Each member of `init` is a model of its own that predicts what it predicted inside the ensemble; an ensemble
+    started from it and trained a few steps is near it, one trained as few steps from scratch is not; `init` of
+    another member count is refused naming it."""
+    torch.set_num_threads(1)
+    s = _split(400)
+    cfg = LearnerConfig(protocol=SHORT)
+    init = pr.train_ensemble(s, cfg, 0, REF, "ens-init", members=3).artifact
+    for k in range(3):
+        member = pr.ensemble_member(init, k)
+        assert member.manifest.uncertainty is None and member.predict(s.test.x) == pytest.approx(
+            init._heads_predict(s.test.x, k)
+        )
+    few = TrainingProtocol(epochs_count=1, train_steps_count=3)
+    warm = pr.train_ensemble(s, cfg, 1, REF, "ens-warm", members=3, init=init, protocol=few).artifact
+    cold = pr.train_ensemble(s, cfg, 1, REF, "ens-cold", members=3, protocol=few).artifact
+    assert warm.manifest.training["warm_start_from"] == "ens-init" and "warm_start_from" not in cold.manifest.training
+    assert warm.manifest.normalisation == init.manifest.normalisation
+
+    def error(a: ma.ModelArtifact) -> float:
+        return float(np.abs(a.predict(s.validation.x) - s.validation.y).mean())
+
+    assert error(warm) < 1.2 * error(init) and error(cold) > 2 * error(init), (error(init), error(warm), error(cold))
+    with pytest.raises(ValueError, match="ens-init is not an ensemble of 4 members: 3"):
+        pr.train_ensemble(s, cfg, 1, REF, "ens-4", members=4, init=init, protocol=few)
+    with pytest.raises(ValueError, match="has no ensemble member 3"):
+        pr.ensemble_member(init, 3)
+
+
 def test_a_version_2_artifact_loads_without_uncertainty(tmp_path: Path) -> None:
     manifest = ma.Manifest(
         model_id="lin", architecture="B0", created_ns=1,
