@@ -55,6 +55,14 @@ class ExplorerConfig(ServiceConfig):
         default=0.5, gt=0, le=10, description="the learner's deadline: later, the push is chosen by coverage"
     )
     candidates_count: int = Field(default=16, ge=2, le=256, description="draws the coverage strategy chooses among")
+    uncertainty_candidates_count: int = Field(
+        default=4,
+        ge=2,
+        le=256,
+        description="draws the uncertainty strategy chooses among: fewer keep its pushes nearer the protocol's "
+        "distribution (bench active, 300 pushes x 3 seeds, held-out random pushes: 4 draws 7.11 mm, random 7.29; "
+        "16 draws 8.20 mm against random 7.19 over 2 seeds)",
+    )
     coverage_cell_m: float = Field(
         default=0.05, gt=0, le=0.5, description="grid pitch coverage is counted on (issue 26: 5 cm cells)"
     )

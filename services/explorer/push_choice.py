@@ -97,7 +97,8 @@ def draw_candidates(
 ) -> list[ZonedPush] | None:
     """The draws the strategy chooses among (one for random), each ruled on by the zone; None in the emergency
     zone. `NoAcceptablePush` as `draw_push`."""
-    draws = 1 if cfg.strategy == "random" else cfg.candidates_count
+    counts = {"random": 1, "coverage": cfg.candidates_count, "uncertainty": cfg.uncertainty_candidates_count}
+    draws = counts[cfg.strategy]
     drawn: list[ZonedPush] = []
     for _ in range(draws):
         zoned = draw_push(rng, cell.box.footprint, cfg.protocol, cell.zones, pose, cfg.max_rejections_count)
@@ -130,6 +131,7 @@ def next_push(
     rng: np.random.Generator, cfg: ExplorerConfig, cell: CellConfig, pose: SE2Pose, coverage: Coverage
 ) -> ZonedPush | None:
     """The explorer's next push for a box at `pose` without a model: random, the protocol's draw as thesis table
-    3.1 has it; otherwise `candidates_count` draws and `pick` by coverage. None in the emergency zone."""
+    3.1 has it; otherwise `candidates_count` (`uncertainty_candidates_count`) draws and `pick` by coverage. None in
+    the emergency zone."""
     drawn = draw_candidates(rng, cfg, cell, pose)
     return None if drawn is None else pick(rng, cfg, cell, pose, drawn, coverage)

@@ -64,6 +64,7 @@ CORPUS = (
     BadConfig("an agent that never gives up", "[hosts.cell]\nhub_endpoint = 'tcp/10.0.0.1:7447'\nlauncher_lost_timeout_s = inf", "hosts.cell.launcher_lost_timeout_s", "finite number"),
     BadConfig("a fallback confidence above the planner's", "[services.planner]\nspread_fallback_confidence_ratio = 0.995", "services.planner", "must be 0 (none) or in [0.5, spread_confidence_ratio (0.99))"),
     BadConfig("a warm start of no epochs", "[services.learner.online]\nwarm_epochs_ratio = 0", "services.learner.online.warm_epochs_ratio", "greater than 0"),
+    BadConfig("an uncertainty choice among one draw", "[services.explorer]\nuncertainty_candidates_count = 1", "services.explorer.uncertainty_candidates_count", "greater than or equal to 2"),
 )  # fmt: skip
 
 

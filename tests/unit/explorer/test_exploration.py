@@ -202,7 +202,7 @@ def test_the_uncertainty_strategy_asks_for_spreads_and_falls_back_to_coverage_wh
         raise LinkError("predict: no reply on pushlab/test/learner/predict within 0.5 s")
 
     lab.predict_spreads = silent  # type: ignore[attr-defined]
-    explorer = _explorer(tmp_path, lab, strategy="uncertainty", candidates_count=8)
+    explorer = _explorer(tmp_path, lab, strategy="uncertainty", uncertainty_candidates_count=8)
     explorer.on_event = lambda level, event, message: events.append(event)
     assert explorer.step() is not None and explorer.step() is not None  # exploration goes on
     assert asked == [8, 8] and sum(explorer.fallbacks.values()) == 2 and events.count("uncertainty_fallback") == 1
@@ -220,6 +220,6 @@ def test_spreads_that_are_nan_inf_negative_or_the_wrong_count_are_no_answer_and_
 ) -> None:
     lab = FakeLab()
     lab.predict_spreads = lambda pushes, box_pose, timeout_s: answer(len(pushes))  # type: ignore[attr-defined]
-    explorer = _explorer(tmp_path, lab, strategy="uncertainty", candidates_count=8)
+    explorer = _explorer(tmp_path, lab, strategy="uncertainty", uncertainty_candidates_count=8)
     assert explorer.step() is not None and explorer.step() is not None
     assert list(explorer.fallbacks.values()) == [2], explorer.fallbacks  # one kind, counted twice
