@@ -1,6 +1,7 @@
 """`pushlab foxglove`'s bridge: a WebSocket client speaking `foxglove.sdk.v1` sees a read-only server (no
-capabilities), the scene channel advertised with its protobuf schema, and, once subscribed, the lab's box pose
-from the bus in a `foxglove.SceneUpdate` it decodes with that schema; a client's attempt to publish is refused."""
+capabilities), every channel advertised as it connects (the scene with its protobuf schema), and, once
+subscribed, the lab's box pose from the bus in a `foxglove.SceneUpdate` it decodes with that schema; a client's
+attempt to publish is refused with a status naming the missing capability."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from protocols import topics
 from protocols.foxglove_view import SCENE_TOPIC
 from protocols.messages import ObjectPose, SE2Pose
 from services.runtime.service_processes import free_port, throwaway_lab
-from services.tools.monitor.foxglove_bridge import FoxgloveBridge, run_bridge
+from services.tools.monitor.foxglove_bridge import CHANNEL_TOPICS, FoxgloveBridge, run_bridge
 from tests.helpers import wait_for
 
 
@@ -60,41 +61,36 @@ async def _client(port: int, publish) -> object:
     async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
         info = json.loads(await asyncio.wait_for(ws.recv(), 10))
         assert info["op"] == "serverInfo" and info["capabilities"] == []
-        channel = None
-        deadline = time.monotonic() + 15
-        x = 0.1
-        while channel is None and time.monotonic() < deadline:
-            publish(x)  # channels appear with their first message
-            try:
-                msg = await asyncio.wait_for(ws.recv(), 0.5)
-            except TimeoutError:
-                continue
-            if isinstance(msg, str) and json.loads(msg)["op"] == "advertise":
-                channel = next((c for c in json.loads(msg)["channels"] if c["topic"] == SCENE_TOPIC), None)
-        assert channel is not None, "the scene channel advertised"
+        advertised = json.loads(await asyncio.wait_for(ws.recv(), 10))  # every channel, before any message
+        assert advertised["op"] == "advertise", advertised
+        channels = {c["topic"]: c for c in advertised["channels"]}
+        assert set(CHANNEL_TOPICS) <= set(channels), sorted(channels)
+        channel = channels[SCENE_TOPIC]
         assert channel["encoding"] == "protobuf" and channel["schemaName"] == "foxglove.SceneUpdate"
         decode = _decoder(channel["schemaName"], channel["schema"])
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channel["id"]}]}))
         await ws.send(json.dumps({"op": "advertise", "channels": [{"id": 1, "topic": "/hack", "encoding": "json",
                                                                    "schemaName": "x"}]}))  # fmt: skip
-        deadline = time.monotonic() + 15
-        while time.monotonic() < deadline:
-            time.sleep(0.15)  # the scene is rate-limited to 10 a second
+        refused, scene = None, None
+        deadline = time.monotonic() + 30
+        while (refused is None or scene is None) and time.monotonic() < deadline:
             publish(0.11)
             try:
-                msg = await asyncio.wait_for(ws.recv(), 0.5)
+                msg = await asyncio.wait_for(ws.recv(), 0.3)  # the scene is rate-limited to 10 a second
             except TimeoutError:
                 continue
             if isinstance(msg, bytes) and msg[0] == 0x01:
                 sub_id, _log_time = struct.unpack_from("<IQ", msg, 1)
                 assert sub_id == 7
-                scene = decode.FromString(msg[13:])
-                box = next((e for e in scene.entities if e.id == "box"), None)
+                update = decode.FromString(msg[13:])
+                box = next((e for e in update.entities if e.id == "box"), None)
                 if box is not None and abs(box.cubes[0].pose.position.x - 0.11) < 1e-9:
-                    return scene
+                    scene = update
             elif isinstance(msg, str) and json.loads(msg).get("op") == "status":
-                assert "publish" in json.loads(msg)["message"].lower() or True  # the refusal of our advertise
-        raise AssertionError("no scene with the box at x = 0.11 arrived")
+                refused = json.loads(msg)["message"]
+        assert refused is not None and "clientpublish" in refused.lower(), f"the advertise not refused: {refused}"
+        assert scene is not None, "no scene with the box at x = 0.11 arrived"
+        return scene
 
 
 def test_the_shipped_layout_shows_what_the_bridge_publishes():

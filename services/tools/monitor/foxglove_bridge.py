@@ -2,8 +2,8 @@
 (read-only: it only subscribes) feeds the Foxglove SDK's WebSocket server (subprotocol `foxglove.sdk.v1`) with
 no capabilities (clients cannot publish, call services or set parameters), on loopback unless told otherwise.
 Channels: the 3-D scene and frames of `protocols/foxglove_view.py`, the camera frames as images, and JSON
-channels for plots (push rate, model errors, execution progress). The server's backlog drops the oldest
-messages for a slow client, so every scene is a whole state, never a delta."""
+channels for plots (push rate, model errors, execution progress), all advertised from the start. The server's
+backlog drops the oldest messages for a slow client, so every scene is a whole state, never a delta."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from typing import Any
 
 from lab_config import LabConfig
 from protocols import codec, topics
-from protocols.foxglove_view import FoxgloveView, schemas
+from protocols.foxglove_view import SCENE_TOPIC, TF_TOPIC, FoxgloveView, schemas
 from protocols.messages import CameraFrameHeader, Message, ModelAnnouncement, PushSample
 from protocols.topics import StreamTopic
 from services.runtime.lab_access import lab_client
@@ -29,6 +29,8 @@ PROGRESS_TOPIC = "/pushlab/execution_progress"
 #: push rate over this window (seconds)
 RATE_WINDOW_S = 60.0
 BACKLOG_MESSAGES = 256  # per client: a slow viewer loses the oldest, never the newest
+#: every channel the bridge serves, advertised from the start
+CHANNEL_TOPICS = (SCENE_TOPIC, TF_TOPIC, IMAGE_TOPIC, RATES_TOPIC, MODELS_TOPIC, PROGRESS_TOPIC)
 
 
 @dataclass
@@ -49,6 +51,11 @@ class FoxgloveBridge:
         self._channels: dict[str, Any] = {}
         self._lock = threading.Lock()
         self._pushes: deque[float] = deque()
+        # every channel before the server: a client is advertised all of them as it connects (a channel made as a
+        # client connected could be advertised to it and then refused as unknown when it subscribed: seen under
+        # load with the SDK's server)
+        for topic in CHANNEL_TOPICS:
+            self._channel(topic)
         self.server = foxglove.start_server(
             name=f"pushlab {self.lab_id}", host=self.host, port=self.port, context=self.context,
             capabilities=[], message_backlog_size=BACKLOG_MESSAGES,
