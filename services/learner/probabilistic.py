@@ -246,9 +246,9 @@ def train_ensemble(
     epochs = (protocol or cfg.protocol).epochs_count
     starts: list[ma.ModelArtifact | None] = [None] * members
     if init is not None:
-        count = init.manifest.uncertainty.members_count + 1 if init.manifest.uncertainty is not None else 0
-        if count != members:
-            raise ValueError(f"model {init.manifest.model_id} is not an ensemble of {members} members: {count}")
+        if init.members_count != members:
+            raise ValueError(f"model {init.manifest.model_id} is not an ensemble of {members} members: "
+                             f"{init.members_count}")  # fmt: skip
         starts = [ensemble_member(init, k) for k in range(members)]
     heads: list[ma.Head] = []
     weights: dict[str, np.ndarray] = {}

@@ -98,11 +98,18 @@ def run_execute(args: argparse.Namespace, console: Console) -> int:
         return 1
     d = f"{reply.distance_to_goal:.3f}" if reply.distance_to_goal is not None else "-"
     verdict = "reached the goal" if reply.reached else f"did not reach the goal: {reply.reason}"
-    fallback = f", {reply.fallback_plans_count} at the fallback confidence" if reply.fallback_plans_count else ""
-    switches = f", {reply.model_switches_count} model switches" if reply.model_switches_count else ""
+    plans = plans_phrase(reply.plans_count, reply.reused_plans_count, reply.fallback_plans_count,
+                         reply.model_switches_count)  # fmt: skip
     console.print(
-        f"{args.executor}: {verdict}; {reply.pushes_count} pushes, {reply.plans_count} plans "
-        f"({reply.reused_plans_count} kept{fallback}){switches}, SE(2) distance {d}, planning "
+        f"{args.executor}: {verdict}; {reply.pushes_count} pushes, {plans}, SE(2) distance {d}, planning "
         f"{reply.planning_time_s:.1f} s"
     )
     return 0 if reply.reached else 1
+
+
+def plans_phrase(plans: int, kept: int, fallback: int, switches: int) -> str:
+    """How an execution planned, as `pushlab execute` and the demo page say it: "7 plans (1 kept, 2 at the
+    fallback confidence), 1 model switches"; the counts that are 0 left out but the kept one."""
+    at_fallback = f", {fallback} at the fallback confidence" if fallback else ""
+    switched = f", {switches} model switches" if switches else ""
+    return f"{plans} plans ({kept} kept{at_fallback}){switched}"

@@ -24,6 +24,7 @@ from protocols.messages import PushSample, SE2Pose
 from protocols.model_artifact import load_artifact
 from protocols.se2 import se2_distance
 from services.planner.config import PlannerConfig
+from services.planner.lab_commands import plans_phrase
 from services.planner.planning_cell import PlanningCell
 from services.tools.demo.demo_lab import GOAL_POSE, START_POSE, DemoPaths
 from services.tools.demo.demo_run import DemoOutcome
@@ -293,11 +294,11 @@ def _lines(summary: dict[str, Any]) -> list[str]:
         truth = mpc.get("true_distance_to_goal")
         camera = f"camera {mpc['distance_to_goal']:.3f}"
         truly = f"true pose {truth:.3f}, {camera}" if truth is not None else camera
-        fallback = mpc.get("fallback_plans", 0)  # a summary older than the count: none said
-        kept = f"{mpc['kept_plans']} kept" + (f", {fallback} at the fallback confidence" if fallback else "")
-        switches = f", {mpc.get('model_switches', 0)} model switches" if mpc.get("model_switches") else ""
-        out.append(f"multi-step MPC (chained): {verdict} in {mpc['pushes']} pushes, {mpc['plans']} plans ({kept})"
-                   f"{switches}, final SE(2) distance {truly}")  # fmt: skip
+        # a summary older than the fallback and switch counts: none said
+        plans = plans_phrase(mpc["plans"], mpc["kept_plans"], mpc.get("fallback_plans", 0),
+                             mpc.get("model_switches", 0))  # fmt: skip
+        out.append(f"multi-step MPC (chained): {verdict} in {mpc['pushes']} pushes, {plans}, final SE(2) distance "
+                   f"{truly}")  # fmt: skip
     else:
         out.append("multi-step MPC: not run" + (f" ({summary['error']})" if summary["error"] else ""))
     blind = summary.get("open_loop")
